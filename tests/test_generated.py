@@ -1,0 +1,62 @@
+"""generated/ is written only by the generator: regenerating it reproduces it byte for byte."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_regeneration_is_byte_identical_under_two_hash_seeds():
+    code = ("from qvsym.codegen import check_committed; import sys; "
+            f"stale, extra = check_committed({str(REPO / 'generated')!r}); "
+            "print('stale', stale, 'extra', extra); sys.exit(1 if stale or extra else 0)")
+    procs = []
+    for seed in ("0", "12345"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        procs.append(subprocess.Popen([sys.executable, "-c", code], env=env, cwd=REPO / "tests",
+                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    for seed, p in zip(("0", "12345"), procs):
+        out, _ = p.communicate(timeout=600)
+        assert p.returncode == 0, f"PYTHONHASHSEED={seed}: {out}"
+
+
+def test_check_names_a_stale_file(tmp_path):
+    import shutil
+
+    from qvsym.codegen import check_committed
+
+    d = tmp_path / "generated"
+    shutil.copytree(REPO / "generated", d, ignore=shutil.ignore_patterns("__pycache__"))
+    target = d / "duffing_h3.py"
+    target.write_text(target.read_text().replace("k3", "k3 ", 1))
+    (d / "handmade.py").write_text("x = 1\n")
+    stale, extra = check_committed(d)
+    assert stale == ["duffing_h3.py"] and extra == ["handmade.py"]
+
+
+def test_installed_package_carries_generated_modules():
+    import qvsym.generated  # the wheel maps generated/ to qvsym.generated
+
+    import qvsym
+    from qvsym.modules import load_module
+
+    mod = load_module(qvsym.load_model("quarter-vehicle"), 7, generate=False)
+    assert mod.HARMONICS == 7 and Path(mod.__file__).parent.name == "generated"
+
+
+def test_console_script_and_module_entry_point():
+    for cmd in (["qvsym", "--help"], [sys.executable, "-m", "qvsym", "--help"]):
+        if cmd[0] == "qvsym" and not shutil_which("qvsym"):
+            pytest.skip("console script not on PATH (package not installed)")
+        out = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO / "tests", timeout=120)
+        assert out.returncode == 0 and "generate" in out.stdout
+
+
+def shutil_which(name):
+    import shutil
+
+    return shutil.which(name)
