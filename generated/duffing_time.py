@@ -21,7 +21,7 @@ N_DOF = 1
 SYMPY_VERSION = '1.14.0'
 GENERATOR_VERSION = 1
 
-__all__ = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw', 'force_params']
+__all__ = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw', 'force_params', 'force_and_tangents_into']
 
 import functools  # noqa: F401  (used by Max/Min terms)
 import numpy
@@ -139,3 +139,21 @@ def force_params(q, qd, t, w, p):
     _fp[0, 3] = _c0
     _fp[0, 4] = -_c1
     return _fp
+
+
+def force_and_tangents_into(q, qd, t, w, p, f, K, C):
+    """Scalar kernel: q, qd (n,) and p (P,) float arrays, t (s) and w (rad/s) floats;
+    writes f (n,), df/dq K (n, n) and df/dq' C (n, n) in place. Plain Python on scalars,
+    so numba.njit(force_and_tangents_into) compiles it for polynomial models."""
+    x = q[0]
+    x_dot = qd[0]
+    m = p[0]
+    c = p[1]
+    k = p[2]
+    k3 = p[3]
+    F = p[4]
+    _c0 = x**3
+    _c1 = numpy.cos(t*w)
+    f[0] = -F*_c1 + _c0*k3 + c*x_dot + k*x
+    K[0, 0] = k + 3*k3*x**2
+    C[0, 0] = c

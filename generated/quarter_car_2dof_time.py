@@ -22,7 +22,7 @@ N_DOF = 2
 SYMPY_VERSION = '1.14.0'
 GENERATOR_VERSION = 1
 
-__all__ = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw', 'force_params']
+__all__ = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw', 'force_params', 'force_and_tangents_into']
 
 import functools  # noqa: F401  (used by Max/Min terms)
 import numpy
@@ -216,3 +216,54 @@ def force_params(q, qd, t, w, p):
     _fp[1, 7] = zu
     _fp[1, 8] = zu_dot
     return _fp
+
+
+def force_and_tangents_into(q, qd, t, w, p, f, K, C):
+    """Scalar kernel: q, qd (n,) and p (P,) float arrays, t (s) and w (rad/s) floats;
+    writes f (n,), df/dq K (n, n) and df/dq' C (n, n) in place. Plain Python on scalars,
+    so numba.njit(force_and_tangents_into) compiles it for polynomial models."""
+    zs = q[0]
+    zu = q[1]
+    zs_dot = qd[0]
+    zu_dot = qd[1]
+    ms = p[0]
+    mu = p[1]
+    ks = p[2]
+    ks2 = p[3]
+    ks3 = p[4]
+    cs = p[5]
+    cs2 = p[6]
+    kt = p[7]
+    ct = p[8]
+    me = p[9]
+    _c0 = zs_dot - zu_dot
+    _c1 = _c0**2
+    _c2 = _c1*cs2
+    _c3 = zs - zu
+    _c4 = _c3**2
+    _c5 = _c4*ks2
+    _c6 = _c3**3
+    _c7 = _c6*ks3
+    _c8 = 2*zs_dot - 2*zu_dot
+    _c9 = (1/2)*cs
+    _c10 = 2*zs - 2*zu
+    _c11 = (1/2)*ks
+    _c12 = numpy.cos(t*w)
+    _c13 = _c12*w**2
+    _c14 = -_c8
+    _c15 = -_c10
+    _c16 = 3*_c4*ks3 + ks
+    _c17 = _c10*ks2 + _c16
+    _c18 = -_c15*ks2 + _c16
+    _c19 = _c8*cs2 + cs
+    _c20 = -_c14*cs2 + cs
+    f[0] = _c10*_c11 - _c13*me + _c2 + _c5 + _c7 + _c8*_c9
+    f[1] = _c11*_c15 + _c14*_c9 - _c2 - _c5 - _c7 + ct*zu_dot + kt*zu
+    K[0, 0] = _c17
+    K[0, 1] = -_c18
+    K[1, 0] = -_c17
+    K[1, 1] = _c18 + kt
+    C[0, 0] = _c19
+    C[0, 1] = -_c20
+    C[1, 0] = -_c19
+    C[1, 1] = _c20 + ct

@@ -21,7 +21,7 @@ N_DOF = 1
 SYMPY_VERSION = '1.14.0'
 GENERATOR_VERSION = 1
 
-__all__ = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw', 'force_params']
+__all__ = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw', 'force_params', 'force_and_tangents_into']
 
 import functools  # noqa: F401  (used by Max/Min terms)
 import numpy
@@ -152,3 +152,26 @@ def force_params(q, qd, t, w, p):
     _fp[0, 5] = _c2
     _fp[0, 6] = -_c4
     return _fp
+
+
+def force_and_tangents_into(q, qd, t, w, p, f, K, C):
+    """Scalar kernel: q, qd (n,) and p (P,) float arrays, t (s) and w (rad/s) floats;
+    writes f (n,), df/dq K (n, n) and df/dq' C (n, n) in place. Plain Python on scalars,
+    so numba.njit(force_and_tangents_into) compiles it for polynomial models."""
+    x = q[0]
+    x_dot = qd[0]
+    m = p[0]
+    c1 = p[1]
+    c2 = p[2]
+    k1 = p[3]
+    k2 = p[4]
+    k3 = p[5]
+    me = p[6]
+    _c0 = x_dot**2
+    _c1 = x**2
+    _c2 = x**3
+    _c3 = numpy.cos(t*w)
+    _c4 = _c3*w**2
+    f[0] = _c0*c2 + _c1*k2 + _c2*k3 - _c4*me + c1*x_dot + k1*x
+    K[0, 0] = 3*_c1*k3 + k1 + 2*k2*x
+    C[0, 0] = c1 + 2*c2*x_dot

@@ -328,14 +328,36 @@ force_dw is df/dw at fixed phase w t (the derivative harmonic balance needs).
         _function("force_dw", sig, "df/dw at fixed phase w t, shape (n, *B).", prologue, em, [W_block]),
         _function("force_params", sig, "df/dp, shape (n, P, *B), columns in PARAMETERS order.", prologue, em,
                   [P_block]),
+        _kernel_function(model, em, fr, dict(Kr), dict(Cr)),
     ]
     parts = [doc, "", _constants_block(consts), "",
              "__all__ = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw',"
-             " 'force_params']",
+             " 'force_params', 'force_and_tangents_into']",
              "", "import functools  # noqa: F401  (used by Max/Min terms)", "import numpy", "",
              _TIME_INPUTS.strip("\n"), "", ""]
     parts.append("\n\n".join(funcs))
     return "\n".join(parts).rstrip("\n") + "\n"
+
+
+def _kernel_function(model, em, fr, Kr, Cr):
+    """Scalar in-place kernel for compiled time integrators (numba can compile it as is)."""
+    n = model.n_dof
+    lines = ["def force_and_tangents_into(q, qd, t, w, p, f, K, C):",
+             '    """Scalar kernel: q, qd (n,) and p (P,) float arrays, t (s) and w (rad/s) floats;',
+             "    writes f (n,), df/dq K (n, n) and df/dq' C (n, n) in place. Plain Python on scalars,",
+             '    so numba.njit(force_and_tangents_into) compiles it for polynomial models."""']
+    lines += [f"    {c} = q[{i}]" for i, c in enumerate(model.coordinates)]
+    lines += [f"    {c} = qd[{i}]" for i, c in enumerate(model.velocities)]
+    lines += [f"    {c} = p[{i}]" for i, c in enumerate(model.parameter_names)]
+    exprs = list(fr) + list(Kr.values()) + list(Cr.values())
+    lines += em.lines_for(exprs)
+    lines += [f"    f[{i}] = {_code(e)}" for i, e in enumerate(fr)]
+    for arr, entries in (("K", Kr), ("C", Cr)):
+        for i in range(n):
+            for j in range(n):
+                e = entries.get((i, j))
+                lines.append(f"    {arr}[{i}, {j}] = {_code(e) if e is not None else '0.0'}")
+    return "\n".join(lines) + "\n"
 
 
 def _degrees(eom):
