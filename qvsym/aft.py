@@ -67,6 +67,12 @@ class AFTModule:
             P[2 * k - 1] = 2.0 / M * np.cos(k * self.theta)
             P[2 * k] = 2.0 / M * np.sin(k * self.theta)
         self.P = P
+        K = 2 * H + 1
+        # Projection-synthesis operators, so each Jacobian term is one matrix product:
+        # T[k, l, m] = P[k, m] E[m, l] (and with dE); TM[k, l] = sum_m P[k, m] ddE[m, l].
+        self._T = (P[:, None, :] * self.E.T[None, :, :]).reshape(K * K, M)
+        self._Td = (P[:, None, :] * self.dE.T[None, :, :]).reshape(K * K, M)
+        self._TM = P @ self.ddE
 
     # ------------------------------------------------------------------ helpers
     def _prepare(self, Q, w, p):
@@ -121,14 +127,20 @@ class AFTModule:
         Mm = self.time.mass(pb)
         R = self._project(f + np.einsum("ijb,jmb->imb", Mm, qdd)) if want_r else None
         # dg_i(m)/dC_(l,j) = K_ij E_ml + (w/v) C_ij dE_ml + (w/v)^2 M_ij ddE_ml
-        J = np.einsum("km,ijmb,ml->kiljb", self.P, Kt, self.E, optimize=True)
-        J += np.einsum("km,ijmb,ml,b->kiljb", self.P, Ct, self.dE, Om, optimize=True)
-        J += np.einsum("km,ml,ijb,b->kiljb", self.P, self.ddE, Mm, Om ** 2, optimize=True)
+        J = self._operator(self._T, Kt) + self._operator(self._Td, Ct * Om)
+        J += self._TM[:, None, :, None, None] * (Mm * Om ** 2)[None, :, None, :, :]
         J = J.reshape(N, N, -1)
         fw = self.time.force_dw(q, qd, t, wm, pm)
         gw = (np.einsum("ijmb,jmb->imb", Ct, dq) / self.SUBHARMONIC
               + np.einsum("ijb,jmb->imb", Mm, ddq) * (2 * Om / self.SUBHARMONIC)[None, None, :] + fw)
         return R, J, self._project(gw)
+
+    def _operator(self, T, A):
+        """sum_m T[k, l, m] A[i, j, m, b] -> array (k, i, l, j, b) by one matrix product."""
+        n, K = self.N_DOF, 2 * self.HARMONICS + 1
+        nb = A.shape[-1]
+        out = T @ np.moveaxis(A, 2, 0).reshape(A.shape[2], -1)   # (K*K, n*n*nb)
+        return out.reshape(K, K, n, n, nb).transpose(0, 2, 1, 3, 4)
 
     def jacobian(self, Q, w, p):
         Qb, wb, pb, shape = self._prepare(Q, w, p)
@@ -153,5 +165,5 @@ class AFTModule:
         Qb, wb, pb, shape = self._prepare(Q, w, p)
         q, qd, _, _, _, t, wm, pm, _ = self._signals(Qb, wb, pb)
         _, Ct = self.time.force_tangents(q, qd, t, wm, pm)
-        D = np.einsum("km,ijmb,ml->kiljb", self.P, Ct, self.E, optimize=True)
+        D = self._operator(self._T, Ct)
         return self._out(D.reshape(self.N_UNKNOWNS, self.N_UNKNOWNS, -1), 2, shape)

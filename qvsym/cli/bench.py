@@ -18,11 +18,11 @@ def add_arguments(p):
 
 
 def format_rows(rows):
-    lines = [f"{'group':9s} {'case':52s} {'value':>12s} {'unit':10s} {'baseline':>12s} {'ratio':>8s}"]
+    lines = [f"{'group':9s} {'case':64s} {'value':>12s} {'unit':10s} {'baseline':>12s} {'ratio':>8s}"]
     for r in rows:
         base = f"{r.baseline:12.4g}" if r.baseline is not None else " " * 12
         ratio = f"{r.ratio:8.2f}" if r.ratio is not None else " " * 8
-        lines.append(f"{r.group:9s} {r.case[:52]:52s} {r.value:12.4g} {r.unit:10s} {base} {ratio}")
+        lines.append(f"{r.group:9s} {r.case[:64]:64s} {r.value:12.4g} {r.unit:10s} {base} {ratio}")
     return "\n".join(lines)
 
 
