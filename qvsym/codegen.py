@@ -25,7 +25,7 @@ from .atomic import write_text_atomic
 from .eom import EquationsOfMotion, derive_equations
 from .model import Model
 from .modules import GENERATOR_VERSION, module_name
-from .projection import project
+from .projection import degrees as _degrees, project
 
 __all__ = ["harmonic_module_source", "time_module_source", "generate", "write_atomic"]
 
@@ -358,25 +358,6 @@ def _kernel_function(model, em, fr, Kr, Cr):
                 e = entries.get((i, j))
                 lines.append(f"    {arr}[{i}, {j}] = {_code(e) if e is not None else '0.0'}")
     return "\n".join(lines) + "\n"
-
-
-def _degrees(eom):
-    """(total degree of f in q and q', or None if not polynomial; largest forcing ratio r)."""
-    s = eom.symbols
-    state = list(s.q) + list(s.qd)
-    dummy = sp.Symbol("_forcing")
-    ratios = [sp.S.Zero]
-    degree = 0
-    for fi in eom.force:
-        for node in sp.preorder_traversal(fi):
-            if isinstance(node, (sp.sin, sp.cos)) and s.t in node.free_symbols:
-                ratios.append(abs(sp.expand(node.args[0]).coeff(s.t) / s.w))
-        g = fi.replace(lambda e: isinstance(e, (sp.sin, sp.cos)) and s.t in e.free_symbols, lambda e: dummy)
-        if not g.is_polynomial(*state):
-            degree = None
-        elif degree is not None and g != 0:
-            degree = max(degree, sp.Poly(g, *state).total_degree())
-    return degree, float(max(ratios))
 
 
 def write_atomic(path: Path, text: str) -> Path:

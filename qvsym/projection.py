@@ -32,7 +32,7 @@ from .eom import EquationsOfMotion
 from .errors import GenerationError
 from .expressions import NON_POLYNOMIAL_FUNCTIONS
 
-__all__ = ["Signal", "Projector", "HarmonicExpressions", "project", "unknown_names"]
+__all__ = ["Signal", "Projector", "HarmonicExpressions", "project", "unknown_names", "degrees"]
 
 HALF = sp.Rational(1, 2)
 
@@ -339,6 +339,30 @@ def _forward_tangent(assignments, outputs, var, proj):
     return out
 
 
+def degrees(eom):
+    """(total degree of f in q and q', or None if not polynomial; largest forcing ratio r)."""
+    s = eom.symbols
+    state = list(s.q) + list(s.qd)
+    dummy = sp.Symbol("_forcing")
+    ratios = [sp.S.Zero]
+    degree = 0
+    for fi in eom.force:
+        for node in sp.preorder_traversal(fi):
+            if isinstance(node, (sp.sin, sp.cos)) and s.t in node.free_symbols:
+                ratios.append(abs(sp.expand(node.args[0]).coeff(s.t) / s.w))
+        g = fi.replace(lambda e: isinstance(e, (sp.sin, sp.cos)) and s.t in e.free_symbols, lambda e: dummy)
+        if not g.is_polynomial(*state):
+            degree = None
+        elif degree is not None and g != 0:
+            degree = max(degree, sp.Poly(g, *state).total_degree())
+    return degree, float(max(ratios))
+
+
+#: Refuse generation when (state degree x H x n)^2 exceeds this: about a minute of SymPy
+#: work and a multi-megabyte module (measured: degree 9, H = 10, n = 1 takes ~9 s at 8100).
+MAX_GENERATION_SIZE = 40000
+
+
 def project(eom: EquationsOfMotion, harmonics: int, subharmonic: int = 1) -> HarmonicExpressions:
     """Project ``eom`` on the harmonic ansatz; return the residual and all its Jacobians."""
     if harmonics < 1:
@@ -348,6 +372,12 @@ def project(eom: EquationsOfMotion, harmonics: int, subharmonic: int = 1) -> Har
     s = eom.symbols
     n, H = len(s.q), harmonics
     N = n * (2 * H + 1)
+    degree, _ = degrees(eom)
+    if degree is not None and (degree * H * n) ** 2 > MAX_GENERATION_SIZE:
+        raise GenerationError(
+            f"state degree {degree} with H = {H} and {n} DOF would generate an oversized module "
+            f"(size measure {(degree * H * n) ** 2} > {MAX_GENERATION_SIZE}); lower H or use method='aft'"
+        )
     proj = Projector(eom, H, subharmonic)
     # Residual: signal of M q'' + f, truncated at H.
     eq_signals = []
