@@ -60,3 +60,11 @@ def shutil_which(name):
     import shutil
 
     return shutil.which(name)
+
+
+def test_every_subpackage_ships_in_the_wheel():
+    import tomllib
+
+    declared = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(REPO).parts) for p in (REPO / "qvsym").rglob("__init__.py")}
+    assert found | {"qvsym.generated"} <= declared, f"add {sorted(found - declared)} to pyproject packages"
