@@ -1,0 +1,488 @@
+"""Incremental harmonic balance with pseudo-arclength continuation.
+
+The branch R(Q, lam) = 0 (lam = w for a frequency response, or a model parameter at fixed
+w) is traced in scaled unknowns z = (Q / q_s, lam / lam_s): q_s is the size of Q at the
+current point (so branches of 1e-6 m and of 0.1 m are traced alike) and lam_s the width
+of the range. Each step:
+
+1. tangent t: null vector of [dR/dQ, dR/dlam] (bordered by the previous tangent, which
+   keeps its orientation);
+2. predictor y_i + ds t;
+3. IHBM Newton corrector on [R(y); t . (y - y_i) - ds] = 0 with the generated
+   closed-form Jacobians (dR/dQ dQ + dR/dlam dlam = -R);
+4. step size from the Newton iteration count (halved on failure; a ConvergenceError
+   carrying the computed part of the curve when it falls below the minimum);
+5. Floquet multipliers by Hill's method (qvsym.stability) and the test functions of
+   qvsym.bifurcations; a sign change is located exactly (Brent's method on the arclength,
+   each trial point corrected onto the branch).
+
+The branch starts from the linear solution at the lower bound (one Newton step from
+Q = 0, then corrected) and stops exactly at the bounds.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from .curve import Curve
+from .errors import ConvergenceError, InputError
+from .harmonic import harmonic_system
+
+__all__ = ["frc", "continue_parameter", "continue_branch", "NEIMARK_SACKER_EXAMPLE", "Problem"]
+
+# A parameter set of quarter-car-2dof with a Neimark-Sacker bifurcation of the period-1
+# branch (found with this module; see tests/test_bifurcations.py). Filled in below.
+NEIMARK_SACKER_EXAMPLE = None
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """R(Q, lam) = 0 for one continuation variable lam.
+
+    ``parameter`` None: lam is the excitation frequency w (rad/s); otherwise lam is the
+    value of that model parameter and ``omega`` is fixed.
+    """
+
+    system: object
+    parameter: str | None = None
+    omega: float | None = None
+
+    @property
+    def index(self):
+        return None if self.parameter is None else list(self.system.model.parameter_names).index(self.parameter)
+
+    def omega_params(self, lam):
+        """(omega, params (P,)) at lam."""
+        if self.parameter is None:
+            return float(lam), self.system.params
+        p = np.array(self.system.params, dtype=float)
+        p[self.index] = lam
+        return float(self.omega), p
+
+    def evaluate(self, Q, lam):
+        """(R (N,), J_Q (N, N), dR/dlam (N,))."""
+        w, p = self.omega_params(lam)
+        if self.parameter is None:
+            R, J, Jw = self.system.residual_jacobian(Q, w, p)
+            return np.asarray(R, dtype=float), np.asarray(J, dtype=float), np.asarray(Jw, dtype=float)
+        R, J, _ = self.system.residual_jacobian(Q, w, p)
+        Jp = np.asarray(self.system.jacobian_params(Q, w, p), dtype=float)[:, self.index]
+        return np.asarray(R, dtype=float), np.asarray(J, dtype=float), Jp
+
+
+@dataclass(frozen=True, eq=False)
+class _ForcingHomotopy:
+    """G(Q, h) = R(Q, lam0) - (1 - h) R(0, lam0): Q = 0 at h = 0, the true problem at h = 1.
+
+    For a model whose only Q-independent terms are the excitation this scales the forcing
+    by h, so a branch in h leads from the trivial solution to a solution at lam0 even when
+    Newton from the linear solution fails (a strongly nonlinear start)."""
+
+    base: Problem
+    lam0: float
+    R0: np.ndarray
+
+    @property
+    def system(self):
+        return self.base.system
+
+    parameter = "forcing homotopy"
+
+    def omega_params(self, h):
+        return self.base.omega_params(self.lam0)
+
+    def evaluate(self, Q, h):
+        R, J, _ = self.base.evaluate(Q, self.lam0)
+        return R - (1.0 - h) * self.R0, J, self.R0
+
+
+@dataclass
+class _Settings:
+    tol: float = 1e-10
+    max_newton: int = 10
+    ds_min: float = 1e-9
+    ds_max: float = 0.05
+    ds0: float = 0.005
+    min_cos: float = 0.85
+    target_newton: int = 3
+
+
+class _Point:
+    """A converged point of the branch with its tangent and test functions."""
+
+    __slots__ = ("Q", "lam", "J", "Jl", "t", "scale", "mu", "tests", "newton", "ds")
+
+    def __init__(self, Q, lam, J, Jl, t, scale, newton, ds):
+        self.Q, self.lam, self.J, self.Jl, self.t, self.scale = Q, lam, J, Jl, t, scale
+        self.mu, self.tests, self.newton, self.ds = None, None, newton, ds
+
+
+def _scale_of(Q, lam_scale, q_floor):
+    return np.concatenate([np.full(Q.size, max(float(np.max(np.abs(Q))), q_floor)), [lam_scale]])
+
+
+def _tangent(J, Jl, scale, border):
+    """Unit tangent in scaled unknowns, oriented so that border . t > 0."""
+    A = np.column_stack([J, Jl]) * scale  # d R / d z
+    B = np.vstack([A, border])
+    rhs = np.zeros(B.shape[0])
+    rhs[-1] = 1.0
+    t = np.linalg.solve(B, rhs)
+    return t / np.linalg.norm(t)
+
+
+def _newton(problem, y0, anchor, normal, ds, scale, settings, fixed_lam=None):
+    """Correct y0 onto the branch on the hyperplane normal . (y - anchor) / scale = ds, or
+    at fixed lam when ``fixed_lam`` is given. Returns (y, R, J, Jl, iterations) or None."""
+    y = np.array(y0, dtype=float)
+    N = y.size - 1
+    if fixed_lam is not None:
+        y[-1] = fixed_lam
+    for it in range(1, settings.max_newton + 1):
+        R, J, Jl = problem.evaluate(y[:N], y[-1])
+        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(J))):
+            return None
+        if fixed_lam is not None:
+            try:
+                dQ = np.linalg.solve(J, -R)
+            except np.linalg.LinAlgError:
+                return None
+            dy = np.concatenate([dQ, [0.0]])
+        else:
+            A = np.vstack([np.column_stack([J, Jl]), normal / scale])
+            g = np.concatenate([R, [normal @ ((y - anchor) / scale) - ds]])
+            try:
+                dy = np.linalg.solve(A, -g)
+            except np.linalg.LinAlgError:
+                return None
+        y = y + dy
+        if not np.all(np.isfinite(y)):
+            return None
+        if np.max(np.abs(dy / scale)) < settings.tol:
+            R, J, Jl = problem.evaluate(y[:N], y[-1])
+            return y, R, J, Jl, it
+    return None
+
+
+def _solve_start(problem, Q, lam, settings, q_floor):
+    """Newton at fixed lam from Q (the linear solution when Q is None)."""
+    N = problem.system.size
+    linear = Q is None
+    if Q is None:
+        R, J, _ = problem.evaluate(np.zeros(N), lam)
+        try:
+            Q = np.linalg.solve(J, -R)
+        except np.linalg.LinAlgError:
+            raise InputError(f"the linearized system is singular at the start value {lam:g}; "
+                             "start the range slightly off the resonance") from None
+    Q = np.asarray(Q, dtype=float)
+    if Q.shape != (N,):
+        raise InputError(f"start must have shape ({N},) (the harmonic coefficients), got {Q.shape}")
+    y0 = np.concatenate([Q, [lam]])
+    scale = _scale_of(Q, 1.0, q_floor)
+    out = _newton(problem, y0, y0, None, 0.0, scale, _Settings(tol=settings.tol, max_newton=50), fixed_lam=lam)
+    if out is None and linear and not isinstance(problem, _ForcingHomotopy):
+        out = _homotopy_start(problem, lam)
+    if out is None:
+        raise ConvergenceError(f"no periodic solution found at the start value {lam:g}: Newton from the "
+                               "linear solution did not converge; give start= or another lower bound")
+    return out
+
+
+def _homotopy_start(problem, lam):
+    """Solution at lam by continuation in the forcing from 1e-4 of it (None on failure)."""
+    N = problem.system.size
+    R0 = problem.evaluate(np.zeros(N), lam)[0]
+    homotopy = _ForcingHomotopy(problem, lam, R0)
+    try:
+        c = continue_branch(homotopy, (0.0, 1.0), None, 1e-4, 1.0, 0, 2000, False, locate=False, max_step=0.1)
+    except ConvergenceError:
+        return None
+    if not abs(c.values[-1] - 1.0) < 1e-12:
+        return None
+    y0 = np.concatenate([c.Q[:, -1], [lam]])
+    return _newton(problem, y0, y0, None, 0.0, _scale_of(y0[:N], 1.0, 1e-300), _Settings(max_newton=20),
+                   fixed_lam=lam)
+
+
+def continue_branch(problem, lam_range, start=None, start_lam=None, direction=1.0, dof=0,
+                    max_points=5000, stability=True, progress=False, checkpoint=None,
+                    max_step=None, first_tangent=None, locate=True):
+    """Trace the branch of ``problem`` over lam in ``lam_range`` (lo, hi).
+
+    Parameters
+    ----------
+    problem : Problem
+    lam_range : (float, float)
+        Bounds of the continuation variable; the branch stops exactly at them.
+    start : ndarray (N,), optional
+        Initial guess of Q at ``start_lam`` (default: the linear solution at the bound).
+    start_lam : float, optional
+        Value of lam where the branch starts (default: lo for direction > 0, else hi).
+    direction : float
+        +1 to start towards larger lam, -1 towards smaller.
+    first_tangent : ndarray (N + 1,), optional
+        Unscaled initial direction (Q, lam) (branch switching); overrides ``direction``.
+
+    Returns
+    -------
+    Curve
+    """
+    from . import bifurcations as bif
+
+    system = problem.system
+    lo, hi = float(lam_range[0]), float(lam_range[1])
+    settings = _Settings()
+    lam_scale = hi - lo
+    if max_step is not None:
+        settings.ds_max = float(max_step)
+    if start_lam is None:
+        start_lam = lo if direction > 0 else hi
+    N = system.size
+    q_floor = 1e-300
+
+    y, R, J, Jl, it = _solve_start(problem, start, float(start_lam), settings, q_floor)
+    total_newton = it
+    scale = _scale_of(y[:N], lam_scale, q_floor)
+    q_floor = 1e-8 * scale[0]  # relative steps, but never below 1e-8 of the starting size
+    if first_tangent is not None:
+        border = np.asarray(first_tangent, dtype=float) / scale
+    else:
+        border = np.zeros(N + 1)
+        border[-1] = math.copysign(1.0, direction)
+    t = _tangent(J, Jl, scale, border / np.linalg.norm(border))
+    points = [_Point(y[:N].copy(), y[-1], J, Jl, t, scale, it, 0.0)]
+    ds = settings.ds0
+    status = "complete"
+    failure = None
+    omega_of = problem.omega_params
+
+    def finish_point(p):
+        if stability:
+            from .stability import hill_multipliers
+
+            w, par = omega_of(p.lam)
+            p.mu = hill_multipliers(system, p.Q, w, par, J_Q=p.J)
+        p.tests = bif.test_functions(p, problem, dof)
+
+    finish_point(points[0])
+    last_progress = -1
+    while True:
+        if len(points) >= max_points:
+            status = f"stopped after max_points = {max_points} points at {_name(problem)} = {points[-1].lam:.6g}"
+            break
+        cur = points[-1]
+        y_cur = np.concatenate([cur.Q, [cur.lam]])
+        accepted = None
+        while ds >= settings.ds_min:
+            pred = y_cur + ds * cur.t * cur.scale
+            out = _newton(problem, pred, y_cur, cur.t, ds, cur.scale, settings)
+            if out is not None:
+                y_new, R, J, Jl, it = out
+                total_newton += it
+                scale_new = _scale_of(y_new[:N], lam_scale, q_floor)
+                border = cur.t * cur.scale / scale_new
+                try:
+                    t_new = _tangent(J, Jl, scale_new, border / np.linalg.norm(border))
+                except np.linalg.LinAlgError:
+                    t_new = None
+                if t_new is not None:
+                    t_old = cur.t * cur.scale / scale_new
+                    cosang = t_old @ t_new / np.linalg.norm(t_old)
+                    if cosang >= settings.min_cos:
+                        accepted = _Point(y_new[:N], y_new[-1], J, Jl, t_new, scale_new, it, ds)
+                        break
+            else:
+                total_newton += settings.max_newton
+            ds *= 0.5
+        if accepted is None:
+            failure = (f"Newton did not converge after step reduction at {_name(problem)} = {cur.lam:.6g} "
+                       f"(max |{system.layout.coordinates[system.layout.dof(dof)]}| = "
+                       f"{_max_abs(system.layout, cur.Q, dof):.4g}); the branch may end or turn sharply here")
+            break
+        new = accepted
+        leaving = new.lam > hi or new.lam < lo
+        if leaving:
+            bound = hi if new.lam > hi else lo
+            f = (bound - cur.lam) / (new.lam - cur.lam)
+            guess = np.concatenate([cur.Q + f * (new.Q - cur.Q), [bound]])
+            out = _newton(problem, guess, guess, None, 0.0, new.scale, settings, fixed_lam=bound)
+            if out is None:
+                status = f"complete (the last point is {_name(problem)} = {cur.lam:.6g}, not exactly the bound)"
+                break
+            y_end, R, J, Jl, it = out
+            total_newton += it
+            scale_end = _scale_of(y_end[:N], lam_scale, q_floor)
+            border = cur.t * cur.scale / scale_end
+            t_end = _tangent(J, Jl, scale_end, border / np.linalg.norm(border))
+            ds_end = cur.t @ ((y_end - y_cur) / cur.scale)
+            new = _Point(y_end[:N], bound, J, Jl, t_end, scale_end, it, ds_end)
+        finish_point(new)
+        points.append(new)
+        if ds < settings.ds_max:
+            if new.newton <= settings.target_newton - 1:
+                ds = min(ds * 1.6, settings.ds_max)
+            elif new.newton == settings.target_newton:
+                ds = min(ds * 1.2, settings.ds_max)
+        if new.newton >= settings.target_newton + 3:
+            ds *= 0.5
+        if progress:
+            pct = int(100 * (new.lam - lo) / (hi - lo))
+            if pct // 5 != last_progress:
+                last_progress = pct // 5
+                print(f"\r{_name(problem)} = {new.lam:.5g} ({len(points)} points)", end="", file=sys.stderr)
+        if checkpoint is not None and len(points) % 200 == 0:
+            _build(problem, points, [], "running", dof, total_newton).save(checkpoint)
+        if leaving:
+            break
+    if progress:
+        print(file=sys.stderr)
+    found = bif.locate_all(problem, points, dof, settings) if locate else []
+    curve = _build(problem, points, found, status if failure is None else failure, dof, total_newton)
+    if checkpoint is not None:
+        curve.save(checkpoint)
+    if failure is not None:
+        raise ConvergenceError(failure, partial=curve)
+    return curve
+
+
+def _name(problem):
+    return "w" if problem.parameter is None else problem.parameter
+
+
+def _max_abs(layout, Q, dof, samples=256):
+    from .curve import max_abs
+
+    return max_abs(layout, Q, dof, samples)
+
+
+def _build(problem, points, bifurcations, status, dof, newton):
+    system = problem.system
+    n = system.layout.n_dof
+    lam = np.array([p.lam for p in points])
+    Q = np.array([p.Q for p in points]).T
+    if problem.parameter is None:
+        omega = lam.copy()
+    else:
+        omega = np.full(lam.shape, float(problem.omega_params(lam[0])[0]))
+    mu = np.array([p.mu if p.mu is not None else np.full(2 * n, np.nan + 0j) for p in points])
+    from .stability import STABILITY_TOLERANCE
+
+    stable = np.array([bool(np.all(np.abs(m) <= 1 + STABILITY_TOLERANCE)) if p.mu is not None else False
+                       for m, p in zip(mu, points)])
+    from .curve import Peak
+
+    bifs = [b for b in bifurcations if not isinstance(b, Peak)]
+    peaks = [b for b in bifurcations if isinstance(b, Peak)]
+    return Curve(system.model, system.harmonics, system.subharmonic, omega, problem.parameter, lam, Q, stable,
+                 mu, bifs, system.layout, status, system.method, system.layout.dof(dof), int(newton), peaks)
+
+
+def _check_range(rng, what, positive=True):
+    try:
+        lo, hi = (float(v) for v in rng)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a pair (lo, hi) of numbers, got {rng!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise InputError(f"{what} ({lo:g}, {hi:g}) must be finite")
+    if hi <= lo:
+        raise InputError(f"{what} ({lo:g}, {hi:g}) is empty or inverted: the upper bound must exceed the lower")
+    if positive and lo <= 0:
+        raise InputError(f"{what} ({lo:g}, {hi:g}) must be positive (rad/s)")
+    return lo, hi
+
+
+def _check_forced(system, omegas, params=None):
+    Q0 = np.zeros(system.size)
+    for w in omegas:
+        R = np.asarray(system.residual(Q0, w, params), dtype=float)
+        if np.any(R != 0.0):
+            return
+    raise InputError(f"model {system.model.name!r} has no forcing: its periodic response is q = 0; "
+                     "add a force (or set the exciter amplitude nonzero) before computing a response curve")
+
+
+def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
+        max_points=5000, stability=True, progress=False, checkpoint=None, max_step=None, direction=1.0):
+    """Amplitude-frequency response curve by IHBM pseudo-arclength continuation in w.
+
+    Parameters
+    ----------
+    model : Model or str
+        A model or a preset name / .toml path.
+    omega : (float, float)
+        Frequency range (lo, hi), rad/s, lo > 0. The branch starts from the linear solution
+        at lo (at hi when ``direction`` < 0) and stops exactly at the bounds.
+    harmonics : int
+        H, number of harmonics (>= 1).
+    subharmonic : int
+        v, the ansatz period is v times the forcing period.
+    method : {"closed-form", "aft"}
+    dof : int or str
+        DOF whose amplitude is reported for bifurcations and used for the peaks.
+    start : ndarray (N,) or (ndarray, float), optional
+        Initial guess of Q at the starting bound, or a pair (Q, omega) to start anywhere.
+    max_points : int
+    stability : bool
+        Compute Floquet multipliers (Hill's method) and stable flags.
+    progress : bool
+        Print the progress on stderr.
+    checkpoint : str, optional
+        Path (.npz/.json) where the curve is saved as it grows and at the end.
+    max_step : float, optional
+        Largest arclength step in scaled unknowns (default 0.05).
+
+    Returns
+    -------
+    Curve
+
+    Raises
+    ------
+    InputError
+        Bad range, H < 1, or a model without forcing.
+    ConvergenceError
+        Newton failed after step reduction; ``partial`` holds the computed part.
+    """
+    lo, hi = _check_range(omega, "omega range")
+    system = harmonic_system(model, harmonics, subharmonic, method)
+    _check_forced(system, (lo, 0.5 * (lo + hi), hi))
+    start_lam = None
+    if isinstance(start, tuple) and len(start) == 2 and np.ndim(start[1]) == 0:
+        start, start_lam = start[0], float(start[1])
+        if not lo <= start_lam <= hi:
+            raise InputError(f"start frequency {start_lam:g} is outside the omega range ({lo:g}, {hi:g})")
+    return continue_branch(Problem(system), (lo, hi), start, start_lam, direction, dof, max_points,
+                           stability, progress, checkpoint, max_step)
+
+
+def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, method="closed-form", dof=0,
+                       start=None, max_points=5000, stability=True, progress=False, checkpoint=None,
+                       max_step=None, direction=1.0):
+    """Amplitude versus the model parameter ``name`` over ``values`` = (lo, hi), at fixed
+    excitation frequency ``omega`` (rad/s); see :func:`frc` for the other arguments.
+    The curve's ``values`` hold the parameter, its ``omega`` the fixed frequency."""
+    from .model import load_model
+
+    model = load_model(model)
+    if name not in model.parameter_names:
+        raise InputError(f"unknown parameter {name!r}; the parameters of {model.name} are "
+                         f"{', '.join(model.parameter_names)}")
+    lo, hi = _check_range(values, f"range of {name}", positive=False)
+    try:
+        omega = float(omega)
+    except (TypeError, ValueError):
+        raise InputError(f"omega must be a number (rad/s), got {omega!r}") from None
+    if not (math.isfinite(omega) and omega > 0):
+        raise InputError(f"omega = {omega!r} must be a positive frequency (rad/s)")
+    system = harmonic_system(model, harmonics, subharmonic, method)
+    problem = Problem(system, name, omega)
+    _check_forced(system, (omega,), problem.omega_params(lo if direction > 0 else hi)[1])
+    start_lam = None
+    if isinstance(start, tuple) and len(start) == 2 and np.ndim(start[1]) == 0:
+        start, start_lam = start[0], float(start[1])
+    return continue_branch(problem, (lo, hi), start, start_lam, direction, dof, max_points, stability,
+                           progress, checkpoint, max_step)

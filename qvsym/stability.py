@@ -1,0 +1,208 @@
+"""Stability of harmonic-balance solutions: Floquet multipliers by Hill's method, and an
+independent monodromy-matrix check by time integration of the variational equations.
+
+Hill's method. A perturbation e^(s t) p(theta) of the periodic solution q(theta),
+theta = w t / v, with p expanded on the same 2H + 1 basis functions, satisfies the
+quadratic eigenproblem::
+
+    (Lambda2 s^2 + Lambda1 s + J_Q) p = 0,
+    Lambda2 = blockdiag(M),  Lambda1 = D + 2 (w / v) blockdiag(M) nabla,
+
+where J_Q = dR/dQ is the harmonic-balance Jacobian, D the Galerkin projection of df/dq'
+(``HarmonicSystem.velocity_jacobian``) and nabla the d/dtheta matrix on the coefficients.
+Of its 2N eigenvalues s, 2n are Floquet exponents (the others are copies shifted by
+i k w / v, inaccurate because of the truncation); they are picked by the
+eigenvector-symmetry criterion (the copies have eigenvectors whose harmonic content is
+centred on k != 0), and the multipliers are exp(s T), T = 2 pi v / w.
+
+Monodromy. The state [q, q'] and its fundamental matrix are integrated over one period
+T with scipy's DOP853 from the harmonic-balance orbit (optionally refined by shooting
+into the exact periodic orbit); the eigenvalues of the fundamental matrix at T are the
+multipliers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "is_stable",
+           "STABILITY_TOLERANCE"]
+
+# |mu| above 1 + this is unstable (multipliers of a converged HB solution carry round-off).
+STABILITY_TOLERANCE = 1e-9
+
+
+def _derivative_matrix(harmonics, n):
+    """d/dtheta on the coefficient vector Q (N, N) (layout of DESIGN.md section 4)."""
+    d = np.zeros((2 * harmonics + 1, 2 * harmonics + 1))
+    for k in range(1, harmonics + 1):
+        d[2 * k - 1, 2 * k] = k   # new cos-coefficient = k * sin-coefficient
+        d[2 * k, 2 * k - 1] = -k  # new sin-coefficient = -k * cos-coefficient
+    return np.kron(d, np.eye(n))
+
+
+def hill_matrices(system, Q, omega, params=None, J_Q=None):
+    """The matrices (Lambda2, Lambda1, J_Q) of Hill's quadratic eigenproblem, each (N, N).
+
+    Parameters
+    ----------
+    system : HarmonicSystem
+    Q : ndarray, shape (N,)
+        Harmonic coefficients of a solution (units of the coordinates).
+    omega : float
+        Excitation frequency w (rad/s).
+    params : ndarray, shape (P,), optional
+        Parameter values overriding the system's.
+    J_Q : ndarray, shape (N, N), optional
+        dR/dQ at (Q, omega) if already computed.
+    """
+    layout = system.layout
+    H, n, v = layout.harmonics, layout.n_dof, layout.subharmonic
+    Q = np.asarray(Q, dtype=float)
+    if J_Q is None:
+        J_Q = system.jacobian(Q, omega, params)[0]
+    D = np.asarray(system.velocity_jacobian(Q, omega, params), dtype=float)
+    M = np.atleast_2d(np.asarray(system.mass(params), dtype=float))
+    L2 = np.kron(np.eye(2 * H + 1), M)
+    L1 = D + 2.0 * (float(omega) / v) * L2 @ _derivative_matrix(H, n)
+    return L2, L1, np.asarray(J_Q, dtype=float)
+
+
+def _centroids(vectors, harmonics, n):
+    """Harmonic centroid of each eigenvector in the complex-exponential basis, (2N,)."""
+    p = vectors.reshape(2 * harmonics + 1, n, -1)
+    weights = [np.sum(np.abs(p[0]) ** 2, axis=0)]
+    kappa = [0.0]
+    for k in range(1, harmonics + 1):
+        c, s = p[2 * k - 1], p[2 * k]
+        weights += [np.sum(np.abs(c - 1j * s) ** 2, axis=0) / 4, np.sum(np.abs(c + 1j * s) ** 2, axis=0) / 4]
+        kappa += [k, -k]
+    w = np.array(weights)
+    return np.asarray(kappa) @ w / np.maximum(w.sum(axis=0), 1e-300)
+
+
+def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
+    """Floquet exponents s (1/s) of a harmonic-balance solution by Hill's method.
+
+    Parameters
+    ----------
+    system, Q, omega, params, J_Q
+        As :func:`hill_matrices`.
+    select : {"symmetry", "imaginary"}
+        Which 2n of the 2N eigenvalues are kept: those whose eigenvectors are centred on
+        the harmonic k = 0 (default; Lazarus & Thomas 2010), or those with the smallest
+        |Im s|.
+
+    Returns
+    -------
+    ndarray, shape (2n,), complex
+    """
+    L2, L1, J = hill_matrices(system, Q, omega, params, J_Q)
+    N = J.shape[0]
+    n = system.layout.n_dof
+    L2inv = np.linalg.inv(L2)
+    A = np.zeros((2 * N, 2 * N))
+    A[:N, N:] = np.eye(N)
+    A[N:, :N] = -L2inv @ J
+    A[N:, N:] = -L2inv @ L1
+    if select == "imaginary":
+        s = np.linalg.eigvals(A)
+        order = np.argsort(np.abs(s.imag), kind="stable")
+    elif select == "symmetry":
+        s, vec = np.linalg.eig(A)
+        order = np.argsort(np.abs(_centroids(vec[:N], system.layout.harmonics, n)), kind="stable")
+    else:
+        from .errors import InputError
+
+        raise InputError(f"unknown eigenvalue selection {select!r}: use 'symmetry' or 'imaginary'")
+    chosen = s[order[:2 * n]]
+    return chosen[np.argsort(-chosen.real, kind="stable")]
+
+
+def hill_multipliers(system, Q, omega, params=None, J_Q=None, select="symmetry"):
+    """Floquet multipliers exp(s T), T = 2 pi v / w, by Hill's method; shape (2n,) complex,
+    sorted by decreasing modulus."""
+    s = hill_exponents(system, Q, omega, params, J_Q, select)
+    mu = np.exp(s * 2.0 * np.pi * system.layout.subharmonic / float(omega))
+    return mu[np.argsort(-np.abs(mu), kind="stable")]
+
+
+def is_stable(multipliers, tolerance=STABILITY_TOLERANCE):
+    """True when every multiplier lies inside the unit circle (up to ``tolerance``)."""
+    return bool(np.max(np.abs(multipliers)) <= 1.0 + tolerance)
+
+
+def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False, max_refine=8):
+    """Floquet multipliers from the monodromy matrix of the time-domain equations.
+
+    Integrates M q'' + f(q, q', t, w) = 0 and its variational equations over one period
+    T = 2 pi v / w with scipy DOP853, starting on the harmonic-balance orbit at t = 0.
+
+    Parameters
+    ----------
+    system : HarmonicSystem
+    Q : ndarray, shape (N,)
+    omega : float
+        rad/s.
+    params : ndarray, shape (P,), optional
+    rtol, atol : float
+        DOP853 tolerances (atol defaults to 1e-3 rtol times the state scale).
+    refine : bool
+        First correct the initial state by shooting (Newton on x(T) - x(0) with the
+        monodromy matrix), so that the multipliers are those of the exact periodic orbit
+        rather than of the truncated harmonic-balance one.
+
+    Returns
+    -------
+    multipliers : ndarray, shape (2n,), complex, by decreasing modulus
+    Phi : ndarray, shape (2n, 2n)
+        The monodromy matrix.
+    x0 : ndarray, shape (2n,)
+        The initial state [q(0), q'(0)] used (refined if requested).
+    """
+    from scipy.integrate import solve_ivp
+
+    layout = system.layout
+    n, v = layout.n_dof, layout.subharmonic
+    omega = float(omega)
+    p = system._p(params)
+    time = system.time
+    Minv = np.linalg.inv(np.atleast_2d(time.mass(p)))
+    T = 2.0 * np.pi * v / omega
+    q0 = layout.synthesize(Q, np.array([0.0]))[:, 0]
+    qd0 = layout.synthesize(Q, np.array([0.0]), derivative=1)[:, 0] * omega / v
+    x0 = np.concatenate([q0, qd0])
+    scale = max(np.max(np.abs(x0)), 1e-300)
+    if atol is None:
+        atol = 1e-3 * rtol * scale
+
+    def rhs(t, y):
+        q, qd = y[:n], y[n:2 * n]
+        f, K, C = time.force_and_tangents(q, qd, t, omega, p)
+        Phi = y[2 * n:].reshape(2 * n, 2 * n)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -Minv @ np.asarray(K)
+        A[n:, n:] = -Minv @ np.asarray(C)
+        return np.concatenate([qd, -Minv @ np.asarray(f), (A @ Phi).ravel()])
+
+    def flow(x):
+        y0 = np.concatenate([x, np.eye(2 * n).ravel()])
+        sol = solve_ivp(rhs, (0.0, T), y0, method="DOP853", rtol=rtol, atol=atol)
+        if not sol.success:
+            from .errors import ConvergenceError
+
+            raise ConvergenceError(f"monodromy integration failed at w = {omega:g} rad/s: {sol.message}")
+        yT = sol.y[:, -1]
+        return yT[:2 * n], yT[2 * n:].reshape(2 * n, 2 * n)
+
+    xT, Phi = flow(x0)
+    if refine:
+        for _ in range(max_refine):
+            r = xT - x0
+            if np.linalg.norm(r) <= 1e-13 * scale:
+                break
+            x0 = x0 - np.linalg.solve(Phi - np.eye(2 * n), r)
+            xT, Phi = flow(x0)
+    mu = np.linalg.eigvals(Phi)
+    return mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0
