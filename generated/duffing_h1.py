@@ -239,3 +239,4 @@ def velocity_jacobian(Q, w, p):
     _D[1, 1] = c
     _D[2, 2] = c
     return _D
+# qvsym-sha256: bb71c007501199f62d7025cc54ef387dd6d7fa011f5a806933838adce2758c18

@@ -4494,3 +4494,4 @@ def velocity_jacobian(Q, w, p):
     _D[19, 19] = c
     _D[20, 20] = c
     return _D
+# qvsym-sha256: cb10a6b2b8dd25e159214c136592402c341e966eb2204b649f2e73c6c474f597

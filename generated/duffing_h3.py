@@ -688,3 +688,4 @@ def velocity_jacobian(Q, w, p):
     _D[5, 5] = c
     _D[6, 6] = c
     return _D
+# qvsym-sha256: 8a74566b63c38cd0fe84a13230c0ed87f344286460cb986c773b73e676961d7d

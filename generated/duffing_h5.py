@@ -1428,3 +1428,4 @@ def velocity_jacobian(Q, w, p):
     _D[9, 9] = c
     _D[10, 10] = c
     return _D
+# qvsym-sha256: 1a4f6fd61c87e25a0e10bfb2775464fb3a70b13c45f386d21b2e61c0e76d63ce

@@ -2458,3 +2458,4 @@ def velocity_jacobian(Q, w, p):
     _D[13, 13] = c
     _D[14, 14] = c
     return _D
+# qvsym-sha256: 35ddb1e3f1f0bd807e30ad86d0e5bcac998c47f8aa2aad7d5dd686eb84ea1f08

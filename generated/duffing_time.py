@@ -157,3 +157,4 @@ def force_and_tangents_into(q, qd, t, w, p, f, K, C):
     f[0] = -F*_c1 + _c0*k3 + c*x_dot + k*x
     K[0, 0] = k + 3*k3*x**2
     C[0, 0] = c
+# qvsym-sha256: c3d989f7e38d29bef271dbe4509401a76de39e98d4733b7a59ff636020852f17

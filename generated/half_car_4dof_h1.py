@@ -1556,3 +1556,4 @@ def velocity_jacobian(Q, w, p):
     _D[11, 9] = _c122
     _D[11, 11] = csr
     return _D
+# qvsym-sha256: b0eb1cd47aa793b342a32ecf726a045fdfa85cce1bebc28aeb594d10833b96d4

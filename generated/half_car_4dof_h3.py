@@ -6601,3 +6601,4 @@ def velocity_jacobian(Q, w, p):
     _D[27, 25] = _c510
     _D[27, 27] = csr
     return _D
+# qvsym-sha256: 8e3a9a93a685f71428785a7ecd0265e93b21f2d8024e1622e03c33fd96d6c291

@@ -14414,3 +14414,4 @@ def velocity_jacobian(Q, w, p):
     _D[43, 41] = _c1068
     _D[43, 43] = csr
     return _D
+# qvsym-sha256: 17d1cafbb3505d5794f989078928685379f51517fa4287008a07bc7d36207232

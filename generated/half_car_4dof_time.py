@@ -561,3 +561,4 @@ def force_and_tangents_into(q, qd, t, w, p, f, K, C):
     C[3, 1] = -_c35 - _c60
     C[3, 2] = 0.0
     C[3, 3] = -_c66
+# qvsym-sha256: 291683235088e35a682d71dbc17b3a01ac5bf82525cc1c5662592a8102b0b8cf

@@ -582,3 +582,4 @@ def velocity_jacobian(Q, w, p):
     _D[5, 4] = _c92
     _D[5, 5] = _s38
     return _D
+# qvsym-sha256: 2a007653b2043100e299d86b6af5dee2723cd68937d414e4ac31b4e26fabbf88

@@ -2228,3 +2228,4 @@ def velocity_jacobian(Q, w, p):
     _D[13, 12] = _c453
     _D[13, 13] = _s121
     return _D
+# qvsym-sha256: 38cd36f20098f16add1501cac090149d44359dd4d961db4e28b22d5f86ece7a9

@@ -4769,3 +4769,4 @@ def velocity_jacobian(Q, w, p):
     _D[21, 20] = _c1025
     _D[21, 21] = _s197
     return _D
+# qvsym-sha256: b9718d67a8bda5c6fe0a56a0106a79c0c7e3507678ad6f502188e9c939427efe

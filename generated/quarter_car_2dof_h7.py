@@ -8247,3 +8247,4 @@ def velocity_jacobian(Q, w, p):
     _D[29, 28] = _c1820
     _D[29, 29] = _s273
     return _D
+# qvsym-sha256: 2b98ec79c301e1bd143a8f09e8297e14086036d85194f9cb2a919d890278adf9

@@ -267,3 +267,4 @@ def force_and_tangents_into(q, qd, t, w, p, f, K, C):
     C[0, 1] = -_c20
     C[1, 0] = -_c19
     C[1, 1] = _c20 + ct
+# qvsym-sha256: 27b1ee42bf29df2dd9a07d3b4603b8e37edd3c73c2813fe4bb79abab767473f0

@@ -274,3 +274,4 @@ def velocity_jacobian(Q, w, p):
     _D[2, 0] = -2*_c32
     _D[2, 2] = c1
     return _D
+# qvsym-sha256: a978527632dce965c4788dcfa0dcbd5853b036cdb3a9ee2f8cde9002f8c4dfb6

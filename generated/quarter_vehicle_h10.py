@@ -6767,3 +6767,4 @@ def velocity_jacobian(Q, w, p):
     _D[20, 18] = _c1889
     _D[20, 20] = c1
     return _D
+# qvsym-sha256: e96a00bf951572d7310d184496c45178d56b49877b2e69dc151522059bda7700

@@ -6684,3 +6684,4 @@ def velocity_jacobian(Q, w, p):
     _D[20, 18] = _c1870
     _D[20, 20] = c1
     return _D
+# qvsym-sha256: d24039e6c7ac031b590da7daaff87d427a7d6d8f4b61deacd5cbdbf590fbf9bf

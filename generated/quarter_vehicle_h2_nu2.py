@@ -590,3 +590,4 @@ def velocity_jacobian(Q, w, p):
     _D[4, 2] = _c107
     _D[4, 4] = c1
     return _D
+# qvsym-sha256: 8f77f52faf9eef74a12cf8d1fdda573df970b24e9b88ad486df6c9b623518070

@@ -984,3 +984,4 @@ def velocity_jacobian(Q, w, p):
     _D[6, 4] = _c213
     _D[6, 6] = c1
     return _D
+# qvsym-sha256: 48b0481bb5abb463f21fdda098a81526c7d6a7f51781d9c2113e8225672c861c

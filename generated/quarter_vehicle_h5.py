@@ -2121,3 +2121,4 @@ def velocity_jacobian(Q, w, p):
     _D[10, 8] = _c532
     _D[10, 10] = c1
     return _D
+# qvsym-sha256: 029863fa7e795281f0d5fa8a436d76e9247409e456b91a6ff6915b4f1f8395f1

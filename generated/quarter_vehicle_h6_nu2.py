@@ -2787,3 +2787,4 @@ def velocity_jacobian(Q, w, p):
     _D[12, 10] = _c721
     _D[12, 12] = c1
     return _D
+# qvsym-sha256: 3219b11301f9ae49c4e9465ed0636b230d31f385024693d1a29f87e6e099caf2

@@ -3670,3 +3670,4 @@ def velocity_jacobian(Q, w, p):
     _D[14, 12] = _c975
     _D[14, 14] = c1
     return _D
+# qvsym-sha256: 158925c0b20d54f603a9ebe8a044e259428ee949ffee7fe289c2a7f36604b5f2

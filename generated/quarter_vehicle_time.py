@@ -175,3 +175,4 @@ def force_and_tangents_into(q, qd, t, w, p, f, K, C):
     f[0] = _c0*c2 + _c1*k2 + _c2*k3 - _c4*me + c1*x_dot + k1*x
     K[0, 0] = 3*_c1*k3 + k1 + 2*k2*x
     C[0, 0] = c1 + 2*c2*x_dot
+# qvsym-sha256: 3994d996d3026f5e9dd5960522db44c0160a23d0a0175d1da7f2c1cbf66a71c8

@@ -24,7 +24,7 @@ from sympy.printing.numpy import NumPyPrinter
 from .atomic import write_text_atomic
 from .eom import EquationsOfMotion, derive_equations
 from .model import Model
-from .modules import GENERATOR_VERSION, module_name
+from .modules import GENERATOR_VERSION, module_name, seal
 from .projection import degrees as _degrees, project
 
 __all__ = ["harmonic_module_source", "time_module_source", "generate", "write_atomic"]
@@ -252,7 +252,7 @@ p, shape (P,) or (P, *B), in the order PARAMETERS. Results carry the trailing ba
              "", "import functools  # noqa: F401  (used by Max/Min terms)", "import numpy", "",
              _HARMONIC_INPUTS.strip("\n"), "", ""]
     parts.append("\n\n".join(funcs))
-    return "\n".join(parts).rstrip("\n") + "\n"
+    return seal("\n".join(parts).rstrip("\n") + "\n")
 
 
 def time_module_source(model: Model, eom: EquationsOfMotion | None = None) -> str:
@@ -336,7 +336,7 @@ force_dw is df/dw at fixed phase w t (the derivative harmonic balance needs).
              "", "import functools  # noqa: F401  (used by Max/Min terms)", "import numpy", "",
              _TIME_INPUTS.strip("\n"), "", ""]
     parts.append("\n\n".join(funcs))
-    return "\n".join(parts).rstrip("\n") + "\n"
+    return seal("\n".join(parts).rstrip("\n") + "\n")
 
 
 def _kernel_function(model, em, fr, Kr, Cr):

@@ -15,6 +15,7 @@ generate the same model at once cannot corrupt the cache.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.metadata
 import importlib.util
 import logging
@@ -23,7 +24,7 @@ from pathlib import Path
 
 from .errors import GenerationError
 
-__all__ = ["GENERATOR_VERSION", "module_name", "load_module", "cache_dir", "committed_dirs",
+__all__ = ["GENERATOR_VERSION", "seal", "module_name", "load_module", "cache_dir", "committed_dirs",
            "source_generated_dir", "module_is_fresh"]
 
 GENERATOR_VERSION = 1
@@ -72,12 +73,28 @@ def _sympy_version():
         return None
 
 
+_SEAL = "# qvsym-sha256: "
+
+
+def seal(text: str) -> str:
+    """Append the integrity line: the SHA-256 of everything before it."""
+    return text + _SEAL + hashlib.sha256(text.encode("utf-8")).hexdigest() + "\n"
+
+
+def _check_seal(path: Path):
+    data = path.read_bytes()
+    head, sep, tail = data.rpartition(_SEAL.encode())
+    if not sep or tail.strip() != hashlib.sha256(head).hexdigest().encode():
+        raise GenerationError(f"{path.name} fails its integrity check (truncated or edited)")
+
+
 def _load_file(path: Path):
     path = Path(path)
     st = path.stat()
     key = (str(path), st.st_mtime_ns, st.st_size)
     mod = _LOADED.get(key)
     if mod is None:
+        _check_seal(path)
         spec = importlib.util.spec_from_file_location(f"qvsym.generated.{path.stem}", path)
         mod = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)
