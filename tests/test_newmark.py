@@ -1,0 +1,156 @@
+"""Newmark-beta integration (qvsym.newmark) against exact solutions, REFERENCES.md and DOP853."""
+
+import numpy as np
+import pytest
+
+import qvsym
+from qvsym.errors import InputError
+from qvsym.newmark import integrate, simulate
+
+BACKENDS = ["numpy", "numba"]
+
+
+def linear_exact(t, m, c, k, F, w, x0, v0):
+    """Exact x(t) of m x'' + c x' + k x = F cos(w t), underdamped, with its transient."""
+    D = (k - m * w**2) ** 2 + (c * w) ** 2
+    A, Bs = F * (k - m * w**2) / D, F * c * w / D
+    wn = np.sqrt(k / m)
+    zeta = c / (2 * np.sqrt(k * m))
+    wd = wn * np.sqrt(1 - zeta**2)
+    C1 = x0 - A
+    C2 = (v0 - Bs * w + zeta * wn * C1) / wd
+    return np.exp(-zeta * wn * t) * (C1 * np.cos(wd * t) + C2 * np.sin(wd * t)) + A * np.cos(w * t) + Bs * np.sin(w * t)
+
+
+@pytest.fixture(scope="module")
+def linear():
+    return qvsym.load_model("duffing").with_params(m=2.0, c=0.3, k=3.0, k3=0.0, F=0.7)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_linear_oscillator_matches_exact_solution_with_transient(linear, backend):
+    m, c, k, F = 2.0, 0.3, 3.0, 0.7
+    omega = np.array([0.6, 1.1, 2.5])
+    x0, v0 = np.array([0.4, -0.2, 0.0]), np.array([0.0, 0.5, 1.0])
+    errors = []
+    for S in (256, 512):
+        sim = simulate(linear, omega, periods=10, steps_per_period=S, x0=x0, v0=v0, transient=0, backend=backend)
+        exact = linear_exact(sim.t, m, c, k, F, omega[None, :], x0[None, :], v0[None, :])
+        errors.append(np.max(np.abs(sim.q[0] - exact), axis=0) / np.max(np.abs(exact), axis=0))
+    # second order: the gap over the whole run (transient included) shrinks 4x per halving of dt
+    assert np.all(errors[0] < 1e-3)
+    np.testing.assert_allclose(errors[0] / errors[1], 4.0, rtol=0.03)
+
+
+@pytest.mark.parametrize("beta,ratios", [(0.25, [1.000329, 1.008171, 1.032075, 1.120033]),
+                                         (1 / 6, [1.000164, 1.004084, 1.016002, 1.059145])])
+def test_period_elongation_matches_references(beta, ratios):
+    # undamped unit oscillator; omega = w_n only sets dt = T / S (F = 0)
+    model = qvsym.load_model("duffing").with_params(m=1.0, c=0.0, k=1.0, k3=0.0, F=0.0)
+    for S, want in zip((100, 20, 10, 5), ratios):
+        sim = simulate(model, 1.0, periods=3, steps_per_period=S, x0=1.0, beta=beta, transient=0)
+        x = sim.q[0, :, 0]
+        # the discrete solution obeys x_{j+1} + x_{j-1} = 2 cos(W_b) x_j exactly
+        j = np.argmax(np.abs(x[1:-1])) + 1
+        Wb = np.arccos((x[j + 1] + x[j - 1]) / (2 * x[j]))
+        ratio = (2 * np.pi / S) / Wb
+        assert abs(ratio - want) < 1e-5, (S, ratio, want)
+        # and the closed form of REFERENCES.md: cos(Wb) = 1 - W^2 / (2 (1 + beta W^2))
+        W = 2 * np.pi / S
+        assert abs(ratio - W / np.arccos(1 - W**2 / (2 * (1 + beta * W**2)))) < 1e-9
+        # no amplitude decay at gamma = 1/2
+        assert abs(np.max(np.abs(x[-S:])) - 1.0) < 1.1 * (1 - np.cos(np.pi / S)) + 1e-12
+
+
+def test_gamma_above_half_damps_numerically():
+    model = qvsym.load_model("duffing").with_params(c=0.0, k3=0.0, F=0.0)
+    sim = simulate(model, 1.0, periods=20, steps_per_period=20, x0=1.0, gamma=0.6, beta=0.3025, transient=0)
+    peaks = np.max(np.abs(sim.q[0].reshape(-1)[:-1].reshape(20, 20)), axis=1)
+    assert peaks[-1] < 0.5 * peaks[0]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_steady_state_harmonics_of_linear_oscillator(linear, backend):
+    m, c, k, F = 2.0, 0.3, 3.0, 0.7
+    omega = np.array([0.6, 1.1, 2.5])
+    D = (k - m * omega**2) ** 2 + (c * omega) ** 2
+    A, Bs = F * (k - m * omega**2) / D, F * c * omega / D
+    # start on the exact steady state: only the O(dt^2) mismatch is left as a transient
+    sim = simulate(linear, omega, x0=A, v0=Bs * omega, periods=30, steps_per_period=512, transient=10,
+                   backend=backend, store=False)
+    X = F / np.sqrt(D)
+    np.testing.assert_allclose(sim.harmonics[0, 1], X, rtol=1e-4)
+    assert np.all(sim.harmonics[0, 2:] < 1e-7 * X)  # leakage of the decaying O(dt^2) transient
+    assert np.all(sim.harmonics[0, 0] < 1e-7 * X)
+    np.testing.assert_allclose(sim.max_abs[0], X, rtol=1e-4)
+    # the Fourier coefficients are in the IHBM layout: Qc1 = A, Qs1 = B of the particular solution
+    np.testing.assert_allclose(sim.coefficients[0, 1], A, rtol=1e-3, atol=1e-5 * X.max())
+    np.testing.assert_allclose(sim.coefficients[0, 2], Bs, rtol=1e-3, atol=1e-5 * X.max())
+    assert sim.t.shape == (0, 3) and sim.poincare.shape == (2, 21, 3)
+
+
+def test_engines_agree_and_fallback(monkeypatch):
+    model = qvsym.load_model("quarter-car-2dof")
+    runs = [simulate(model, [5.0, 12.0, 40.0], periods=6, steps_per_period=64, transient=3, backend=b)
+            for b in BACKENDS]
+    assert [r.backend for r in runs] == BACKENDS
+    np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-12 * np.max(np.abs(runs[0].q)))
+    np.testing.assert_allclose(runs[0].poincare, runs[1].poincare, rtol=1e-10, atol=1e-14)
+    monkeypatch.setenv("QVSYM_NO_NUMBA", "1")
+    auto = simulate(model, [5.0, 12.0, 40.0], periods=6, steps_per_period=64, transient=3)
+    assert auto.backend == "numpy"
+    np.testing.assert_array_equal(auto.q, runs[0].q)
+    with pytest.raises(InputError, match="numba backend is unavailable"):
+        simulate(model, 5.0, periods=2, steps_per_period=16, backend="numba")
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_divergence_is_reported_per_trajectory(backend):
+    # softening Duffing: x0 = 2 lies beyond the potential barrier at x = 1 and escapes
+    model = qvsym.load_model("duffing").with_params(k3=-1.0, F=0.0, c=0.0)
+    x0 = np.array([0.5, 2.0, 0.9])
+    sim = simulate(model, 1.0, x0=x0, periods=20, steps_per_period=64, backend=backend, bound=100.0)
+    assert sim.diverged.tolist() == [False, True, False]
+    assert 0 < sim.diverged_time[1] < 2 * np.pi and np.isnan(sim.diverged_time[[0, 2]]).all()
+    assert len(sim.messages) == 1 and "trajectory 1" in sim.messages[0]
+    assert np.isnan(sim.final_q[0, 1]) and np.isnan(sim.max_abs[0, 1])
+    # the survivors are unaffected by their neighbour's failure
+    alone = simulate(model, 1.0, x0=x0[[0, 2]], periods=20, steps_per_period=64, backend=backend)
+    np.testing.assert_array_equal(sim.q[:, :, [0, 2]], alone.q)
+    # the undamped bounded orbits keep their amplitude
+    np.testing.assert_allclose(sim.max_abs[0, [0, 2]], x0[[0, 2]], rtol=1e-5)
+
+
+def test_poincare_samples_fall_on_periods(linear):
+    sim = simulate(linear, [0.9, 1.7], periods=12, steps_per_period=32, transient=4, x0=0.1)
+    S = 32
+    np.testing.assert_array_equal(sim.poincare[0], sim.q[0, 4 * S::S])
+    np.testing.assert_array_equal(sim.poincare[1], sim.qd[0, 4 * S::S])
+    np.testing.assert_allclose(sim.t[4 * S::S], np.arange(4, 13)[:, None] * 2 * np.pi / sim.omega, rtol=1e-14)
+    dec = simulate(linear, [0.9, 1.7], periods=12, steps_per_period=32, transient=4, x0=0.1, decimate=8)
+    np.testing.assert_array_equal(dec.q, sim.q[:, ::8])
+
+
+def test_batch_of_parameters_and_initial_states():
+    model = qvsym.load_model("quarter-vehicle")
+    c1 = np.array([150.0, 250.0, 600.0])
+    sim = integrate(model, 7.0, x0=0.01, params={"c1": c1}, periods=30, steps_per_period=64)
+    assert sim.params[1].tolist() == c1.tolist() and sim.omega.shape == (3,)
+    one = integrate(model.with_params(c1=600.0), 7.0, x0=0.01, periods=30, steps_per_period=64)
+    np.testing.assert_allclose(sim.final_q[:, 2], one.final_q[:, 0], rtol=1e-13)
+    assert sim.poincare.shape == (2, 31, 3) and sim.q.shape == (1, 0, 3)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"omega": -1.0}, "omega must be positive"),
+    ({"omega": 1.0, "steps_per_period": 1}, "steps_per_period"),
+    ({"omega": 1.0, "periods": 10, "transient": 10}, "transient"),
+    ({"omega": 1.0, "beta": 0.0}, "beta"),
+    ({"omega": [1.0, 2.0], "x0": [0.1, 0.2, 0.3]}, "incompatible batch"),
+    ({"omega": 1.0, "params": {"zz": 1.0}}, "unknown parameter"),
+    ({"omega": 1.0, "backend": "fortran"}, "unknown backend"),
+])
+def test_bad_input_is_refused(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        simulate("duffing", periods=kwargs.pop("periods", 4), steps_per_period=kwargs.pop("steps_per_period", 16),
+                 **kwargs)
