@@ -32,7 +32,8 @@ from .curve import Curve
 from .errors import ConvergenceError, InputError
 from .harmonic import harmonic_system
 
-__all__ = ["frc", "continue_parameter", "continue_branch", "NEIMARK_SACKER_EXAMPLE", "Problem"]
+__all__ = ["frc", "continue_parameter", "continue_branch", "solve_at", "point_at", "NEIMARK_SACKER_EXAMPLE",
+           "Problem"]
 
 # A parameter set of quarter-car-2dof with a Neimark-Sacker bifurcation of the period-1
 # branch (found with this module; see tests/test_bifurcations.py). Filled in below.
@@ -404,6 +405,52 @@ def _check_forced(system, omegas, params=None):
             return
     raise InputError(f"model {system.model.name!r} has no forcing: its periodic response is q = 0; "
                      "add a force (or set the exciter amplitude nonzero) before computing a response curve")
+
+
+def solve_at(system, Q, omega, params=None, tol=1e-12, max_iterations=50):
+    """Newton at fixed ``omega`` (rad/s) from the guess ``Q`` (N,); returns the converged Q.
+
+    Raises ConvergenceError when Newton does not converge."""
+    problem = Problem(system) if params is None else _FixedParams(system, np.asarray(params, dtype=float))
+    Q = np.asarray(Q, dtype=float)
+    y0 = np.concatenate([Q, [float(omega)]])
+    out = _newton(problem, y0, y0, None, 0.0, _scale_of(Q, 1.0, 1e-300),
+                  _Settings(tol=tol, max_newton=max_iterations), fixed_lam=float(omega))
+    if out is None:
+        raise ConvergenceError(f"Newton did not converge at w = {float(omega):g} rad/s from the given guess")
+    return out[0][:-1]
+
+
+@dataclass(frozen=True, eq=False)
+class _FixedParams(Problem):
+    params: np.ndarray = None
+
+    def omega_params(self, lam):
+        return float(lam), self.params
+
+    def evaluate(self, Q, lam):
+        R, J, Jw = self.system.residual_jacobian(Q, float(lam), self.params)
+        return np.asarray(R, dtype=float), np.asarray(J, dtype=float), np.asarray(Jw, dtype=float)
+
+
+def point_at(curve, omega, stable=None, which=0):
+    """The exact solution of a frequency-response ``curve`` at ``omega`` (rad/s): the
+    ``which``-th crossing of omega along the curve (among stable or unstable points only
+    when ``stable`` is given), corrected by Newton. Returns Q (N,)."""
+    w = np.asarray(curve.omega)
+    hits = []
+    for i in range(len(w) - 1):
+        if (w[i] - omega) * (w[i + 1] - omega) <= 0 and w[i] != w[i + 1]:
+            if stable is None or (curve.stable[i] == stable and curve.stable[i + 1] == stable):
+                hits.append(i)
+    if len(hits) <= which:
+        raise InputError(f"the curve does not cross w = {omega:g} rad/s {which + 1} time(s) "
+                         f"{'' if stable is None else ('on a stable part' if stable else 'on an unstable part')}")
+    i = hits[which]
+    f = (omega - w[i]) / (w[i + 1] - w[i])
+    guess = curve.Q[:, i] + f * (curve.Q[:, i + 1] - curve.Q[:, i])
+    system = harmonic_system(curve.model, curve.harmonics, curve.subharmonic, curve.method)
+    return solve_at(system, guess, omega)
 
 
 def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
