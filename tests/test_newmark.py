@@ -154,3 +154,44 @@ def test_bad_input_is_refused(kwargs, match):
     with pytest.raises(InputError, match=match):
         simulate("duffing", periods=kwargs.pop("periods", 4), steps_per_period=kwargs.pop("steps_per_period", 16),
                  **kwargs)
+
+
+def test_undamped_duffing_conserves_energy_over_1000_periods():
+    # m x'' + k x + k3 x^3 = 0 from x0 = 1: E = v^2/2 + x^2/2 + x^4/4 is conserved by the flow.
+    # Average acceleration keeps the energy error bounded (it oscillates at O(dt^2), no drift):
+    # at S = 128 steps per period the bound is 1e-3 relative over 1000 periods (measured
+    # 6.69e-4), and the worst error of the last 100 periods equals that of the first 100.
+    model = qvsym.load_model("duffing").with_params(m=1.0, c=0.0, k=1.0, k3=1.0, F=0.0)
+    sim = simulate(model, 1.0, periods=1000, steps_per_period=128, x0=1.0, transient=0)
+    x, v = sim.q[0, :, 0], sim.qd[0, :, 0]
+    err = np.abs((v**2 / 2 + x**2 / 2 + x**4 / 4) / 0.75 - 1)
+    assert err.max() < 1e-3
+    first, last = err[: 100 * 128].max(), err[-100 * 128:].max()
+    assert abs(last - first) < 1e-6 * first
+
+
+def test_nonlinear_run_converges_to_dop853_at_second_order():
+    from scipy.integrate import solve_ivp
+
+    model = qvsym.load_model("quarter-vehicle")
+    p = model.params
+    w, periods = 7.5, 4
+    T = 2 * np.pi / w
+
+    def rhs(t, y):
+        x, v = y
+        f = (p["c1"] * v + p["c2"] * v**2 + p["k1"] * x + p["k2"] * x**2 + p["k3"] * x**3
+             - p["me"] * w**2 * np.cos(w * t))
+        return [v, -f / p["m"]]
+
+    # x0 = 5 cm: the cubic spring force equals the linear one, a strongly nonlinear run
+    ref = solve_ivp(rhs, (0, periods * T), [0.05, 0.0], method="DOP853", rtol=1e-12, atol=1e-15,
+                    dense_output=True)
+    errors = []
+    for S in (128, 256, 512):
+        sim = simulate(model, w, periods=periods, steps_per_period=S, x0=0.05, transient=0)
+        exact = ref.sol(sim.t[:, 0])
+        errors.append(np.max(np.abs(sim.q[0, :, 0] - exact[0])) / np.max(np.abs(exact[0])))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    np.testing.assert_allclose(ratios, 4.0, rtol=0.01)
+    assert errors[-1] < 1e-4
