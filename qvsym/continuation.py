@@ -35,9 +35,20 @@ from .harmonic import harmonic_system
 __all__ = ["frc", "continue_parameter", "continue_branch", "solve_at", "point_at", "NEIMARK_SACKER_EXAMPLE",
            "Problem"]
 
-# A parameter set of quarter-car-2dof with a Neimark-Sacker bifurcation of the period-1
-# branch (found with this module; see tests/test_bifurcations.py). Filled in below.
-NEIMARK_SACKER_EXAMPLE = None
+# A parameter set of quarter-car-2dof with Neimark-Sacker bifurcations of the period-1
+# branch near the wheel-hop resonance (softer shock absorber, cs 600 -> 200 N s/m, and a
+# smaller exciter, me 5.5 -> 2 kg m). Between the two NS points (rad/s) the period-1
+# orbit is unstable through a complex pair (|mu| > 1, arg mu = +-0.18 pi at the points):
+# the quasi-periodic window. Checked by tests/test_bifurcations.py (Hill and monodromy,
+# H = 3, 5, 7 agree to 1e-6 rad/s).
+NEIMARK_SACKER_EXAMPLE = {
+    "model": "quarter-car-2dof",
+    "params": {"cs": 200.0, "me": 2.0},
+    "omega": (60.0, 90.0),
+    "harmonics": 5,
+    "neimark_sacker": (75.468651, 77.765143),
+    "quasi_periodic_omega": 76.5,
+}
 
 
 @dataclass(frozen=True, eq=False)
