@@ -189,6 +189,8 @@ class Curve:
             "multipliers": [[[float(m.real), float(m.imag)] for m in row] for row in mult],
             "bifurcations": [dict(b.as_dict(), amplitude=float(_max_abs_point(self.layout, b.Q, dof)))
                              for b in self.bifurcations],
+            "peaks": [{"harmonic": int(p.harmonic), "omega": float(p.omega), "value": float(p.value),
+                       "amplitude": float(p.amplitude), "max_abs": float(p.max_abs)} for p in self.peaks],
             "status": self.status,
             "method": self.method,
             "newton_iterations": int(self.newton_iterations),

@@ -183,3 +183,44 @@ def test_failure_keeps_the_partial_curve(tmp_path, monkeypatch):
     assert partial is not None and 20 <= len(partial) <= 30
     assert "did not converge" in str(info.value) and f"{partial.omega[-1]:.6g}" in str(info.value)
     assert qvsym.Curve.load(tmp_path / "p.npz").status == str(info.value)
+
+
+def test_cli_frc_writes_design_fields(tmp_path, capsys):
+    import json
+
+    from qvsym.cli import main
+
+    out, png = tmp_path / "f.json", tmp_path / "f.png"
+    assert main(["frc", "duffing", "--harmonics", "7", "--omega", "0.01:2.5", "--json", str(out),
+                 "--plot", str(png), "--quiet"]) == 0
+    data = json.loads(out.read_text())
+    folds = sorted(b["omega"] for b in data["bifurcations"] if b["type"] == "fold")
+    assert folds == pytest.approx([1.616438, 1.862976], abs=1e-5)
+    assert np.shape(data["harmonics"]) == (len(data["omega"]), 8)
+    assert len(data["max_abs"]) == len(data["stable"]) == len(data["multipliers"]) == len(data["omega"])
+    assert data["status"] == "complete" and png.stat().st_size > 1000
+    for argv in (["--omega", "2:1"], ["--omega", "0:1"], ["--omega", "1:1"], ["--omega", "1:2", "-H", "0"],
+                 ["--omega", "1:2", "--set", "F=0"]):
+        assert main(["frc", "duffing"] + argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "no forcing" in err
+
+
+def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
+    import json
+
+    import qvsym.continuation as cont
+    from qvsym.cli import main
+
+    real, calls = cont._newton, []
+
+    def failing(*args, **kw):
+        calls.append(1)
+        return real(*args, **kw) if len(calls) <= 30 else None
+
+    monkeypatch.setattr(cont, "_newton", failing)
+    out = tmp_path / "p.json"
+    assert main(["frc", "duffing", "-H", "3", "--omega", "0.5:2.5", "--json", str(out), "--quiet"]) == 1
+    data = json.loads(out.read_text())
+    assert "did not converge" in data["status"] and len(data["omega"]) >= 20
+    assert "partial results saved" in capsys.readouterr().err

@@ -1,0 +1,85 @@
+"""qvsym frc: amplitude-frequency curve by IHBM continuation, with stability and bifurcations."""
+
+from __future__ import annotations
+
+import sys
+
+from ..errors import ConvergenceError, InputError
+from .common import add_model, add_outputs, check_output, model_from_args, parse_range, progress_enabled, write_json
+
+HELP = "amplitude-frequency response curve (IHBM arclength continuation, stability, bifurcations)"
+DESCRIPTION = (HELP + ". Writes omega, harmonics (points x (H+1) amplitudes of --dof), max_abs, stable, "
+               "multipliers ([re, im] pairs) and bifurcations ({type, omega, amplitude}) to --json. "
+               "Exit 1 with the computed part saved when Newton fails after step reduction.")
+
+
+def add_arguments(p):
+    add_model(p)
+    p.add_argument("--harmonics", "-H", type=int, default=5, metavar="H", help="number of harmonics (default 5)")
+    p.add_argument("--omega", required=True, metavar="LO:HI", help="frequency range in rad/s, e.g. 0.2:30")
+    p.add_argument("--dof", default="0", metavar="I", help="DOF (index or coordinate name) for amplitudes (default 0)")
+    p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
+    p.add_argument("--method", choices=["closed-form", "aft"], default="closed-form",
+                   help="closed-form generated residuals (default) or AFT")
+    p.add_argument("--max-points", type=int, default=5000, metavar="N", help="stop after N points (default 5000)")
+    p.add_argument("--no-stability", action="store_true", help="skip the Floquet multipliers")
+    add_outputs(p)
+
+
+def _dof(text):
+    text = str(text)
+    return int(text) if text.lstrip("-").isdigit() else text
+
+
+def run(args):
+    from ..continuation import frc
+
+    lo, hi = parse_range(args.omega, "--omega", positive=True)
+    if args.harmonics < 1:
+        raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
+    if args.subharmonic < 1:
+        raise InputError(f"--subharmonic {args.subharmonic}: v must be at least 1")
+    if args.max_points < 2:
+        raise InputError(f"--max-points {args.max_points}: need at least 2 points")
+    check_output(args.json, args.force)
+    check_output(args.plot, args.force)
+    model = model_from_args(args)
+    dof = _dof(args.dof)
+    try:
+        curve = frc(model, omega=(lo, hi), harmonics=args.harmonics, subharmonic=args.subharmonic,
+                    method=args.method, dof=dof, max_points=args.max_points,
+                    stability=not args.no_stability, progress=progress_enabled(args))
+    except ConvergenceError as exc:
+        if exc.partial is not None:
+            if args.json:
+                write_json(args.json, exc.partial.to_json())
+                exc.saved = args.json
+            if args.plot and len(exc.partial) > 1:
+                _plot(exc.partial, args.plot)
+        raise
+    if args.json:
+        write_json(args.json, curve.to_json())
+    if args.plot:
+        _plot(curve, args.plot)
+    if not args.quiet:
+        _summary(curve)
+    return 0
+
+
+def _plot(curve, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    ax = curve.plot()
+    ax.figure.savefig(path, dpi=120, bbox_inches="tight")
+
+
+def _summary(curve):
+    out = sys.stdout
+    name = curve.layout.coordinates[curve.dof]
+    print(f"{curve.model.name}: H = {curve.harmonics}, v = {curve.subharmonic}, {len(curve)} points, "
+          f"{curve.newton_iterations} Newton iterations, {int(curve.stable.sum())} stable; {curve.status}", file=out)
+    for b in curve.bifurcations:
+        print(f"  {b.kind:16s} w = {b.omega:.6f} rad/s  max|{name}| = {b.amplitude:.6g}", file=out)
+    for p in curve.peaks:
+        print(f"  peak of a{p.harmonic:<11d} w = {p.omega:.6f} rad/s  a{p.harmonic} = {p.amplitude:.6g}", file=out)
