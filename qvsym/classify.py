@@ -1,0 +1,297 @@
+"""Classification of a steady motion: period-N, quasi-periodic, chaotic or unbounded.
+
+One trajectory from (x0, v0) is integrated (RK4 with the variational equations, see
+:mod:`qvsym.lyapunov`) in three stages:
+
+1. a transient of ``transient`` forcing periods, discarded;
+2. a convergence check: two consecutive blocks of Poincare points are compared; while the
+   motion is still approaching a periodic orbit (no period found yet, but the return distance
+   keeps shrinking, as it does near a bifurcation), the transient grows by the two blocks,
+   up to ``max_transient`` periods;
+3. a measuring window of ``periods`` periods with the tangent flow (Lyapunov spectrum) and
+   dense samples (spectrum), run as a small ensemble of slightly perturbed copies.
+
+Decision, with thresholds relative to the forcing period T (lambda T is the growth per period):
+
+- "unbounded": the state left the bound;
+- "period-N": the Poincare points return after N <= ``max_period`` periods within ``rtol``
+  of the attractor size;
+- "chaotic": no period, largest exponent lambda_1 T > ``lambda_tol`` (and beyond 3 standard
+  errors) and 0-1 test K > 0.5;
+- "quasi-periodic": no period, |lambda_1 T| within the tolerance, K < 0.5 (the Poincare
+  points on one closed curve is reported as evidence and required unless lambda_1 ~ 0 and
+  K ~ 0 both hold).
+
+The evidence (exponents, K, period test, curve test, spectrum peaks, notes) is kept in
+``Classification.evidence``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+from .lyapunov import _spectrum_from_logs, initial_state, integrate_variational
+from .poincare import closed_curve_test, detect_period
+from .spectrum import amplitude_spectrum, spectrum_peaks
+from .zero_one import zero_one_test
+
+__all__ = ["Classification", "classify", "MOTIONS"]
+
+MOTIONS = ("period-N", "quasi-periodic", "chaotic", "unbounded")
+
+
+@dataclass(frozen=True)
+class Classification:
+    """Result of :func:`classify`.
+
+    Attributes
+    ----------
+    motion : str
+        "period-N" (N the period in forcing periods), "quasi-periodic", "chaotic" or "unbounded".
+    period : int or None
+        N for periodic motion.
+    lyapunov : ndarray (2n,)
+        Lyapunov exponents, 1/s, descending (empty if unbounded).
+    zero_one_K : float
+        0-1 test statistic (nan if unbounded).
+    evidence : dict
+        lyapunov_error (1/s), lyapunov_per_period (lambda T), lyapunov_sum and its Liouville
+        value, period_test (distances per tested period), curve_test, spectrum_peaks,
+        transient (periods actually discarded), notes.
+    poincare : ndarray (2n, K)
+        Poincare samples [q, q'] of the measuring window (first ensemble member).
+    omega : float
+        Exciter frequency, rad/s.
+    """
+
+    motion: str
+    period: int | None
+    lyapunov: np.ndarray
+    zero_one_K: float
+    evidence: dict
+    poincare: np.ndarray
+    omega: float
+    model: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self):
+        """The DESIGN.md fields (motion, period, lyapunov, zero_one_K) plus the evidence."""
+        return {
+            "model": self.model,
+            "omega": self.omega,
+            "motion": self.motion,
+            "period": self.period,
+            "lyapunov": [float(v) for v in self.lyapunov],
+            "zero_one_K": None if not np.isfinite(self.zero_one_K) else float(self.zero_one_K),
+            "evidence": _jsonable(self.evidence),
+            "poincare": np.asarray(self.poincare).T.tolist(),
+        }
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def _unbounded(model, omega, transient, notes, poincare=None, n=1):
+    return Classification(motion="unbounded", period=None, lyapunov=np.array([]), zero_one_K=float("nan"),
+                          evidence={"transient": transient, "notes": notes},
+                          poincare=np.zeros((2 * n, 0)) if poincare is None else poincare,
+                          omega=float(omega), model=model.name)
+
+
+def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods=500,
+             steps_per_period=128, max_period=16, rtol=1e-5, max_transient=None, ensemble=4,
+             lambda_tol=0.01, bound=None, backend="auto", seed=0):
+    """Classify the steady motion of ``model`` at exciter frequency ``omega`` from (x0, v0).
+
+    Parameters
+    ----------
+    model : Model or preset name
+    omega : float
+        Exciter frequency, rad/s.
+    x0, v0 : None, float or array (n,)
+        Initial displacements (SI) and velocities; default rest.
+    params : dict, optional
+        Parameter overrides (name -> value).
+    transient : int
+        Forcing periods discarded before the convergence check (grows automatically).
+    periods : int
+        Forcing periods of the measuring window (Poincare samples per member; >= 100).
+    steps_per_period : int
+        RK4 steps per forcing period (a multiple of 32).
+    max_period : int
+        Largest period N recognised as "period-N".
+    rtol : float
+        Poincare return tolerance relative to the attractor size.
+    max_transient : int, optional
+        Largest transient the convergence check may grow to (default 20 x ``transient``,
+        at least 2000 periods).
+    ensemble : int
+        Members of the measuring ensemble (the first unperturbed).
+    lambda_tol : float
+        Tolerance on lambda_1 T (growth per forcing period) for "about zero".
+    bound : float, optional
+        Divergence bound on |q|, |q'| (default 1e6 SI).
+    backend : "auto" | "numba" | "numpy"
+
+    Returns
+    -------
+    Classification
+    """
+    from .model import load_model
+
+    model = load_model(model)
+    if params:
+        model = model.with_params(**params)
+    omega = float(omega)
+    if not math.isfinite(omega) or omega <= 0:
+        raise InputError(f"omega={omega!r}: give a positive exciter frequency in rad/s")
+    spp = int(steps_per_period)
+    if spp < 32 or spp % 32:
+        raise InputError(f"steps_per_period={spp}: use a multiple of 32 (at least 32)")
+    periods = int(periods)
+    if periods < 100:
+        raise InputError(f"periods={periods}: the 0-1 test and the Lyapunov estimate need at least 100")
+    max_period = int(max_period)
+    if max_period < 1:
+        raise InputError("max_period must be at least 1")
+    transient = max(0, int(transient))
+    max_transient = max(20 * transient, 2000) if max_transient is None else int(max_transient)
+    n = len(model.coordinates)
+    T = 2 * math.pi / omega
+    notes = []
+    kw = dict(steps_per_period=spp, bound=bound, backend=backend)
+
+    y = initial_state(model, x0, v0)
+    t = 0.0
+    done = 0
+    if transient:
+        pre = integrate_variational(model, omega, y, t, transient, tangent=False, **kw)
+        if pre.diverged[0]:
+            return _unbounded(model, omega, transient, [f"left the bound in period {pre.diverged_period[0]}"], n=n)
+        y, t, done = pre.final[:, 0], pre.t_end, transient
+
+    # convergence check: two consecutive blocks of Poincare points
+    block = max(4 * max_period, 64)
+    previous = None
+    while True:
+        chk = integrate_variational(model, omega, y, t, 2 * block, tangent=False, **kw)
+        if chk.diverged[0]:
+            return _unbounded(model, omega, done, [f"left the bound in period {done + chk.diverged_period[0]}"], n=n)
+        P = chk.poincare[:, :, 0]
+        a = detect_period(P[:, :block], max_period, rtol)
+        b = detect_period(P[:, block:], max_period, rtol)
+        y, t, done = chk.final[:, 0], chk.t_end, done + 2 * block
+        if a.period is not None and a.period == b.period:
+            break
+        converging = b.best < 0.5 * a.best and b.best < 1e-2
+        if previous is not None and b.best >= 0.9 * previous:
+            converging = False
+        previous = b.best
+        if not converging and b.period is None:
+            break
+        if done >= max_transient:
+            notes.append(f"still converging after a transient of {done} periods "
+                         f"(best return distance {b.best:.2g}); raise max_transient")
+            break
+    if done > transient + 2 * block:
+        notes.append(f"transient grown to {done} periods (slow convergence near a bifurcation)")
+
+    # measuring window: ensemble with tangents and dense samples
+    ens = max(1, int(ensemble))
+    Y0 = np.repeat(y[:, None], ens, axis=1)
+    if ens > 1:
+        rng = np.random.default_rng(seed)
+        scale = np.maximum(np.abs(y), 1e-9 * max(float(np.max(np.abs(y))), 1e-12))
+        Y0[:, 1:] += 1e-6 * scale[:, None] * rng.standard_normal((y.size, ens - 1))
+    record = 32
+    run = integrate_variational(model, omega, Y0, t, periods, tangent=True, record=record, **kw)
+    ok = ~run.diverged
+    if not ok[0]:
+        return _unbounded(model, omega, done, [f"left the bound in period {done + run.diverged_period[0]}"], n=n)
+    P = run.poincare[:, :, 0]
+    spec = _spectrum_from_logs(run.logs[:, :, ok], T)
+    lam = spec.exponents
+    lamT = spec.largest * T
+    errT = spec.largest_error * T
+    ptest = detect_period(P, max_period, rtol)
+    Ks = [zero_one_test(run.poincare[0, :, b], tolerance=10 * rtol).K for b in np.nonzero(ok)[0]]
+    K = float(np.median(Ks))
+    curve = closed_curve_test(P)
+    x = run.dense[0, :, 0]
+    sp = amplitude_spectrum(x, T / record, omega, window="none" if ptest.period else "hann")
+    peaks = spectrum_peaks(sp, count=6)
+    tm_trace = None
+    try:
+        from .harmonic import time_domain
+
+        tm = time_domain(model)
+        q, qd = run.dense[:n, :, 0], run.dense[n:, :, 0]
+        p = np.array(model.parameter_vector())
+        _, _, C = tm.force_and_tangents(q, qd, 0.0, omega, p)
+        Minv = np.linalg.inv(tm.mass(p))
+        tm_trace = float(-np.mean(np.einsum("ij,jik->k", Minv, C)))
+    except Exception:  # pragma: no cover - evidence only
+        tm_trace = None
+
+    tol = max(float(lambda_tol), 3.0 * errT)
+    if ptest.period is not None:
+        motion, period = f"period-{ptest.period}", ptest.period
+        if lamT > tol:
+            notes.append(f"Poincare points repeat but lambda_1 T = {lamT:.3g} > 0: check steps_per_period")
+    elif lamT > tol and K > 0.5:
+        motion, period = "chaotic", None
+    elif abs(lamT) <= tol and K < 0.5:
+        motion, period = "quasi-periodic", None
+        if not curve.closed:
+            notes.append("quasi-periodic by lambda_1 ~ 0 and K ~ 0, but the Poincare points were not "
+                         "recognised as one closed curve (torus-doubled or folded section?)")
+    else:
+        loose = detect_period(P, max_period, 1e-2)
+        if lamT < -tol and loose.period is not None:
+            motion, period = f"period-{loose.period}", loose.period
+            notes.append(f"period {loose.period} only within 1e-2 of the attractor size (still converging)")
+        elif lamT > tol:
+            motion, period = "chaotic", None
+            notes.append(f"lambda_1 T = {lamT:.3g} > 0 but K = {K:.2f}: weak or transient chaos")
+        elif K > 0.5:
+            motion, period = "chaotic", None
+            notes.append(f"K = {K:.2f} but lambda_1 T = {lamT:.3g}: chaos not confirmed by the exponent")
+        else:
+            motion, period = "quasi-periodic", None
+            notes.append(f"no period up to {max_period}, lambda_1 T = {lamT:.3g} < 0, K = {K:.2f}: "
+                         "a long period or a slow transient; raise max_period or transient")
+    evidence = {
+        "lyapunov_error": spec.largest_error,
+        "lyapunov_per_period": (lam * T).tolist(),
+        "lyapunov_sum": spec.sum,
+        "liouville_sum": tm_trace,
+        "zero_one_K_members": Ks,
+        "period_test": {"period": ptest.period, "rtol": rtol, "distances": ptest.distances.tolist()},
+        "curve_test": {"closed": curve.closed, "max_gap": curve.max_gap, "roughness": curve.roughness},
+        "spectrum_peaks": peaks,
+        "transient": done,
+        "periods": periods,
+        "steps_per_period": spp,
+        "ensemble": int(ok.sum()),
+        "notes": notes,
+    }
+    return Classification(motion=motion, period=period, lyapunov=lam, zero_one_K=K, evidence=evidence,
+                          poincare=P, omega=omega, model=model.name)
