@@ -1,0 +1,347 @@
+"""``qvsym reproduce``: the seed paper's study on the quarter-vehicle model, as a report.
+
+The report (report.md and a self-contained report.html, figures as PNG and PDF, data as
+JSON) is rewritten after every section, so an interrupted run keeps what it computed. A
+section that fails numerically is reported in the report and the run goes on; the exit
+status is then 1.
+
+Study parameters. The paper's model section is lost; the model is the reconstruction of
+DESIGN.md section 1. With its default exciter (me = 5.5 kg m) the force me w^2 grows
+faster than linear damping can bound the hardening backbone (the upper branch of the
+single-harmonic relation ends only if c1 > sqrt(3/4 k3 me^2 / m) = 669 N s/m), so the
+primary resonance never turns back and shows no jump down in any finite range. The
+frequency-response studies therefore use me = 1.5 kg m (documented in the report), where
+the classic hardening S-curve with two folds appears at the default damping.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import write_text_atomic
+from .errors import QvsymError
+from .model import load_model
+
+__all__ = ["reproduce", "STUDY_BASE", "Report"]
+
+#: Parameter overrides of the frequency-response studies (see the module docstring).
+STUDY_BASE = {"me": 1.5}
+
+
+@dataclass
+class Section:
+    """One report section: blocks ('p', text) | ('table', header, rows) | ('fig', stem, caption)."""
+
+    key: str
+    title: str
+    blocks: list = field(default_factory=list)
+    phenomena: list = field(default_factory=list)   # rows: (phenomenon, parameters, evidence)
+    seconds: float = 0.0
+    error: str | None = None
+
+    def p(self, text):
+        self.blocks.append(("p", text))
+
+    def table(self, header, rows):
+        self.blocks.append(("table", list(header), [list(r) for r in rows]))
+
+    def fig(self, stem, caption):
+        self.blocks.append(("fig", stem, caption))
+
+
+@dataclass
+class Report:
+    """Where and how a report is written; ``sections`` fill as the run goes."""
+
+    out: Path
+    quick: bool
+    sections: list = field(default_factory=list)
+    started: float = field(default_factory=time.perf_counter)
+
+    def __post_init__(self):
+        self.out = Path(self.out)
+        (self.out / "figures").mkdir(parents=True, exist_ok=True)
+        (self.out / "data").mkdir(parents=True, exist_ok=True)
+
+    # -------------------------------------------------------------- outputs
+    def save_figure(self, fig, stem):
+        from .figures import save_figure
+
+        save_figure(fig, self.out / "figures" / f"{stem}.pdf", close=False)
+        save_figure(fig, self.out / "figures" / f"{stem}.png")
+        return f"figures/{stem}.png"
+
+    def save_data(self, stem, data):
+        text = json.dumps(data, sort_keys=True, indent=1, default=_json_default) + "\n"
+        write_text_atomic(self.out / "data" / f"{stem}.json", text)
+        return f"data/{stem}.json"
+
+    def write(self):
+        write_text_atomic(self.out / "report.md", self.markdown())
+        write_text_atomic(self.out / "report.html", self.html())
+
+    # -------------------------------------------------------------- rendering
+    def _phenomena(self):
+        return [row for s in self.sections for row in s.phenomena]
+
+    def markdown(self):
+        out = ["# qvsym reproduce: nonlinear dynamics of a quarter vehicle with external periodic excitation", ""]
+        out += [_INTRO, ""]
+        for s in self.sections:
+            out += [f"## {s.title}", ""]
+            if s.error:
+                out += [f"**This section failed:** {s.error}", ""]
+            for b in s.blocks:
+                if b[0] == "p":
+                    out += [b[1], ""]
+                elif b[0] == "table":
+                    out += ["| " + " | ".join(b[1]) + " |", "|" + "---|" * len(b[1])]
+                    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in b[2]]
+                    out += [""]
+                else:
+                    out += [f"![{b[2]}](figures/{b[1]}.png)", "", f"*{b[2]}* ([PDF](figures/{b[1]}.pdf))", ""]
+            out += [f"<sub>section time {s.seconds:.1f} s</sub>", ""]
+        rows = self._phenomena()
+        out += ["## Phenomena found", ""]
+        if rows:
+            out += ["| phenomenon | parameters | evidence |", "|---|---|---|"]
+            out += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+        else:
+            out += ["(none yet)"]
+        total = time.perf_counter() - self.started
+        out += ["", f"Total run time {total:.1f} s ({'quick' if self.quick else 'full'} mode)."]
+        return "\n".join(out) + "\n"
+
+    def html(self):
+        parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>qvsym reproduce</title>",
+                 "<style>body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4}"
+                 "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 6px;font-size:90%}"
+                 "img{max-width:100%}figcaption{font-style:italic;font-size:90%}</style></head><body>",
+                 "<h1>qvsym reproduce: nonlinear dynamics of a quarter vehicle with external periodic excitation</h1>",
+                 f"<p>{html.escape(_INTRO)}</p>"]
+        for s in self.sections:
+            parts.append(f"<h2>{html.escape(s.title)}</h2>")
+            if s.error:
+                parts.append(f"<p><b>This section failed:</b> {html.escape(s.error)}</p>")
+            for b in s.blocks:
+                if b[0] == "p":
+                    parts.append(f"<p>{html.escape(b[1])}</p>")
+                elif b[0] == "table":
+                    parts.append(_html_table(b[1], b[2]))
+                else:
+                    png = self.out / "figures" / f"{b[1]}.png"
+                    data = base64.b64encode(png.read_bytes()).decode() if png.exists() else ""
+                    parts.append(f"<figure><img alt='{html.escape(b[2])}' src='data:image/png;base64,{data}'>"
+                                 f"<figcaption>{html.escape(b[2])}</figcaption></figure>")
+        parts.append("<h2>Phenomena found</h2>")
+        parts.append(_html_table(["phenomenon", "parameters", "evidence"], self._phenomena()))
+        parts.append("</body></html>")
+        return "\n".join(parts) + "\n"
+
+
+def _html_table(header, rows):
+    h = "".join(f"<th>{html.escape(str(c))}</th>" for c in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><tr>{h}</tr>{body}</table>"
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, complex):
+        return [obj.real, obj.imag]
+    raise TypeError(type(obj).__name__)
+
+
+_INTRO = ("This report reruns the study of 'Nonlinear dynamic analysis of a quarter vehicle system with "
+          "external periodic excitation' with qvsym. The paper's own model section is lost; the model used here "
+          "is qvsym's reconstruction (DESIGN.md section 1): m x'' + c1 x' + c2 x'^2 + k1 x + k2 x^2 + k3 x^3 = "
+          "me w^2 cos(w t), x the combined tire and suspension deflection, the force that of a "
+          "double-eccentric-shaft exciter. Periodic responses come from exact closed-form incremental harmonic "
+          "balance (IHBM) with pseudo-arclength continuation and Hill stability; every periodic answer is "
+          "checkable by Newmark time integration, which also gives the non-periodic motions.")
+
+
+def _params_text(model, keys=None):
+    p = model.params
+    units = dict(model.units)
+    keys = keys or list(p)
+    return ", ".join(f"{k} = {p[k]:g} {units.get(k, '')}".rstrip() for k in keys)
+
+
+# ============================================================================ sections
+def section_model(rep, ctx):
+    s = Section("model", "Model and parameter values")
+    m = ctx["model"]
+    s.p("Equation (SI units; x in m, t in s, w in rad/s): m x'' + c1 x' + c2 x'^2 + k1 x + k2 x^2 + k3 x^3 "
+        "= me w^2 cos(w t). The paper's model section is lost and this model is qvsym's reconstruction "
+        "(DESIGN.md section 1), not the paper's own equation.")
+    units = dict(m.units)
+    s.table(["parameter", "default", "unit", "used in the frequency-response studies"],
+            [(k, f"{v:g}", units.get(k, ""), f"{ctx['base'].params[k]:g}") for k, v in m.parameters])
+    wn = float(np.sqrt(m.params["k1"] / m.params["m"]))
+    s.p(f"Linear natural frequency w_n = sqrt(k1/m) = {wn:.3f} rad/s ({wn / 2 / np.pi:.3f} Hz); damping ratio "
+        f"c1 / (2 sqrt(k1 m)) = {m.params['c1'] / (2 * np.sqrt(m.params['k1'] * m.params['m'])):.3f}.")
+    s.p("Tuning: with the default me = 5.5 kg m the exciter force me w^2 outgrows the damping along the "
+        "hardening backbone (the single-harmonic upper branch ends only if c1 > sqrt(3/4 k3 me^2/m) = "
+        f"{np.sqrt(0.75 * m.params['k3'] * 5.5**2 / m.params['m']):.0f} N s/m), so the resonance never turns "
+        "back. The frequency-response studies use me = 1.5 kg m, where the hardening curve folds; the "
+        "time-domain studies state their parameters where they appear.")
+    s.p("Liouville invariant (DESIGN.md): with damping c1 x' + c2 x'^2 depending on x' only, the Floquet "
+        "multipliers of any T-periodic orbit multiply to exp(-c1 T/m) < 1, so this single-DOF model has no "
+        "Neimark-Sacker bifurcation and no quasi-periodic route; the quasi-periodic case below uses the "
+        "2-DOF quarter car.")
+    rep.save_data("model", {"name": m.name, "defaults": m.params, "study": ctx["base"].params,
+                            "equation": "m x'' + c1 x' + c2 x'^2 + k1 x + k2 x^2 + k3 x^3 = me w^2 cos(w t)"})
+    return s
+
+
+def _family_section(rep, ctx, key, title, parameter, values, text):
+    from .study import frc_family
+
+    s = Section(key, title)
+    base = ctx["base"]
+    study = frc_family(base, parameter, values, omega=ctx["omega"], harmonics=ctx["H"])
+    ax = study.plot()
+    s.fig(rep.save_figure(ax.figure, key).split("/")[-1][:-4],
+          f"Amplitude-frequency curves of quarter-vehicle for several {parameter} (H = {ctx['H']}); stable "
+          "solid, unstable dashed, folds (jump points) circled.")
+    rep.save_data(key, study.to_json())
+    rows = []
+    for v, c in zip(study.values, study.items):
+        folds = sorted(b.omega for b in c.bifurcations if b.kind == "fold")
+        i = int(np.argmax(c.max_abs()))
+        rows.append((f"{v:g}", f"{c.omega[i]:.3f}", f"{c.max_abs()[i] * 1e3:.2f}",
+                     ", ".join(f"{w:.3f}" for w in folds) or "none", c.status))
+        if len(folds) >= 2:
+            s.phenomena.append(("multi-valued hardening resonance with jumps",
+                                f"{parameter} = {v:g}, {_params_text(base.with_params(**{parameter: v}), [k for k in ('c1', 'me') if k != parameter])}",
+                                f"folds at w = {folds[0]:.3f} (jump up) and {folds[-1]:.3f} rad/s (jump down), IHBM H = {ctx['H']}"))
+    s.table([parameter, "w at max (rad/s)", "max abs x (mm)", "folds w (rad/s)", "status"], rows)
+    s.p(text)
+    for m in study.messages:
+        s.p(f"Note: {m}")
+    return s
+
+
+def section_damping(rep, ctx):
+    return _family_section(rep, ctx, "damping", "Influence of the damping coefficient", "c1", ctx["c1_values"],
+                           "Lower damping lets the hardening resonance bend further to the right and rise higher; "
+                           "the frequency range between the two folds (where two stable solutions coexist and "
+                           "the response jumps) widens as c1 falls and vanishes for strong damping.")
+
+
+def section_exciter(rep, ctx):
+    return _family_section(rep, ctx, "exciter", "Influence of the exciter amplitude", "me", ctx["me_values"],
+                           "A larger eccentric moment me raises the force me w^2 and bends the resonance further "
+                           "into the hardening range; below a threshold the curve is single-valued.")
+
+
+def section_superharmonic(rep, ctx):
+    from .continuation import frc
+
+    s = Section("superharmonic", "Super-harmonic resonances")
+    base = ctx["base"]
+    H = ctx["H"]
+    wn = float(np.sqrt(base.params["k1"] / base.params["m"]))
+    c = frc(base, omega=(0.5, 1.3 * wn), harmonics=H)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    A = c.amplitudes()
+    for k in range(0, min(H, 4) + 1):
+        ax.semilogy(c.omega, np.maximum(A[k], 1e-12), label=f"k = {k}" + (" (DC)" if k == 0 else ""))
+    for frac, name in ((1 / 3, "w_n/3"), (1 / 2, "w_n/2"), (1.0, "w_n")):
+        ax.axvline(frac * wn, color="0.6", lw=0.8, ls=":")
+        ax.text(frac * wn, 2e-9, name, rotation=90, va="bottom", fontsize=8)
+    # a super-harmonic resonance of order k: harmonic k peaks where k w is near w_n
+    peaks = [p for p in c.peaks if p.harmonic >= 2 and abs(p.harmonic * p.omega / wn - 1) < 0.25]
+    for p in peaks:
+        ax.plot([p.omega], [p.amplitude], "v", color=f"C{p.harmonic}", ms=6)
+    ax.set_xlabel("excitation frequency ω (rad/s)")
+    ax.set_ylabel("harmonic amplitude |x_k| (m)")
+    ax.set_ylim(1e-9, None)
+    ax.set_title(f"quarter-vehicle harmonics, H = {H} ({_params_text(base, ['c1', 'me'])})")
+    ax.legend(fontsize="small")
+    s.fig(rep.save_figure(fig, "superharmonic").split("/")[-1][:-4],
+          "Amplitude of each harmonic k w of the response against the excitation frequency; triangles mark the "
+          "located super-harmonic resonance peaks (harmonic k resonating when k w is near w_n).")
+    rows = []
+    for p in sorted(peaks, key=lambda p: p.omega):
+        ratio = p.omega * p.harmonic / wn
+        rows.append((p.harmonic, f"{p.omega:.3f}", f"{p.omega / wn:.3f}", f"{ratio:.3f}", f"{p.amplitude:.3e}"))
+        s.phenomena.append((f"super-harmonic resonance of order {p.harmonic}",
+                            _params_text(base, ["c1", "me"]),
+                            f"peak of harmonic {p.harmonic} at w = {p.omega:.3f} rad/s = {p.omega / wn:.3f} w_n "
+                            f"(k w = {ratio:.3f} w_n), amplitude {p.amplitude:.2e} m, IHBM H = {H}"))
+    s.table(["harmonic k", "w (rad/s)", "w / w_n", "k w / w_n", "amplitude (m)"], rows)
+    s.p("The quadratic stiffness k2 and damping c2 feed the DC offset and the even harmonics, the cubic "
+        "stiffness the odd ones; when a multiple k w of the excitation frequency meets the (amplitude-dependent) "
+        "natural frequency, harmonic k resonates: the paper's 'spur-harmonic' response.")
+    rep.save_data("superharmonic", c.to_json())
+    return s
+
+
+SECTIONS = [section_model, section_damping, section_exciter, section_superharmonic]
+
+
+def study_context(quick):
+    model = load_model("quarter-vehicle")
+    return {
+        "model": model,
+        "base": model.with_params(**STUDY_BASE),
+        "quick": quick,
+        "H": 5 if quick else 7,
+        "omega": (0.5, 25.0),
+        "c1_values": [200.0, 250.0, 400.0, 800.0],
+        "me_values": [0.5, 1.0, 1.5, 1.8],
+    }
+
+
+def reproduce(out, quick=False, progress=True, sections=None) -> Report:
+    """Run the study and write the report into ``out``; returns the Report.
+
+    A section that raises a numerical error is recorded (with its message) and the run
+    continues; the report is rewritten after every section.
+    """
+    rep = Report(Path(out), quick)
+    ctx = study_context(quick)
+    chosen = [f for f in SECTIONS if sections is None or f.__name__.removeprefix("section_") in sections]
+    bar = None
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(chosen), desc="reproduce", unit="section", file=sys.stderr)
+    for fn in chosen:
+        t0 = time.perf_counter()
+        name = fn.__name__.removeprefix("section_")
+        if bar:
+            bar.set_postfix_str(name)
+        try:
+            sec = fn(rep, ctx)
+        except (QvsymError, np.linalg.LinAlgError, FloatingPointError, ArithmeticError) as exc:
+            sec = Section(name, name.replace("_", " ").capitalize())
+            sec.error = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        except Exception as exc:  # keep the rest of the report; the traceback goes to the log
+            sec = Section(name, name.replace("_", " ").capitalize())
+            sec.error = f"internal error {type(exc).__name__}: {exc}"
+            traceback.print_exc(file=sys.stderr)
+        sec.seconds = time.perf_counter() - t0
+        rep.sections.append(sec)
+        rep.write()
+        if bar:
+            bar.update(1)
+    if bar:
+        bar.close()
+    return rep
