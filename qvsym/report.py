@@ -293,7 +293,102 @@ def section_superharmonic(rep, ctx):
     return s
 
 
-SECTIONS = [section_model, section_damping, section_exciter, section_superharmonic]
+# ---------------------------------------------------------------------------- time domain
+def _cases(ctx):
+    """The periodic, multi-periodic, chaotic and quasi-periodic cases of the time-domain study."""
+    from .bifurcation import CHAOS_EXAMPLE
+    from .continuation import NEIMARK_SACKER_EXAMPLE
+
+    qv = "quarter-vehicle"
+    cases = [
+        ("periodic", qv, {"me": 1.5}, 5.0, "period-1 response below the primary resonance"),
+        ("multi-periodic", qv, {}, 15.5, "period-2 response at the default parameters, w about 2.2 w_n"),
+    ]
+    if CHAOS_EXAMPLE:
+        cases.append(("chaotic", CHAOS_EXAMPLE.get("model", qv), dict(CHAOS_EXAMPLE.get("params", {})),
+                      float(CHAOS_EXAMPLE["chaotic_omega"]), CHAOS_EXAMPLE.get("note", "chaotic window")))
+    ns = NEIMARK_SACKER_EXAMPLE
+    cases.append(("quasi-periodic", ns["model"], dict(ns["params"]), float(ns["quasi_periodic_omega"]),
+                  "between the two Neimark-Sacker points of the 2-DOF quarter car"))
+    return cases
+
+
+def _case_figure(rep, key, sim, cls, title, spp):
+    import matplotlib.pyplot as plt
+
+    from .spectrum import amplitude_spectrum
+
+    model = sim.model
+    name = model.coordinates[0]
+    w = float(sim.omega[0])
+    T = 2 * np.pi / w
+    t, q, qd = sim.t[:, 0], sim.q[0, :, 0], sim.qd[0, :, 0]
+    steady = t >= sim.transient * T - 1e-12
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    show = t >= t[-1] - 12 * T
+    axes[0, 0].plot(t[show], q[show] * 1e3, lw=0.8)
+    axes[0, 0].set_xlabel("time t (s)")
+    axes[0, 0].set_ylabel(f"{name} (mm)")
+    axes[0, 0].set_title("time history (last 12 periods)")
+    window = "none" if cls.motion.startswith("period") else "hann"
+    spec = amplitude_spectrum(q[steady], T / spp, w, window=window)
+    axes[0, 1].semilogy(spec.order, np.maximum(spec.amplitude, 1e-12) * 1e3, lw=0.8)
+    axes[0, 1].set_xlim(0, 6)
+    axes[0, 1].set_ylim(max(1e-7, spec.amplitude.max() * 1e3 * 1e-7), None)
+    axes[0, 1].set_xlabel(f"frequency / exciter frequency (-)   [exciter {w / 2 / np.pi:.3f} Hz]")
+    axes[0, 1].set_ylabel(f"amplitude of {name} (mm)")
+    axes[0, 1].set_title(f"amplitude spectrum ({window} window, {spec.periods} periods)")
+    pc = sim.poincare[:, :, 0]
+    axes[1, 0].plot(q[steady] * 1e3, qd[steady], lw=0.4, color="0.5", label="trajectory")
+    axes[1, 0].plot(pc[0] * 1e3, pc[model.n_dof], ".", ms=3, color="C3", label="Poincare points")
+    axes[1, 0].set_xlabel(f"{name} (mm)")
+    axes[1, 0].set_ylabel(f"{name}' (m/s)")
+    axes[1, 0].set_title("phase portrait")
+    axes[1, 0].legend(fontsize="small")
+    axes[1, 1].plot(pc[0] * 1e3, pc[model.n_dof], ".", ms=2, color="C3")
+    axes[1, 1].set_xlabel(f"{name}(kT) (mm)")
+    axes[1, 1].set_ylabel(f"{name}'(kT) (m/s)")
+    axes[1, 1].set_title(f"Poincare map ({pc.shape[1]} points)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return rep.save_figure(fig, key).split("/")[-1][:-4]
+
+
+def section_time_domain(rep, ctx):
+    from .classify import classify
+    from .newmark import simulate
+
+    s = Section("time_domain", "Time histories, spectra, phase portraits and Poincare maps")
+    s.p("Each case is integrated by Newmark (average acceleration) from rest and classified by qvsym's "
+        "classifier (Poincare period test, closed-curve test, Lyapunov spectrum by QR on the variational "
+        "equations, 0-1 test on stroboscopic samples).")
+    rows = []
+    spp = 128 if ctx["quick"] else 256
+    periods, transient = (300, 200) if ctx["quick"] else (600, 300)
+    for label, model_name, params, omega, note in _cases(ctx):
+        model = load_model(model_name).with_params(**params)
+        sim = simulate(model, omega, periods=periods, steps_per_period=spp, transient=transient)
+        cls = classify(model, omega, periods=200 if ctx["quick"] else 400,
+                       transient=100 if ctx["quick"] else 200)
+        lam = ", ".join(f"{v:.4f}" for v in cls.lyapunov)
+        title = (f"{label}: {model.name}, w = {omega:g} rad/s"
+                 + (f", {', '.join(f'{k} = {v:g}' for k, v in params.items())}" if params else "")
+                 + f" -> {cls.motion}")
+        stem = _case_figure(rep, f"case_{label.replace('-', '_')}", sim, cls, title, spp)
+        s.fig(stem, f"{label} case ({note}): time history, spectrum, phase portrait with Poincare points, "
+                    f"Poincare map. Classified {cls.motion}.")
+        evidence = f"classified {cls.motion}; Lyapunov exponents ({lam}) 1/s; 0-1 test K = {cls.zero_one_K:.3f}"
+        rows.append((label, model.name, ", ".join(f"{k} = {v:g}" for k, v in params.items()) or "defaults",
+                     f"{omega:g}", cls.motion, lam, f"{cls.zero_one_K:.3f}"))
+        s.phenomena.append((f"{cls.motion} motion ({label} case)",
+                            f"{model.name}, w = {omega:g} rad/s" + (f", {params}" if params else ""), evidence))
+        rep.save_data(f"case_{label.replace('-', '_')}", {"classification": cls.to_json(), "omega": omega,
+                                                          "model": model.name, "params": model.params})
+    s.table(["case", "model", "parameters", "w (rad/s)", "motion", "Lyapunov exponents (1/s)", "0-1 K"], rows)
+    return s
+
+
+SECTIONS = [section_model, section_damping, section_exciter, section_superharmonic, section_time_domain]
 
 
 def study_context(quick):

@@ -112,8 +112,8 @@ def frc_family(model, parameter, values, omega=(0.5, 25.0), harmonics=7, progres
     return Study(model, parameter, values, "frc", items, messages)
 
 
-def bifurcation_family(model, parameter, values, sweep="w", sweep_values=None, progress=None, **kw) -> Study:
-    """Bifurcation diagrams in ``sweep`` (default the frequency w) for each value of ``parameter``."""
+def bifurcation_family(model, parameter, values, sweep="omega", sweep_values=None, progress=None, **kw) -> Study:
+    """Bifurcation diagrams in ``sweep`` (default the exciter frequency "omega") for each value of ``parameter``."""
     from .bifurcation import bifurcation_diagram
 
     model, values = _values(model, parameter, values)

@@ -57,7 +57,7 @@ def run(args):
             study = frc_family(model, name, values, omega=(lo, hi), harmonics=args.harmonics,
                                progress=progress, dof=0 if dof is None else dof)
         else:
-            study = bifurcation_family(model, name, values, "w", np.linspace(lo, hi, args.points),
+            study = bifurcation_family(model, name, values, "omega", np.linspace(lo, hi, args.points),
                                        progress=progress)
     finally:
         if bar:
