@@ -292,7 +292,17 @@ def switch_to_period_doubled(curve, bifurcation, omega=None, harmonics=None, dir
         break
     if not branches:
         raise ConvergenceError(f"no period-doubled branch found next to w = {w0:.6g} rad/s; try another amplitude")
-    return _join(branches)
+    from dataclasses import replace
+
+    joined = _join(branches)
+    # the v = 2 branch turns in w exactly where it meets the period-1 branch (a pitchfork
+    # in the v = 2 system): that turning point is the branch point, not a jump
+    size0 = np.max(np.abs(Q2))
+    bifs = [replace(x, kind="branch-point")
+            if x.kind == "fold" and abs(x.omega - w0) < 1e-6 * w0
+            and np.linalg.norm(x.Q[odd[:-1]]) < 1e-3 * size0 else x
+            for x in joined.bifurcations]
+    return replace(joined, bifurcations=bifs)
 
 
 def _join(branches):

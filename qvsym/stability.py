@@ -115,7 +115,26 @@ def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
         from .errors import InputError
 
         raise InputError(f"unknown eigenvalue selection {select!r}: use 'symmetry' or 'imaginary'")
-    chosen = s[order[:2 * n]]
+    # Greedy pick in that order, skipping a shifted copy (s + i k w / v, k != 0) of an
+    # exponent already taken: at real negative multipliers the two best-centred eigenvalues
+    # are a + i w / 2v and its exact conjugate a - i w / 2v, one family, not two.
+    step = float(omega) / system.layout.subharmonic
+    chosen = []
+    for j in order:
+        c = s[j]
+        dup = False
+        for a in chosen:
+            d = c - a
+            k = np.rint(d.imag / step)
+            tol = 1e-9 * (abs(a) + step)
+            if k != 0 and abs(d.real) <= tol and abs(d.imag - k * step) <= tol:
+                dup = True
+                break
+        if not dup:
+            chosen.append(c)
+            if len(chosen) == 2 * n:
+                break
+    chosen = np.array(chosen)
     return chosen[np.argsort(-chosen.real, kind="stable")]
 
 

@@ -39,3 +39,51 @@ def test_sdof_model_has_no_neimark_sacker():
     assert not [b for b in curve.bifurcations if b.kind == "neimark-sacker"]
     cplx = np.abs(curve.multipliers.imag).max(axis=1) > 1e-9
     assert np.all(np.abs(curve.multipliers[cplx]) < 1)
+
+
+@pytest.fixture(scope="module")
+def lower_branch():
+    # quarter-vehicle at its defaults, traced down from 60 rad/s (the low, non-resonant
+    # branch that a sweep from rest follows; DESIGN.md section 1 saw period 2 near 2.1-2.35 w_n)
+    return qvsym.frc("quarter-vehicle", omega=(8.0, 60.0), harmonics=5, direction=-1)
+
+
+def test_period_doubling_located_exactly(lower_branch):
+    pds = sorted(b.omega for b in lower_branch.bifurcations if b.kind == "period-doubling")
+    assert len(pds) == 2
+    wn = np.sqrt(17.9e3 / 365.0)
+    assert 2.0 < pds[0] / wn < pds[1] / wn < 2.35
+    system = qvsym.harmonic_system("quarter-vehicle", 5)
+    for b in lower_branch.bifurcations:
+        if b.kind != "period-doubling":
+            continue
+        mu, _, _ = monodromy(system, b.Q, b.omega, refine=True)
+        assert np.min(np.abs(mu + 1)) < 1e-6  # a multiplier at -1, from the time domain
+    # and the same points with H = 7 (converged in H)
+    c7 = qvsym.frc("quarter-vehicle", omega=(8.0, 60.0), harmonics=7, direction=-1)
+    assert sorted(b.omega for b in c7.bifurcations if b.kind == "period-doubling") == pytest.approx(pds, abs=1e-5)
+
+
+def test_branch_switching_onto_period_two(lower_branch):
+    from qvsym.bifurcations import switch_to_period_doubled
+    from qvsym.continuation import point_at
+
+    pd = min((b for b in lower_branch.bifurcations if b.kind == "period-doubling"), key=lambda b: b.omega)
+    branch = switch_to_period_doubled(lower_branch, pd, omega=(8.0, 20.0))
+    assert branch.subharmonic == 2 and branch.harmonics == 10
+    # it leaves the period-1 branch at the PD point, supercritically: stable for w > w_pd
+    assert [b.kind for b in branch.bifurcations] == ["branch-point"]
+    assert branch.bifurcations[0].omega == pytest.approx(pd.omega, abs=1e-8)
+    assert branch.omega.min() == pytest.approx(pd.omega, abs=1e-4) and branch.omega.max() == 20.0
+    assert np.all(branch.stable[branch.omega > pd.omega + 0.05])
+    # the orbit is genuinely of period 2 T: odd harmonics of theta = w t / 2 are present,
+    # and shooting over 2 T confirms both orbit and stability
+    Q = point_at(branch, 15.5)
+    amps = branch.layout.amplitudes(Q)
+    assert amps[1] > 1e-2
+    system = qvsym.harmonic_system("quarter-vehicle", 10, subharmonic=2)
+    mu, _, x0 = monodromy(system, Q, 15.5, refine=True)
+    from qvsym.stability import hill_multipliers
+
+    assert np.max(np.abs(np.sort_complex(mu) - np.sort_complex(hill_multipliers(system, Q, 15.5)))) < 1e-5
+    assert np.max(np.abs(mu)) < 1
