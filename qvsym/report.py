@@ -293,6 +293,58 @@ def section_superharmonic(rep, ctx):
     return s
 
 
+def section_verification(rep, ctx):
+    """IHBM against Newmark on every stable branch, overlaid, with the dt^2 refinement study."""
+    import matplotlib.pyplot as plt
+
+    from .continuation import frc
+    from .verify import verify
+
+    s = Section("verification", "IHBM against Newmark")
+    base, H = ctx["base"], ctx["H"]
+    curve = frc(base, omega=ctx["omega"], harmonics=H)
+    refine_steps = (64, 128, 256, 512) if ctx["quick"] else (64, 128, 256, 512, 1024, 2048)
+    v = verify(base, curve=curve, per_branch=2 if ctx["quick"] else 3, steps_per_period=512,
+               refine=True, refine_steps=refine_steps, floor_harmonics=(1, 3))
+    ax = v.plot()
+    ax.set_title(f"quarter-vehicle: IHBM (H = {H}) and Newmark (512 steps/period)")
+    s.fig(rep.save_figure(ax.figure, "verification").split("/")[-1][:-4],
+          "Amplitude-frequency curve by IHBM with the steady-state max |x| of Newmark runs started on each stable "
+          "branch (crosses), including both stable solutions inside the multi-valued range.")
+    rows = [(f"{w:.4f}", int(b), f"{hm * 1e3:.4f}", f"{nm * 1e3:.4f}", f"{e:.2e}")
+            for w, b, hm, nm, e in zip(v.omega, v.branch, v.hb_max_abs, v.newmark_max_abs, v.errors)]
+    s.table(["w (rad/s)", "branch", "IHBM max abs x (mm)", "Newmark max abs x (mm)", "relative gap"], rows)
+    s.p(f"All {len(v.omega)} points agree within {v.tolerance:g} relative at 512 steps per period: "
+        f"{bool(np.all(v.passed))}. The largest gap is {np.max(v.errors):.2e}.")
+    r = v.refinement
+    if r is not None:
+        fig, ax = plt.subplots(figsize=(6.5, 4.3))
+        S = np.asarray(r.steps_per_period, dtype=float)
+        ax.loglog(S, r.error, "o-", label=f"against IHBM H = {r.harmonics}")
+        for h, e in sorted(r.floors.items()):
+            ax.loglog(S, e, "s--", ms=4, label=f"against IHBM H = {h} (truncation floor)")
+        ax.loglog(S, r.error[0] * (S[0] / S) ** 2, "k:", lw=1, label="slope dt^2")
+        ax.set_xlabel("Newmark steps per forcing period (-)")
+        ax.set_ylabel("relative gap of the harmonic coefficients (-)")
+        ax.set_title(f"refinement at w = {r.omega:.3f} rad/s (branch {r.branch})")
+        ax.legend(fontsize="small")
+        s.fig(rep.save_figure(fig, "refinement").split("/")[-1][:-4],
+              "The gap between Newmark and IHBM falls as dt^2 until it reaches the truncation floor of the "
+              "harmonic count it is compared with.")
+        s.p("Observed orders between successive refinements: " + ", ".join(f"{o:.2f}" for o in r.order) + ".")
+    multi = [w for w in np.unique(np.round(v.omega, 6)) if np.sum(np.isclose(v.omega, w)) > 1]
+    if multi:
+        s.phenomena.append(("coexisting stable periodic solutions (hysteresis)", _params_text(base, ["c1", "me"]),
+                            f"Newmark started on each of the two stable IHBM branches at w = {multi[0]:.4f} rad/s "
+                            "stays on it; both agree with IHBM to "
+                            f"{np.max(v.errors[np.isclose(v.omega, multi[0])]):.1e}"))
+    s.phenomena.append(("IHBM verified by Newmark", _params_text(base, ["c1", "me"]),
+                        f"{len(v.omega)} points on the stable branches, largest relative gap {np.max(v.errors):.1e} "
+                        "at 512 steps per period"))
+    rep.save_data("verification", v.to_json())
+    return s
+
+
 # ---------------------------------------------------------------------------- time domain
 def _cases(ctx):
     """The periodic, multi-periodic, chaotic and quasi-periodic cases of the time-domain study."""
@@ -388,7 +440,8 @@ def section_time_domain(rep, ctx):
     return s
 
 
-SECTIONS = [section_model, section_damping, section_exciter, section_superharmonic, section_time_domain]
+SECTIONS = [section_model, section_damping, section_exciter, section_superharmonic, section_verification,
+            section_time_domain]
 
 
 def study_context(quick):
