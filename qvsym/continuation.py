@@ -32,7 +32,7 @@ from .curve import Curve
 from .errors import ConvergenceError, InputError
 from .harmonic import harmonic_system
 
-__all__ = ["frc", "continue_parameter", "continue_branch", "solve_at", "point_at", "NEIMARK_SACKER_EXAMPLE",
+__all__ = ["frc", "continue_parameter", "continue_branch", "solve_at", "point_at", "free_periodic", "NEIMARK_SACKER_EXAMPLE",
            "Problem"]
 
 # A parameter set of quarter-car-2dof with Neimark-Sacker bifurcations of the period-1
@@ -442,6 +442,55 @@ class _FixedParams(Problem):
     def evaluate(self, Q, lam):
         R, J, Jw = self.system.residual_jacobian(Q, float(lam), self.params)
         return np.asarray(R, dtype=float), np.asarray(J, dtype=float), np.asarray(Jw, dtype=float)
+
+
+def free_periodic(model, amplitude, omega, harmonics=5, dof=0, method="closed-form", tol=1e-13,
+                  max_iterations=50):
+    """A free (unforced, undamped) periodic orbit of given amplitude by harmonic balance.
+
+    Solves R(Q, w) = 0 for Q and the unknown frequency w, with the phase fixed by
+    Qs1_dof = 0 and the amplitude by q_dof(t = 0) = ``amplitude`` (Gauss-Newton on the
+    N + 2 equations; the autonomous Jacobian has the phase in its null space).
+
+    Parameters
+    ----------
+    model : Model or str
+        A conservative model without forcing (e.g. duffing with c = F = 0).
+    amplitude : float
+        q_dof(0), units of the coordinate.
+    omega : float
+        Initial guess of the frequency (rad/s).
+
+    Returns
+    -------
+    omega : float
+        Frequency of the orbit (rad/s); the period is 2 pi / omega.
+    Q : ndarray, shape (N,)
+    """
+    system = harmonic_system(model, harmonics, 1, method)
+    layout = system.layout
+    i = layout.dof(dof)
+    N = system.size
+    Q = np.zeros(N)
+    Q[layout.index(i, 1, "c")] = float(amplitude)
+    w = float(omega)
+    at0 = np.zeros(N)
+    at0[layout.index(i, 0)] = 1.0
+    for k in range(1, harmonics + 1):
+        at0[layout.index(i, k, "c")] = 1.0
+    js = layout.index(i, 1, "s")
+    for _ in range(max_iterations):
+        R, J, Jw = (np.asarray(a, dtype=float) for a in system.residual_jacobian(Q, w))
+        g = np.concatenate([R, [Q[js], at0 @ Q - amplitude]])
+        A = np.zeros((N + 2, N + 1))
+        A[:N, :N], A[:N, N] = J, Jw
+        A[N, js] = 1.0
+        A[N + 1, :N] = at0
+        dy = np.linalg.lstsq(A, -g, rcond=None)[0]
+        Q, w = Q + dy[:N], w + dy[N]
+        if np.max(np.abs(dy[:N])) <= tol * abs(amplitude) and abs(dy[N]) <= tol * abs(w):
+            return w, Q
+    raise ConvergenceError(f"no free periodic orbit of amplitude {amplitude:g} found near w = {omega:g} rad/s")
 
 
 def point_at(curve, omega, stable=None, which=0):

@@ -224,3 +224,26 @@ def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
     data = json.loads(out.read_text())
     assert "did not converge" in data["status"] and len(data["omega"]) >= 20
     assert "partial results saved" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("w0, eps, A, T_ref", [(1, 1, 1, 4.7680220291), (1, 1, 2, 3.1797233168),
+                                                (1, 0.1, 1, 6.0606567370), (2, 3, 0.5, 2.9424972133)])
+def test_undamped_duffing_period_converges_to_elliptic(w0, eps, A, T_ref):
+    from scipy.special import ellipk
+
+    from qvsym.continuation import free_periodic
+
+    W = np.sqrt(w0**2 + eps * A**2)
+    T_exact = 4 * ellipk(eps * A**2 / (2 * W**2)) / W
+    assert T_exact == pytest.approx(T_ref, abs=1e-10)
+    model = qvsym.load_model("duffing").with_params(c=0.0, F=0.0, k=w0**2, k3=eps)
+    errors = []
+    for H in (1, 3, 5, 7):
+        w, Q = free_periodic(model, A, np.sqrt(w0**2 + 0.75 * eps * A**2), H)
+        errors.append(abs(2 * np.pi / w - T_exact))
+        assert np.max(np.abs(Q[[2 * k - 1 for k in range(2, H + 1, 2)]]), initial=0) < 1e-12  # no even harmonics
+    if (w0, eps, A) == (1, 1, 1):
+        assert 2 * np.pi / free_periodic(model, A, 1.3, 1)[0] == pytest.approx(4.7496416469, abs=1e-10)
+    # geometric decrease: every two more harmonics gain at least a factor 10
+    assert all(b < a / 10 for a, b in zip(errors, errors[1:])), errors
+    assert errors[-1] < 3e-6 * T_exact
