@@ -1,0 +1,58 @@
+"""Kill and resume: a sweep killed by SIGKILL mid-way resumes from its store, recomputes only
+the missing chunks and gives the uninterrupted result bit for bit."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import qvsym
+from qvsym.sweep import Axis, SweepSpec, run_sweep
+
+ARGS = ["duffing", "--set", "k3=0.5", "--x", "w=0.5:2:6", "--y", "F=0.5:2:4", "--quantity", "amplitude",
+        "--periods", "40", "--steps-per-period", "48", "--chunk-size", "1", "--workers", "1",
+        "--engine", "numpy", "--quiet"]
+
+
+def spec():
+    model = qvsym.load_model("duffing").with_params(k3=0.5)
+    return SweepSpec(model=model, x=Axis("omega", 0.5, 2.0, 6), y=Axis("F", 0.5, 2.0, 4), quantity="amplitude",
+                     periods=40, steps_per_period=48, chunk_size=1, engine="numpy")
+
+
+def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path):
+    store = tmp_path / "store"
+    chunks = store / "chunks"
+    proc = subprocess.Popen([sys.executable, "-m", "qvsym", "map", *ARGS, "--store", str(store)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if chunks.is_dir() and len(list(chunks.glob("chunk-*.npz"))) >= 4:
+                break
+            time.sleep(0.01)
+        assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.stderr.read()[-500:]}"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL
+    finished = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in chunks.glob("chunk-*.npz")}
+    done = sorted(int(name[6:12]) for name in finished)
+    assert 4 <= len(done) < 24
+
+    resumed = run_sweep(spec(), store=store, backend="serial")
+    assert resumed.reused == tuple(done)
+    assert resumed.computed == tuple(i for i in range(24) if i not in done)
+    for name, stamp in finished.items():  # finished chunks were not rewritten
+        p = chunks / name
+        assert (p.stat().st_ino, p.stat().st_mtime_ns) == stamp
+
+    uninterrupted = run_sweep(spec(), backend="serial")
+    for k in uninterrupted.fields:
+        np.testing.assert_array_equal(resumed.fields[k], uninterrupted.fields[k], err_msg=k)
+    assert np.all(np.isfinite(resumed.fields["max_abs"]))
