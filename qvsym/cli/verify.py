@@ -1,0 +1,61 @@
+"""qvsym verify: an IHBM frequency-response curve checked point by point by Newmark."""
+
+from __future__ import annotations
+
+from ..errors import InputError
+from .common import add_model, add_outputs, check_output, model_from_args, parse_range, write_json
+
+HELP = "verify an IHBM frequency-response curve by Newmark integration on every stable branch"
+DESCRIPTION = (HELP + ". Starts Newmark from the harmonic-balance state at t = 0 of points on each stable "
+               "branch (both branches where the curve is multi-valued), integrates to steady state, "
+               "compares harmonic amplitudes, Fourier coefficients and max |q|, and runs a dt "
+               "refinement study (error falling as dt^2 to the H truncation floor). Exit 1 if a point "
+               "disagrees beyond --tolerance.")
+
+
+def add_arguments(p):
+    add_model(p)
+    p.add_argument("--harmonics", "-H", type=int, default=7, metavar="H", help="number of harmonics (default 7)")
+    p.add_argument("--omega", required=True, metavar="LO:HI", help="frequency range in rad/s, e.g. 3:14")
+    p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
+    p.add_argument("--dof", default="0", metavar="I", help="DOF (index or name) compared (default 0)")
+    p.add_argument("--points", type=int, default=3, metavar="N", help="points per stable branch (default 3)")
+    p.add_argument("--steps-per-period", type=int, default=512, metavar="S", help="Newmark steps per period (default 512)")
+    p.add_argument("--periods", type=int, metavar="N", help="periods integrated (default: from the damping)")
+    p.add_argument("--tolerance", type=float, default=1e-3, help="relative agreement required (default 1e-3)")
+    p.add_argument("--no-refine", action="store_true", help="skip the dt refinement study")
+    add_outputs(p)
+
+
+def run(args):
+    from ..verify import verify
+
+    lo, hi = parse_range(args.omega, "--omega", positive=True)
+    for name, value, low in (("--harmonics", args.harmonics, 1), ("--subharmonic", args.subharmonic, 1),
+                             ("--points", args.points, 1), ("--steps-per-period", args.steps_per_period, 4)):
+        if value < low:
+            raise InputError(f"{name} {value}: must be at least {low}")
+    if args.periods is not None and args.periods < 2:
+        raise InputError(f"--periods {args.periods}: must be at least 2")
+    if not args.tolerance > 0:
+        raise InputError(f"--tolerance {args.tolerance}: must be positive")
+    check_output(args.json, args.force)
+    check_output(args.plot, args.force)
+    model = model_from_args(args)
+    dof = int(args.dof) if str(args.dof).isdigit() else args.dof
+    result = verify(model, omega=(lo, hi), harmonics=args.harmonics, subharmonic=args.subharmonic, dof=dof,
+                    per_branch=args.points, steps_per_period=args.steps_per_period, periods=args.periods,
+                    tolerance=args.tolerance, refine=not args.no_refine)
+    if args.json:
+        write_json(args.json, result.to_json())
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from ..figures import save_figure
+
+        ax = result.plot()
+        save_figure(ax.figure, args.plot)
+    if not args.quiet:
+        print(result.table())
+    return 0 if result.passed.all() else 1

@@ -1,0 +1,114 @@
+"""IHBM against Newmark (qvsym.verify) and the simulate / verify command lines."""
+
+import json
+
+import numpy as np
+import pytest
+
+import qvsym
+from qvsym.cli import main
+from qvsym.verify import verify
+
+
+@pytest.fixture(scope="module")
+def multi_valued():
+    # me = 1.5 kg m: the hardening FRC folds at w = 8.088 and 9.927 rad/s (test_continuation)
+    return qvsym.load_model("quarter-vehicle").with_params(me=1.5)
+
+
+@pytest.fixture(scope="module")
+def verification(multi_valued):
+    return verify(multi_valued, omega=(3.0, 14.0), harmonics=7, steps_per_period=512)
+
+
+def test_quarter_vehicle_ihbm_and_newmark_agree_on_every_stable_branch(verification):
+    v = verification
+    # >= 5 distinct frequencies, on both stable branches
+    assert np.unique(np.round(v.omega, 9)).size >= 5
+    assert set(v.branch.tolist()) == {0, 1}
+    # one frequency inside the multi-valued range carries a point on each stable branch
+    shared = [w for w in np.unique(v.omega) if np.sum(v.omega == w) == 2]
+    assert shared and 8.088 < shared[0] < 9.927
+    pair = v.omega == shared[0]
+    lo, hi = sorted(v.newmark_max_abs[pair])
+    assert hi > 3 * lo  # two distinct coexisting steady states, both reached by Newmark
+    # the documented tolerance: 1e-3 relative at S = 512 and H = 7 (measured below 1e-4)
+    assert v.passed.all() and v.tolerance == 1e-3
+    assert np.all(v.errors < 2e-4)
+    assert not v.diverged.any()
+
+
+def test_refinement_falls_as_dt_squared_to_the_truncation_floor(verification):
+    r = verification.refinement
+    assert r.steps_per_period[:5] == (64, 128, 256, 512, 1024)
+    # H = 7: second order over the whole range (64..4096 steps per period)
+    np.testing.assert_allclose(r.order, 2.0, atol=0.05)
+    # H = 3: second order at first, then level at its truncation floor (about 9e-6)
+    e3 = r.floors[3]
+    assert e3[1] / e3[2] == pytest.approx(4.0, rel=0.05)
+    assert e3[-1] == pytest.approx(e3[-2], rel=1e-3) and 1e-6 < e3[-1] < 1e-4
+    # H = 1: the truncation error dominates at every step (about 7e-3)
+    assert np.ptp(r.floors[1]) < 0.05 * r.floors[1].max()
+
+
+def test_verification_against_own_newton_solution(multi_valued):
+    # an independent path: Newton on the generated residual at a fixed frequency, then Newmark
+    from qvsym.curve import max_abs
+    from qvsym.newmark import simulate
+
+    hs = qvsym.harmonic_system(multi_valued, 7)
+    w = 12.0
+    Q = np.zeros(hs.size)
+    Q[hs.layout.index(0, 1, "c")] = 1.5 * w**2 / (17.9e3 - 365 * w**2)
+    for _ in range(30):
+        R, J, _ = hs.residual_jacobian(Q, w)
+        Q = Q - np.linalg.solve(J, R)
+    assert np.max(np.abs(hs.residual(Q, w))) < 1e-9
+    q0 = hs.layout.synthesize(Q, np.zeros(1))[:, 0]
+    v0 = hs.layout.synthesize(Q, np.zeros(1), derivative=1)[:, 0] * w
+    sim = simulate(multi_valued, w, x0=q0, v0=v0, periods=160, transient=120, steps_per_period=512,
+                   max_harmonic=7, store=False)
+    a = hs.layout.amplitudes(Q, 0)
+    np.testing.assert_allclose(sim.harmonics[0, :, 0], a, atol=1e-4 * a[1])
+    assert sim.max_abs[0, 0] == pytest.approx(max_abs(hs.layout, Q, 0), rel=1e-4)
+
+
+def test_simulate_cli_writes_design_fields(tmp_path, capsys):
+    out = tmp_path / "sim.json"
+    png = tmp_path / "sim.png"
+    code = main(["simulate", "duffing", "--set", "k3=0", "--omega", "0.8", "--periods", "60",
+                 "--steps-per-period", "128", "--x0", "0.2", "--json", str(out), "--plot", str(png)])
+    assert code == 0 and png.stat().st_size > 1000
+    data = json.loads(out.read_text())
+    # linear oscillator m=1, c=0.3, k=1, F=1: X = 1 / sqrt((1 - w^2)^2 + (c w)^2)
+    X = 1 / np.sqrt((1 - 0.64) ** 2 + 0.24**2)
+    assert data["harmonics"][0][1] == pytest.approx(X, rel=1e-3)
+    assert data["motion"] == "period-1" and data["period"] == 1
+    assert len(data["poincare"]) == 31 and len(data["poincare"][0]) == 2
+    assert "period-1" in capsys.readouterr().out
+
+
+def test_simulate_cli_batch_and_bad_input(tmp_path, capsys):
+    out = tmp_path / "b.json"
+    assert main(["simulate", "duffing", "--omega", "0.5:1.5:3", "--periods", "20", "--steps-per-period", "64",
+                 "--json", str(out), "--quiet"]) == 0
+    data = json.loads(out.read_text())
+    assert data["omega"] == [0.5, 1.0, 1.5] and len(data["motion"]) == 3
+    assert main(["simulate", "duffing", "--omega", "-1", "--periods", "5"]) == 2
+    assert main(["simulate", "duffing", "--omega", "1", "--x0", "1,2,3"]) == 2
+    assert main(["simulate", "duffing", "--omega", "1", "--steps-per-period", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("qvsym: error:") == 3
+
+
+def test_verify_cli(tmp_path, capsys):
+    out = tmp_path / "v.json"
+    png = tmp_path / "v.png"
+    code = main(["verify", "duffing", "--harmonics", "5", "--omega", "0.5:2.5", "--points", "2",
+                 "--steps-per-period", "256", "--no-refine", "--json", str(out), "--plot", str(png)])
+    data = json.loads(out.read_text())
+    assert code == 0 and data["passed"] and png.stat().st_size > 1000
+    assert len({round(p["omega"], 9) for p in data["points"]}) >= 4
+    assert max(p["coefficient_error"] for p in data["points"]) < 1e-3
+    assert "points agree within" in capsys.readouterr().out
+    assert main(["verify", "duffing", "--omega", "2:1"]) == 2
