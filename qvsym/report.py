@@ -345,6 +345,55 @@ def section_verification(rep, ctx):
     return s
 
 
+def section_period_doubling(rep, ctx):
+    """Period doubling of the low branch at the default parameters, the v = 2 branch, Newmark check."""
+    import matplotlib.pyplot as plt
+
+    from .bifurcations import switch_to_period_doubled
+    from .continuation import frc
+    from .newmark import simulate
+
+    s = Section("period_doubling", "Period doubling and the period-2 branch")
+    model = ctx["model"]
+    H = 5
+    curve = frc(model, omega=(5.0, 25.0), harmonics=H, direction=-1)
+    pds = sorted((b for b in curve.bifurcations if b.kind == "period-doubling"), key=lambda b: b.omega)
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    curve.plot(ax=ax, color="C0")
+    rows = [(b.kind, f"{b.omega:.4f}", f"{b.amplitude * 1e3:.3f}") for b in curve.bifurcations]
+    s.p("Default parameters (me = 5.5 kg m). Continued downward from w = 25 rad/s, the small-amplitude branch of "
+        "the hardening resonance loses stability through a multiplier leaving the unit circle at -1 (period "
+        "doubling, located by solving for it) and regains it at a second period-doubling point.")
+    if pds:
+        v2 = switch_to_period_doubled(curve, pds[0], omega=(pds[0].omega - 2.0, pds[-1].omega + 2.0), harmonics=2 * H)
+        v2.plot(ax=ax, color="C2")
+        omega_pd = float(np.mean([b.omega for b in pds])) if len(pds) > 1 else pds[0].omega + 0.5
+        sim = simulate(model, omega_pd, periods=400, steps_per_period=256, transient=300)
+        pc = sim.poincare[0, :, 0]
+        ax.plot([omega_pd] * len(pc), np.abs(pc) * 0 + sim.max_abs[0, 0], "x", color="C3", ms=8,
+                label="Newmark max |x| from rest")
+        pts = np.unique(np.round(pc, 6))
+        s.p(f"Branch switching at w = {pds[0].omega:.4f} rad/s onto the v = 2 ansatz (H = {2 * H} harmonics of "
+            f"w/2) traces the period-2 branch (green). Newmark from rest at w = {omega_pd:.3f} rad/s settles on a "
+            f"motion with {len(pts)} distinct Poincare points (x(kT) = "
+            f"{', '.join(f'{p * 1e3:.3f}' for p in pts[:4])} mm) and max |x| = {sim.max_abs[0, 0] * 1e3:.3f} mm.")
+        j = int(np.argmin(np.abs(v2.omega - omega_pd)))
+        s.p(f"The period-2 IHBM branch gives max |x| = {v2.max_abs()[j] * 1e3:.3f} mm at w = {v2.omega[j]:.3f} "
+            "rad/s.")
+        s.phenomena.append(("period-doubling bifurcation (period-1 to period-2)", "quarter-vehicle defaults",
+                            "multipliers through -1 at w = " + ", ".join(f"{b.omega:.4f}" for b in pds)
+                            + f" rad/s (IHBM H = {H}, Hill); Newmark at w = {omega_pd:.3f} gives {len(pts)} "
+                            "Poincare points"))
+        rep.save_data("period_doubling", {"period1": curve.to_json(), "period2": v2.to_json()})
+    ax.legend(fontsize="small")
+    ax.set_title("quarter-vehicle defaults: period doubling of the low branch")
+    s.fig(rep.save_figure(fig, "period_doubling").split("/")[-1][:-4],
+          "Period-1 branch (blue, stable solid, unstable dashed) with its bifurcations, the period-2 branch "
+          "from branch switching (green) and Newmark (cross).")
+    s.table(["bifurcation", "w (rad/s)", "max abs x (mm)"], rows)
+    return s
+
+
 # ---------------------------------------------------------------------------- time domain
 def _cases(ctx):
     """The periodic, multi-periodic, chaotic and quasi-periodic cases of the time-domain study."""
@@ -441,7 +490,7 @@ def section_time_domain(rep, ctx):
 
 
 SECTIONS = [section_model, section_damping, section_exciter, section_superharmonic, section_verification,
-            section_time_domain]
+            section_period_doubling, section_time_domain]
 
 
 def study_context(quick):
