@@ -141,8 +141,8 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
     rtol : float
         Poincare return tolerance relative to the attractor size.
     max_transient : int, optional
-        Largest transient the convergence check may grow to (default 20 x ``transient``,
-        at least 2000 periods).
+        Largest transient the convergence checks may grow to (default 20 x ``transient``,
+        at least 20000 periods).
     ensemble : int
         Members of the measuring ensemble (the first unperturbed).
     lambda_tol : float
@@ -173,7 +173,7 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
     if max_period < 1:
         raise InputError("max_period must be at least 1")
     transient = max(0, int(transient))
-    max_transient = max(20 * transient, 2000) if max_transient is None else int(max_transient)
+    max_transient = max(20 * transient, 20000) if max_transient is None else int(max_transient)
     n = len(model.coordinates)
     T = 2 * math.pi / omega
     notes = []
@@ -191,7 +191,7 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
     # convergence check: two consecutive blocks of Poincare points
     block = max(4 * max_period, 64)
     previous = None
-    while True:
+    while done < max_transient:
         chk = integrate_variational(model, omega, y, t, 2 * block, tangent=False, **kw)
         if chk.diverged[0]:
             return _unbounded(model, omega, done, [f"left the bound in period {done + chk.diverged_period[0]}"], n=n)
@@ -201,40 +201,65 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
         y, t, done = chk.final[:, 0], chk.t_end, done + 2 * block
         if a.period is not None and a.period == b.period:
             break
-        converging = b.best < 0.5 * a.best and b.best < 1e-2
-        if previous is not None and b.best >= 0.9 * previous:
+        # still approaching a periodic orbit (slowly, near a bifurcation): grow the transient
+        converging = b.best < 0.9 * a.best and b.best < 1e-2
+        if previous is not None and b.best >= 0.95 * previous:
             converging = False
         previous = b.best
         if not converging and b.period is None:
             break
-        if done >= max_transient:
-            notes.append(f"still converging after a transient of {done} periods "
-                         f"(best return distance {b.best:.2g}); raise max_transient")
-            break
-    if done > transient + 2 * block:
-        notes.append(f"transient grown to {done} periods (slow convergence near a bifurcation)")
 
-    # measuring window: ensemble with tangents and dense samples
+    # measuring window (ensemble with tangents and dense samples); if its evidence is not
+    # consistent yet (attracting but no period, or a torus not yet reached), the transient
+    # grows by the time the measured exponents say convergence needs, up to max_transient
     ens = max(1, int(ensemble))
-    Y0 = np.repeat(y[:, None], ens, axis=1)
-    if ens > 1:
-        rng = np.random.default_rng(seed)
-        scale = np.maximum(np.abs(y), 1e-9 * max(float(np.max(np.abs(y))), 1e-12))
-        Y0[:, 1:] += 1e-6 * scale[:, None] * rng.standard_normal((y.size, ens - 1))
+    rng = np.random.default_rng(seed)
     record = 32
-    run = integrate_variational(model, omega, Y0, t, periods, tangent=True, record=record, **kw)
-    ok = ~run.diverged
-    if not ok[0]:
-        return _unbounded(model, omega, done, [f"left the bound in period {done + run.diverged_period[0]}"], n=n)
-    P = run.poincare[:, :, 0]
-    spec = _spectrum_from_logs(run.logs[:, :, ok], T)
-    lam = spec.exponents
-    lamT = spec.largest * T
-    errT = spec.largest_error * T
-    ptest = detect_period(P, max_period, rtol)
-    Ks = [zero_one_test(run.poincare[0, :, b], tolerance=10 * rtol).K for b in np.nonzero(ok)[0]]
-    K = float(np.median(Ks))
-    curve = closed_curve_test(P)
+    tol = float(lambda_tol)
+    while True:
+        Y0 = np.repeat(y[:, None], ens, axis=1)
+        if ens > 1:
+            scale = np.maximum(np.abs(y), 1e-9 * max(float(np.max(np.abs(y))), 1e-12))
+            Y0[:, 1:] += 1e-6 * scale[:, None] * rng.standard_normal((y.size, ens - 1))
+        run = integrate_variational(model, omega, Y0, t, periods, tangent=True, record=record, **kw)
+        ok = ~run.diverged
+        if not ok[0]:
+            return _unbounded(model, omega, done, [f"left the bound in period {done + run.diverged_period[0]}"], n=n)
+        P = run.poincare[:, :, 0]
+        spec = _spectrum_from_logs(run.logs[:, :, ok], T)
+        lam = spec.exponents
+        lamT = spec.largest * T
+        errT = spec.largest_error * T
+        tol = max(float(lambda_tol), 3.0 * errT)
+        ptest = detect_period(P, max_period, rtol)
+        Ks = [zero_one_test(run.poincare[0, :, b], tolerance=10 * rtol).K for b in np.nonzero(ok)[0]]
+        K = float(np.median(Ks))
+        curve = closed_curve_test(P)
+        more = 0
+        if ptest.period is None:
+            if lamT < -tol:  # attracting: a periodic orbit not reached yet
+                more = math.log(max(ptest.best, 10 * rtol) / rtol) / -lamT - periods
+                why = f"lambda_1 T = {lamT:.3g} < 0 but no period yet"
+            elif abs(lamT) <= tol and not curve.closed and lam.size > 1:
+                # approach to the torus at the rate of the second exponent
+                more = math.log(1e4) / max(-lam[1] * T, 1e-3) - periods
+                why = "lambda_1 ~ 0 but the Poincare points are not on one closed curve yet"
+            elif (lamT > tol) != (K > 0.5):
+                more = 3 * periods
+                why = f"lambda_1 T = {lamT:.3g} and K = {K:.2f} disagree"
+        if more <= 0 or done + periods >= max_transient:
+            break
+        more = int(min(max(more, 2 * block), max_transient - done - periods))
+        notes.append(f"{why}: transient grown by {periods + more} periods")
+        y, t, done = run.final[:, 0], run.t_end, done + periods
+        if more > 0:
+            ext = integrate_variational(model, omega, y, t, more, tangent=False, **kw)
+            if ext.diverged[0]:
+                return _unbounded(model, omega, done, [f"left the bound in period {done + ext.diverged_period[0]}"], n=n)
+            y, t, done = ext.final[:, 0], ext.t_end, done + more
+    if done > transient + 2 * block:
+        notes.append(f"transient {done} periods (slow convergence near a bifurcation)")
+
     x = run.dense[0, :, 0]
     sp = amplitude_spectrum(x, T / record, omega, window="none" if ptest.period else "hann")
     peaks = spectrum_peaks(sp, count=6)
@@ -251,7 +276,6 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
     except Exception:  # pragma: no cover - evidence only
         tm_trace = None
 
-    tol = max(float(lambda_tol), 3.0 * errT)
     if ptest.period is not None:
         motion, period = f"period-{ptest.period}", ptest.period
         if lamT > tol:
@@ -277,7 +301,7 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
         else:
             motion, period = "quasi-periodic", None
             notes.append(f"no period up to {max_period}, lambda_1 T = {lamT:.3g} < 0, K = {K:.2f}: "
-                         "a long period or a slow transient; raise max_period or transient")
+                         "a long period or a slow transient; raise max_period or max_transient")
     evidence = {
         "lyapunov_error": spec.largest_error,
         "lyapunov_per_period": (lam * T).tolist(),

@@ -178,3 +178,78 @@ def test_unbounded_motion():
     # negative linear and cubic stiffness: the state escapes
     c = classify(qvsym.load_model("duffing").with_params(k=-1.0, k3=-1.0), 1.0, x0=2.0, bound=1e3)
     assert c.motion == "unbounded"
+
+
+def test_quarter_car_2dof_beyond_neimark_sacker_is_quasi_periodic():
+    from qvsym.continuation import NEIMARK_SACKER_EXAMPLE as ns
+
+    model = qvsym.load_model(ns["model"]).with_params(**ns["params"])
+    lo, hi = ns["neimark_sacker"]
+    inside = classify(model, ns["quasi_periodic_omega"])
+    assert lo < ns["quasi_periodic_omega"] < hi
+    assert inside.motion == "quasi-periodic"
+    assert inside.evidence["curve_test"]["closed"]
+    assert abs(inside.zero_one_K) < 0.1
+    assert abs(inside.evidence["lyapunov_per_period"][0]) < 0.01
+    below = classify(model, lo - 1.5)  # the period-1 orbit is still stable (weakly) here
+    assert below.motion == "period-1"
+
+
+# ----------------------------------------------------------------- bifurcation diagrams, basins
+
+def _ihbm_points(omegas, harmonics=5):
+    """Poincare points [x(0), x'(0)] of the resonant period-1 branch of quarter-vehicle by IHBM."""
+    curve = qvsym.frc("quarter-vehicle", omega=(min(omegas) - 0.5, max(omegas) + 0.5), harmonics=harmonics)
+    out = []
+    for w in omegas:
+        i = int(np.argmin(np.abs(curve.omega - w)))
+        x = curve.layout.synthesize(curve.Q[:, i], np.array([0.0]), 0)[0, 0]
+        v = curve.layout.synthesize(curve.Q[:, i], np.array([0.0]), 1)[0, 0] * curve.omega[i]
+        out.append((curve.omega[i], x, v))
+    return out
+
+
+def test_bifurcation_diagram_follows_ihbm_branch_and_shows_hysteresis():
+    from qvsym.bifurcation import bifurcation_diagram
+
+    model = qvsym.load_model("quarter-vehicle")
+    pts = _ihbm_points([12.0, 13.0, 14.0])
+    omegas = np.array([p[0] for p in pts])
+    d = bifurcation_diagram(model, "omega", omegas, x0=pts[0][1], v0=pts[0][2], transient=150, samples=16)
+    for (w, x, v), P, per in zip(pts, d.poincare, d.period):
+        assert per == 1
+        assert P[-1, 0] == pytest.approx(x, rel=2e-3)  # Newmark (S = 128) against IHBM (H = 5)
+        assert P[-1, 1] == pytest.approx(v, rel=5e-3)
+    # from rest the sweep takes the non-resonant branch, which doubles its period near 14.5 rad/s
+    both = bifurcation_diagram(model, "omega", np.linspace(13.5, 17.5, 9), direction="both", samples=32)
+    fwd, bwd = both.period[both.sweep == "forward"], both.period[both.sweep == "backward"][::-1]
+    assert fwd[0] == 1 and fwd[-1] == 2  # period 2 carried up to 17.5 rad/s
+    assert bwd[-1] == 1 and bwd[0] == 1  # period 1 reached from rest at 17.5 rad/s and carried down
+    js = both.to_json()
+    assert len(js["values"]) == len(js["poincare"]) == 18 and js["direction"] == "both"
+    assert len(js["poincare"][0]) == 32 and len(js["poincare"][0][0]) == 2
+
+
+def test_bifurcation_in_a_model_parameter_and_fresh_starts():
+    from qvsym.bifurcation import bifurcation_diagram
+
+    model = qvsym.load_model("quarter-vehicle")
+    d = bifurcation_diagram(model, "c1", [150.0, 250.0, 600.0], omega=15.0, carry=False, samples=32)
+    assert list(d.period) == [2, 2, 1]  # enough damping removes the period doubling
+    with pytest.raises(InputError):
+        bifurcation_diagram(model, "c1", [1.0], omega=None)
+    with pytest.raises(InputError):
+        bifurcation_diagram(model, "nope", [1.0], omega=15.0)
+
+
+def test_basins_of_coexisting_attractors():
+    from qvsym.basins import basins_of_attraction
+
+    b = basins_of_attraction("quarter-vehicle", 17.0, (-0.1, 0.1), (-1.5, 1.5), grid=(16, 16))
+    assert sorted(a.period for a in b.attractors) == [1, 1, 2]
+    assert sum(a.count for a in b.attractors) == b.labels.size
+    # each attractor is confirmed by the independent RK4 integrator of classify
+    for a in b.attractors:
+        c = classify("quarter-vehicle", 17.0, x0=a.points[0, 0], v0=a.points[1, 0], transient=20)
+        assert c.period == a.period
+        assert np.min(np.abs(c.poincare[0, -1] - a.points[0])) < 1e-3 * a.max_abs

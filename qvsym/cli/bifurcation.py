@@ -1,0 +1,90 @@
+"""qvsym bifurcation: Poincare points against a swept parameter (forward, backward or both)."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from ..errors import InputError
+from .common import (add_model, add_outputs, check_output, model_from_args, parse_range, parse_value,
+                     progress_enabled, write_json)
+
+HELP = "bifurcation diagram: stroboscopic Poincare points against omega or any model parameter"
+DESCRIPTION = (HELP + ". Batched Newmark; each value starts from the previous final state (hysteresis) "
+               "unless --fresh. Writes values, poincare (list of sample lists [q..., q'...] per value), "
+               "direction, sweep, period and settled to --json.")
+
+
+def add_arguments(p):
+    add_model(p)
+    p.add_argument("--param", default="omega", metavar="NAME",
+                   help="swept parameter: omega (rad/s, default) or a model parameter")
+    p.add_argument("--range", required=True, metavar="LO:HI:N", help="values LO..HI, N of them")
+    p.add_argument("--omega", metavar="W", help="fixed exciter frequency (rad/s) when --param is not omega")
+    p.add_argument("--direction", choices=["forward", "backward", "both"], default="forward",
+                   help="sweep direction (default forward)")
+    p.add_argument("--fresh", action="store_true",
+                   help="start every value from --x0/--v0 instead of the previous state")
+    p.add_argument("--x0", metavar="X", help="initial displacement(s), SI (default rest)")
+    p.add_argument("--v0", metavar="V", help="initial velocity(ies), SI (default rest)")
+    p.add_argument("--transient", type=int, default=200, metavar="N",
+                   help="forcing periods discarded per value (default 200)")
+    p.add_argument("--samples", type=int, default=64, metavar="K", help="Poincare samples per value (default 64)")
+    p.add_argument("--steps-per-period", type=int, default=128, metavar="S",
+                   help="Newmark steps per forcing period (default 128)")
+    p.add_argument("--dof", default="0", metavar="I", help="coordinate plotted (index or name, default 0)")
+    add_outputs(p)
+
+
+def run(args):
+    from ..bifurcation import bifurcation_diagram
+    from .classify import parse_vector
+
+    lo, hi, count = parse_range(args.range, "--range", count=True)
+    check_output(args.json, args.force)
+    check_output(args.plot, args.force)
+    model = model_from_args(args)
+    omega = None
+    if args.param not in ("omega", "w"):
+        if args.omega is None:
+            raise InputError(f"--param {args.param} needs --omega W (the fixed exciter frequency, rad/s)")
+        omega = parse_value(args.omega, "--omega")
+    elif lo <= 0:
+        raise InputError(f"--range {args.range}: omega values must be positive (rad/s)")
+    dof = str(args.dof)
+    if dof.isdigit():
+        dof = int(dof)
+    elif dof in model.coordinates:
+        dof = model.coordinates.index(dof)
+    else:
+        raise InputError(f"--dof {args.dof}: use an index or one of {', '.join(model.coordinates)}")
+    if not 0 <= dof < len(model.coordinates):
+        raise InputError(f"--dof {args.dof}: the model has {len(model.coordinates)} coordinates")
+    values = np.linspace(lo, hi, count)
+    show = progress_enabled(args)
+
+    def progress(done, total):
+        if show:
+            print(f"\r{done}/{total} values", end="", file=sys.stderr, flush=True)
+
+    d = bifurcation_diagram(model, args.param, values, direction=args.direction, omega=omega,
+                            carry=not args.fresh, x0=parse_vector(args.x0, "--x0"),
+                            v0=parse_vector(args.v0, "--v0"), transient=args.transient,
+                            samples=args.samples, steps_per_period=args.steps_per_period, progress=progress)
+    if show:
+        print(file=sys.stderr)
+    if args.json:
+        write_json(args.json, d.to_json())
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        ax = d.plot(dof=dof)
+        ax.figure.savefig(args.plot, dpi=130, bbox_inches="tight")
+    if not args.quiet:
+        per = d.period
+        print(f"{model.name}: {len(d.values)} values of {d.parameter}, direction {d.direction}; "
+              f"periodic {int(np.sum(per > 0))}, non-periodic {int(np.sum(per == 0))}, "
+              f"diverged {int(np.sum(per < 0))}, unsettled {int(np.sum(~d.settled & (per >= 0)))}")
+    return 0

@@ -1,0 +1,90 @@
+"""qvsym classify: is the steady motion period-N, quasi-periodic, chaotic or unbounded?"""
+
+from __future__ import annotations
+
+import sys
+
+from ..errors import InputError
+from .common import add_model, add_outputs, check_output, model_from_args, parse_value, write_json
+
+HELP = "classify the steady motion at one exciter frequency (period-N, quasi-periodic, chaotic, unbounded)"
+DESCRIPTION = (HELP + ". Integrates the motion and its variational equations (RK4), then decides from "
+               "the Poincare returns, the Lyapunov exponents and the 0-1 test. Writes motion, period, "
+               "lyapunov (exponents, 1/s), zero_one_K and the evidence to --json.")
+
+
+def add_arguments(p):
+    add_model(p)
+    p.add_argument("--omega", required=True, metavar="W", help="exciter frequency in rad/s")
+    p.add_argument("--x0", metavar="X", help="initial displacement(s), SI; one value or one per "
+                   "coordinate separated by commas (default rest)")
+    p.add_argument("--v0", metavar="V", help="initial velocity(ies), SI, as --x0")
+    p.add_argument("--periods", type=int, default=500, metavar="N",
+                   help="forcing periods of the measuring window (default 500)")
+    p.add_argument("--transient", type=int, default=200, metavar="N",
+                   help="forcing periods discarded first; grows automatically while the motion "
+                        "is still converging (default 200)")
+    p.add_argument("--steps-per-period", type=int, default=128, metavar="S",
+                   help="RK4 steps per forcing period, a multiple of 32 (default 128)")
+    p.add_argument("--max-period", type=int, default=16, metavar="N",
+                   help="largest period N recognised as period-N (default 16)")
+    add_outputs(p)
+
+
+def parse_vector(text, what):
+    if text is None:
+        return None
+    parts = [s for s in str(text).replace(" ", "").split(",") if s]
+    if not parts:
+        raise InputError(f"{what} {text!r}: give a number or comma-separated numbers")
+    vals = [parse_value(s, what) for s in parts]
+    return vals[0] if len(vals) == 1 else vals
+
+
+def run(args):
+    from ..classify import classify
+
+    omega = parse_value(args.omega, "--omega")
+    if omega <= 0:
+        raise InputError(f"--omega {args.omega}: the exciter frequency must be positive (rad/s)")
+    check_output(args.json, args.force)
+    check_output(args.plot, args.force)
+    model = model_from_args(args)
+    x0 = parse_vector(args.x0, "--x0")
+    v0 = parse_vector(args.v0, "--v0")
+    n = len(model.coordinates)
+    for vec, what in ((x0, "--x0"), (v0, "--v0")):
+        if isinstance(vec, list) and len(vec) != n:
+            raise InputError(f"{what}: give one value or {n} values ({', '.join(model.coordinates)})")
+    c = classify(model, omega, x0=x0, v0=v0, periods=args.periods, transient=args.transient,
+                 steps_per_period=args.steps_per_period, max_period=args.max_period)
+    if args.json:
+        write_json(args.json, c.to_json())
+    if args.plot:
+        _plot(c, model, args.plot)
+    if not args.quiet:
+        ev = c.evidence
+        lam = ", ".join(f"{v:.4g}" for v in c.lyapunov)
+        print(f"{model.name} at w = {omega:g} rad/s: {c.motion}", file=sys.stdout)
+        print(f"  Lyapunov exponents (1/s): {lam}  (largest +- {ev.get('lyapunov_error', float('nan')):.2g})")
+        print(f"  0-1 test K = {c.zero_one_K:.3f}; transient {ev.get('transient')} periods")
+        for note in ev.get("notes", []):
+            print(f"  note: {note}")
+    return 0
+
+
+def _plot(c, model, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(model.coordinates)
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    ax.plot(c.poincare[0], c.poincare[n], ".", ms=2.5, color="C3")
+    ax.set_xlabel(f"{model.coordinates[0]}(kT) (m)")
+    ax.set_ylabel(f"{model.coordinates[0]}'(kT) (m/s)")
+    ax.set_title(f"{model.name}, w = {c.omega:g} rad/s: {c.motion} (K = {c.zero_one_K:.2f}, "
+                 f"lambda1 = {c.lyapunov[0]:.3g}/s)" if c.lyapunov.size else f"{c.motion}", fontsize="small")
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
