@@ -282,8 +282,10 @@ def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, 
     plan, omega, q0, v0, p = _prepare(model, tm, omega, periods, steps_per_period, x0, v0, params,
                                       transient, beta, gamma, decimate, bound, store, max_harmonic,
                                       subharmonic, tol, max_iter)
-    raw, used = _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress)
+    raw, used, note = _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress)
     sim = _assemble(model, plan, omega, p, raw, used)
+    if note:
+        sim.messages.append(note)
     if raise_on_divergence and sim.diverged.any():
         raise ConvergenceError(f"{int(sim.diverged.sum())} of {sim.batch} trajectories diverged: "
                                f"{sim.messages[0]}", partial=sim)
@@ -417,11 +419,14 @@ def _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress):
 
         kernel, why = newmark_kernel.get_kernel(model, tm)
         if kernel is not None:
-            return newmark_kernel.run(kernel, tm, plan, omega, q0, v0, p), "numba"
+            return newmark_kernel.run(kernel, tm, plan, omega, q0, v0, p), "numba", None
         if backend == "numba":
             raise InputError(f"the numba backend is unavailable: {why}; use backend='numpy'")
         log.debug("qvsym: numpy Newmark engine (%s)", why)
-    return _run_numpy(tm, plan, omega, q0, v0, p, progress), "numpy"
+        note = f"numpy engine used: {why}"
+    else:
+        note = None
+    return _run_numpy(tm, plan, omega, q0, v0, p, progress), "numpy", note
 
 
 def _empty_outputs(n, B, plan):

@@ -195,3 +195,25 @@ def test_nonlinear_run_converges_to_dop853_at_second_order():
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     np.testing.assert_allclose(ratios, 4.0, rtol=0.01)
     assert errors[-1] < 1e-4
+
+
+def test_model_without_numba_kernel_falls_back_to_numpy(tmp_path):
+    # Max() has no closed form and its generated scalar kernel does not compile with numba
+    path = tmp_path / "liftoff.toml"
+    path.write_text('[model]\nname = "liftoff"\ncoordinates = ["x"]\n[parameters]\nm = 1.0\nc = 0.1\n'
+                    'k = 1.0\nkc = 4.0\nF = 0.5\n[energy]\nkinetic = "m*x_dot**2/2"\npotential = "k*x**2/2"\n'
+                    'dissipation = "c*x_dot**2/2"\n[forces]\nx = "F*cos(w*t) - Max(0, kc*x)"\n')
+    model = qvsym.load_model(str(path))
+    sim = simulate(model, 1.0, periods=30, steps_per_period=128, x0=0.3, transient=0)
+    assert sim.backend == "numpy" and any("numpy engine used" in m for m in sim.messages)
+    # bilinear spring (x < 0 feels k, x > 0 feels k + kc), checked against DOP853; the kink
+    # at x = 0 costs accuracy at each crossing, hence the looser 5e-3
+    from scipy.integrate import solve_ivp
+
+    def rhs(t, y):
+        x, v = y
+        return [v, 0.5 * np.cos(t) - 0.1 * v - x - max(0.0, 4.0 * x)]
+
+    ref = solve_ivp(rhs, (0, sim.t[-1, 0]), [0.3, 0.0], method="DOP853", rtol=1e-12, atol=1e-14,
+                    t_eval=sim.t[:, 0])
+    assert np.max(np.abs(sim.q[0, :, 0] - ref.y[0])) < 5e-3 * np.max(np.abs(ref.y[0]))
