@@ -103,7 +103,7 @@ def _locate(kind, problem, a, b, dof, settings):
     """Point where the test function ``kind`` vanishes between branch points a and b."""
     from scipy.optimize import brentq
 
-    with_mu = kind in ("period-doubling", "neimark-sacker")
+    with_mu = a.mu is not None  # multipliers at the located point too
     ref = _branch_det(a)[1] if kind == "branch-point" else 0.0
     cache = {}
 

@@ -87,3 +87,33 @@ def test_branch_switching_onto_period_two(lower_branch):
 
     assert np.max(np.abs(np.sort_complex(mu) - np.sort_complex(hill_multipliers(system, Q, 15.5)))) < 1e-5
     assert np.max(np.abs(mu)) < 1
+
+
+def test_symmetry_breaking_branch_point_of_the_harmonicbalance_case():
+    # Duffing (odd restoring force) with strong forcing: below w ~ 1.185 the symmetric
+    # orbit is unstable through a real multiplier > 1 and even harmonics can grow: a
+    # pitchfork, detected as a branch point (no fold: w keeps increasing through it).
+    # It needs many harmonics: H = 5, 7, 10 put it at 1.18071, 1.18495, 1.18509.
+    model = qvsym.load_model("duffing").with_params(c=0.2, k3=2.0, F=3.0)
+    curve = qvsym.frc(model, omega=(1.0, 1.5), harmonics=10)
+    bps = [b for b in curve.bifurcations if b.kind == "branch-point"]
+    assert len(bps) == 1 and not [b for b in curve.bifurcations if b.kind == "fold"]
+    b = bps[0]
+    assert b.omega == pytest.approx(1.185092, abs=1e-5)
+    assert np.all(np.diff(curve.omega) > 0)
+    assert np.min(np.abs(b.multipliers - 1)) < 1e-9  # Hill: a multiplier at +1 there
+    system = qvsym.harmonic_system(model, 10)
+    mu, _, _ = monodromy(system, b.Q, b.omega, refine=True)
+    assert np.min(np.abs(mu - 1)) < 2e-5  # and from the time domain
+    assert not curve.stable[0] and curve.stable[-1]
+
+
+def test_multipliers_are_exact_on_a_linear_model():
+    # m x'' + c x' + k x: multipliers exp(s T), s = -c/2m +- i sqrt(k/m - c^2/4m^2)
+    model = qvsym.load_model("duffing").with_params(k3=0.0, c=0.1)
+    curve = qvsym.frc(model, omega=(0.3, 3.0), harmonics=3)
+    s = -0.05 + 1j * np.sqrt(1 - 0.05**2)
+    for j in range(0, len(curve), 7):
+        T = 2 * np.pi / curve.omega[j]
+        exact = np.exp(np.array([s, s.conjugate()]) * T)
+        assert np.max(np.abs(np.sort_complex(curve.multipliers[j]) - np.sort_complex(exact))) < 1e-10

@@ -247,3 +247,29 @@ def test_undamped_duffing_period_converges_to_elliptic(w0, eps, A, T_ref):
     # geometric decrease: every two more harmonics gain at least a factor 10
     assert all(b < a / 10 for a, b in zip(errors, errors[1:])), errors
     assert errors[-1] < 3e-6 * T_exact
+
+
+def test_parameter_continuation_in_the_exciter_amplitude():
+    # amplitude versus me at w = 9 rad/s from the small linear response: it stays on the
+    # low branch, which at me = 1.5 is the end of the frequency curve traced down from 30
+    model = qvsym.load_model("quarter-vehicle")
+    path = qvsym.continuation.continue_parameter(model, "me", (0.5, 1.5), 9.0, harmonics=3)
+    assert path.values[-1] == 1.5 and path.status == "complete" and np.all(path.omega == 9.0)
+    low = qvsym.frc(model.with_params(me=1.5), omega=(9.0, 30.0), harmonics=3, direction=-1)
+    assert low.omega[-1] == 9.0
+    assert np.max(np.abs(path.Q[:, -1] - low.Q[:, -1])) < 1e-9 * np.max(np.abs(low.Q[:, -1]))
+    # the linear part of the response is proportional to me (force me w^2)
+    a = path.amplitudes()[1]
+    assert a[-1] / a[0] == pytest.approx(3.0, rel=0.05)
+    with pytest.raises(InputError, match="unknown parameter"):
+        qvsym.continuation.continue_parameter(model, "zz", (0.5, 1.5), 9.0)
+
+
+def test_super_harmonic_peaks_need_harmonics():
+    model = qvsym.load_model("quarter-vehicle").with_params(me=1.5)
+    wn = np.sqrt(17.9e3 / 365.0)
+    low = qvsym.frc(model, omega=(0.2, 0.8 * wn), harmonics=1)
+    assert not low.peaks  # one harmonic: a monotone curve below the resonance
+    assert np.all(np.diff(low.max_abs()) > 0)
+    high = qvsym.frc(model, omega=(0.2, 0.8 * wn), harmonics=5)
+    assert {p.harmonic for p in high.peaks} >= {2, 3}
