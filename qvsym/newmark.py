@@ -495,20 +495,34 @@ def _run_numpy(tm, plan, omega, q0, v0, p, progress=False):
         vs = v + (dt * (1 - gamma)) * a
         qn = q + dt * v + 0.5 * dt * dt * a  # predictor: constant acceleration
         conv = np.zeros(q.shape[1], dtype=bool)
+        act = None  # indices still iterating (None: all of them, no gathering)
         for it in range(plan.max_iter):
-            an = (qn - qs) * c0
-            vn = vs + (gamma * dt) * an
-            f, K, C = tm.force_and_tangents(qn, vn, t, w, pp)
-            r = np.einsum("ijb,jb->ib", M, an) + f if n > 1 else M[0] * an + f
-            Kt = K + c1 * C + c0 * M
-            dq = _solve(Kt, -r)
-            qn = qn + dq
-            iters += q.shape[1]
-            scale = np.max(np.abs(qn), axis=0) + dt * np.max(np.abs(vn), axis=0)
-            conv = np.max(np.abs(dq), axis=0) <= plan.tol * scale
-            if conv.all():
-                break
-            if not np.all(np.isfinite(dq)):
+            if act is None:
+                qa, qsa, vsa, c0a, c1a, dta, wa, pa, Ma, ta = qn, qs, vs, c0, c1, dt, w, pp, M, t
+            else:
+                qa, qsa, vsa = qn[:, act], qs[:, act], vs[:, act]
+                c0a, c1a, dta, wa, ta = c0[act], c1[act], dt[act], w[act], t[act]
+                pa, Ma = pp[:, act], M[..., act]
+            an = (qa - qsa) * c0a
+            vn = vsa + (gamma * dta) * an
+            f, K, C = tm.force_and_tangents(qa, vn, ta, wa, pa)
+            r = np.einsum("ijb,jb->ib", Ma, an) + f if n > 1 else Ma[0] * an + f
+            dq = _solve(K + c1a * C + c0a * Ma, -r)
+            qa = qa + dq
+            iters += qa.shape[1]
+            scale = np.max(np.abs(qa), axis=0) + dta * np.max(np.abs(vn), axis=0)
+            ok = np.max(np.abs(dq), axis=0) <= plan.tol * scale
+            # a NaN stops only its own trajectory (reported as non-finite / Newton failure)
+            done = ok | ~np.all(np.isfinite(dq), axis=0)
+            if act is None:
+                qn = qa
+                conv = ok
+                act = np.flatnonzero(~done)
+            else:
+                qn[:, act] = qa
+                conv[act] = ok
+                act = act[~done]
+            if act.size == 0:
                 break
         an = (qn - qs) * c0
         vn = vs + (gamma * dt) * an
