@@ -23,6 +23,8 @@ multipliers.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "is_stable",
@@ -32,6 +34,7 @@ __all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "
 STABILITY_TOLERANCE = 1e-9
 
 
+@functools.lru_cache(maxsize=64)
 def _derivative_matrix(harmonics, n):
     """d/dtheta on the coefficient vector Q (N, N) (layout of DESIGN.md section 4)."""
     d = np.zeros((2 * harmonics + 1, 2 * harmonics + 1))
@@ -64,21 +67,21 @@ def hill_matrices(system, Q, omega, params=None, J_Q=None):
     D = np.asarray(system.velocity_jacobian(Q, omega, params), dtype=float)
     M = np.atleast_2d(np.asarray(system.mass(params), dtype=float))
     L2 = np.kron(np.eye(2 * H + 1), M)
-    L1 = D + 2.0 * (float(omega) / v) * L2 @ _derivative_matrix(H, n)
+    L1 = D + 2.0 * (float(omega) / v) * np.kron(_derivative_matrix(H, 1), M)
     return L2, L1, np.asarray(J_Q, dtype=float)
 
 
 def _centroids(vectors, harmonics, n):
-    """Harmonic centroid of each eigenvector in the complex-exponential basis, (2N,)."""
+    """Harmonic centroid of each eigenvector in the complex-exponential basis, (2N,).
+
+    Coefficient of e^(+i k theta): (c - i s) / 2, of e^(-i k theta): (c + i s) / 2."""
     p = vectors.reshape(2 * harmonics + 1, n, -1)
-    weights = [np.sum(np.abs(p[0]) ** 2, axis=0)]
-    kappa = [0.0]
-    for k in range(1, harmonics + 1):
-        c, s = p[2 * k - 1], p[2 * k]
-        weights += [np.sum(np.abs(c - 1j * s) ** 2, axis=0) / 4, np.sum(np.abs(c + 1j * s) ** 2, axis=0) / 4]
-        kappa += [k, -k]
-    w = np.array(weights)
-    return np.asarray(kappa) @ w / np.maximum(w.sum(axis=0), 1e-300)
+    c, s = p[1::2], p[2::2]  # (H, n, 2N)
+    plus = np.sum(np.abs(c - 1j * s) ** 2, axis=1) / 4  # (H, 2N)
+    minus = np.sum(np.abs(c + 1j * s) ** 2, axis=1) / 4
+    k = np.arange(1, harmonics + 1)[:, None]
+    total = np.sum(np.abs(p[0]) ** 2, axis=0) + plus.sum(axis=0) + minus.sum(axis=0)
+    return np.sum(k * (plus - minus), axis=0) / np.maximum(total, 1e-300)
 
 
 def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
@@ -100,7 +103,8 @@ def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
     L2, L1, J = hill_matrices(system, Q, omega, params, J_Q)
     N = J.shape[0]
     n = system.layout.n_dof
-    L2inv = np.linalg.inv(L2)
+    H = system.layout.harmonics
+    L2inv = np.kron(np.eye(2 * H + 1), np.linalg.inv(L2[:n, :n]))
     A = np.zeros((2 * N, 2 * N))
     A[:N, N:] = np.eye(N)
     A[N:, :N] = -L2inv @ J
