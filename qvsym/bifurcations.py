@@ -10,8 +10,8 @@ kind                 test function                                  zero at
 fold                 t_lam (the tangent's lam component)            d lam / ds = 0
 branch-point         det [dR/dQ, dR/dlam; t^T]                      a singular bordered
                                                                     Jacobian (rank drop)
-period-doubling      Re prod (1 + mu_i)                             a multiplier at -1
-neimark-sacker       Re prod_(i<j) (mu_i mu_j - 1)                  mu_i mu_j = 1, kept
+period-doubling      Re prod (1 + mu_i) / (1 + |mu_i|)              a multiplier at -1
+neimark-sacker       Re prod_(i<j) (mu_i mu_j - 1) / (1 + |.|)      mu_i mu_j = 1, kept
                                                                     when a complex pair
                                                                     lies on the unit circle
 peak of a_k          Qck dQck/ds + Qsk dQsk/ds (k = 1, 2, 3)        d a_k / ds = 0
@@ -52,14 +52,16 @@ def test_functions(point, problem, dof=0):
     A = np.vstack([np.column_stack([point.J, point.Jl]) * scale, t])
     sign, logdet = np.linalg.slogdet(A)
     out["branch-point"] = float(sign)  # sign only: located by bisection-safe Brent on a continuous det below
-    if point.mu is not None:
+    if point.mu is not None and np.all(np.isfinite(point.mu)):
         mu = np.asarray(point.mu)
-        out["period-doubling"] = float(np.real(np.prod(1.0 + mu)))
+        # each factor divided by a positive number: same sign, no overflow
+        out["period-doubling"] = float(np.real(np.prod((1.0 + mu) / (1.0 + np.abs(mu)))))
         m = len(mu)
         prod = 1.0 + 0j
         for i in range(m):
             for j in range(i + 1, m):
-                prod *= mu[i] * mu[j] - 1.0
+                pij = mu[i] * mu[j]
+                prod *= (pij - 1.0) / (1.0 + abs(pij))
         out["neimark-sacker"] = float(prod.real)
     return out
 

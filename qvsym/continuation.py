@@ -312,9 +312,13 @@ def continue_branch(problem, lam_range, start=None, start_lam=None, direction=1.
                 total_newton += settings.max_newton
             ds *= 0.5
         if accepted is None:
+            size, size0 = _max_abs(system.layout, cur.Q, dof), _max_abs(system.layout, points[0].Q, dof)
+            why = "the branch may end or turn sharply here"
+            if size > 1e4 * size0:
+                why = (f"the amplitude grew {size / size0:.3g} times along the branch: an undamped resonance "
+                       "or a branch without bound (check the damping of every mode)")
             failure = (f"Newton did not converge after step reduction at {_name(problem)} = {cur.lam:.6g} "
-                       f"(max |{system.layout.coordinates[system.layout.dof(dof)]}| = "
-                       f"{_max_abs(system.layout, cur.Q, dof):.4g}); the branch may end or turn sharply here")
+                       f"(max |{system.layout.coordinates[system.layout.dof(dof)]}| = {size:.4g}); {why}")
             break
         new = accepted
         leaving = new.lam > hi or new.lam < lo

@@ -146,7 +146,8 @@ def hill_multipliers(system, Q, omega, params=None, J_Q=None, select="symmetry")
     """Floquet multipliers exp(s T), T = 2 pi v / w, by Hill's method; shape (2n,) complex,
     sorted by decreasing modulus."""
     s = hill_exponents(system, Q, omega, params, J_Q, select)
-    mu = np.exp(s * 2.0 * np.pi * system.layout.subharmonic / float(omega))
+    sT = s * 2.0 * np.pi * system.layout.subharmonic / float(omega)
+    mu = np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)  # |mu| <= e^300: no overflow
     return mu[np.argsort(-np.abs(mu), kind="stable")]
 
 
