@@ -229,16 +229,16 @@ def switch_to_period_doubled(curve, bifurcation, omega=None, harmonics=None, dir
     harmonics : int, optional
         H of the v = 2 branch (default 2 H of the curve).
     direction : float, optional
-        +1 or -1 along the null vector (default: the side that increases w first, if the
-        mode has a w component, else +1).
+        +1 or -1: the side of the null vector to start on (default: +1, else -1). The
+        two sides give the same orbit shifted by one forcing period.
     amplitude : float, optional
         Size of the first step along the period-doubled mode (default 1e-2 of the orbit).
 
     Returns
     -------
     Curve
-        The v = 2 branch (both directions from the bifurcation are traced; the curve
-        runs from the lower to the upper frequency bound).
+        The v = 2 branch, from the bifurcation (its first point, listed as a
+        "branch-point") to a bound of ``omega``.
     """
     from .continuation import Problem, _newton, _Settings, continue_branch
     from .errors import ConvergenceError, InputError
@@ -276,56 +276,33 @@ def switch_to_period_doubled(curve, bifurcation, omega=None, harmonics=None, dir
     lo, hi = (float(curve.omega.min()), float(curve.omega.max())) if omega is None else omega
     problem = Problem(system)
     settings = _Settings()
-    branches = []
+    y = None
     for sgn in ((direction,) if direction else (1.0, -1.0)):
         y0 = np.concatenate([Q2, [w0]]) + sgn * size * phi
         # correct at fixed w: the period-doubled branch leaves transversally to w
         out = _newton(problem, y0, y0, None, 0.0, scale, _Settings(tol=1e-10, max_newton=50), fixed_lam=y0[-1])
-        if out is None or np.linalg.norm(out[0][:-1][odd[:-1]]) < 1e-3 * size:
-            continue
-        y = out[0]
-        for dirn in (1.0, -1.0):
-            try:
-                c = continue_branch(problem, (lo, hi), y[:-1], float(y[-1]), dirn, curve.dof, max_points,
-                                    stability)
-            except ConvergenceError as exc:
-                c = exc.partial
-            branches.append(c)
-        break
-    if not branches:
+        if out is not None and np.linalg.norm(out[0][:-1][odd[:-1]]) >= 1e-3 * size:
+            y, phi = out[0], sgn * phi
+            break
+    if y is None:
         raise ConvergenceError(f"no period-doubled branch found next to w = {w0:.6g} rad/s; try another amplitude")
+    # trace away from the bifurcation only: the other side is the same orbit shifted by
+    # one forcing period (theta -> theta + pi), not a new branch
+    try:
+        half = continue_branch(problem, (lo, hi), y[:-1], float(y[-1]), 1.0, curve.dof, max_points, stability,
+                               first_tangent=phi)
+    except ConvergenceError as exc:
+        half = exc.partial
     from dataclasses import replace
 
-    joined = _join(branches)
-    # the v = 2 branch turns in w exactly where it meets the period-1 branch (a pitchfork
-    # in the v = 2 system): that turning point is the branch point, not a jump
-    size0 = np.max(np.abs(Q2))
-    bifs = [replace(x, kind="branch-point")
-            if x.kind == "fold" and abs(x.omega - w0) < 1e-6 * w0
-            and np.linalg.norm(x.Q[odd[:-1]]) < 1e-3 * size0 else x
-            for x in joined.bifurcations]
-    return replace(joined, bifurcations=bifs)
+    from .stability import hill_multipliers
 
-
-def _join(branches):
-    """Join the two halves of a branch traced from one point in opposite directions."""
-    from dataclasses import replace
-
-    if len(branches) == 1:
-        return branches[0]
-    a, b = branches
-    rev = slice(None, None, -1)
-    Q = np.concatenate([b.Q[:, rev], a.Q[:, 1:]], axis=1)
-    omega = np.concatenate([b.omega[rev], a.omega[1:]])
-    values = np.concatenate([b.values[rev], a.values[1:]])
-    stable = np.concatenate([b.stable[rev], a.stable[1:]])
-    mult = np.concatenate([b.multipliers[rev], a.multipliers[1:]])
-    nb = len(b.omega)
-    bifs = [replace(x, index=nb - 2 - x.index) for x in b.bifurcations] + \
-           [replace(x, index=x.index + nb - 1) for x in a.bifurcations]
-    peaks = [replace(x, index=nb - 2 - x.index) for x in b.peaks] + \
-            [replace(x, index=x.index + nb - 1) for x in a.peaks]
-    status = a.status if a.status == b.status else f"{b.status}; {a.status}"
-    return replace(a, Q=Q, omega=omega, values=values, stable=stable, multipliers=mult,
-                   bifurcations=sorted(bifs, key=lambda x: x.index), peaks=sorted(peaks, key=lambda x: x.index),
-                   status=status, newton_iterations=a.newton_iterations + b.newton_iterations)
+    mu0 = hill_multipliers(system, Q2, w0, J_Q=np.asarray(J)) if stability else \
+        np.full(2 * curve.layout.n_dof, np.nan + 0j)
+    start = Bifurcation("branch-point", w0, _max_abs(system.layout, Q2, curve.dof), 0, Q2, w0, mu0)
+    shift = [replace(x, index=x.index + 1) for x in half.bifurcations]
+    return replace(half, Q=np.column_stack([Q2, half.Q]), omega=np.concatenate([[w0], half.omega]),
+                   values=np.concatenate([[w0], half.values]),
+                   stable=np.concatenate([half.stable[:1], half.stable]),  # mu0 is on the unit circle
+                   multipliers=np.vstack([mu0[None, :], half.multipliers]),
+                   bifurcations=[start] + shift, peaks=[replace(x, index=x.index + 1) for x in half.peaks])

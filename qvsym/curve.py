@@ -276,11 +276,13 @@ class Curve:
         Returns the matplotlib Axes."""
         import matplotlib
 
-        if ax is None:
+        fresh = ax is None
+        if fresh:
             matplotlib.use("Agg", force=False)
             import matplotlib.pyplot as plt
 
             _, ax = plt.subplots(figsize=(7, 4.5))
+        tag = f", v = {self.subharmonic}" if self.subharmonic > 1 else ""
         dof = self.dof if dof is None else dof
         i = self.layout.dof(dof)
         name = self.layout.coordinates[i]
@@ -300,12 +302,12 @@ class Curve:
                 seg = slice(start, min(j + 1, len(x)))
                 s = bool(stable[start])
                 ax.plot(x[seg], y[seg], "-" if s else "--", color=color,
-                        label=("stable" if s else "unstable") if first[s] else None, **line)
+                        label=(("stable" if s else "unstable") + tag) if first[s] else None, **line)
                 first[s] = False
                 start = j
         markers = {"fold": ("o", "k"), "period-doubling": ("s", "C3"), "neimark-sacker": ("D", "C2"),
                    "branch-point": ("^", "C1")}
-        shown = set()
+        shown = {t.get_label() for t in ax.get_lines()}
         for b in self.bifurcations:
             m, c = markers.get(b.kind, ("x", "k"))
             if harmonic is None:
@@ -321,8 +323,8 @@ class Curve:
         else:
             ax.set_xlabel(f"{self.parameter} ({unit.get(self.parameter, '-')})")
         ax.set_ylabel(f"{ylabel} ({'rad' if name in ('th', 'theta', 'phi') else 'm'})")
-        title = f"{self.model.name}, H = {self.harmonics}" + (f", v = {self.subharmonic}" if self.subharmonic > 1 else "")
-        ax.set_title(title)
+        if fresh:
+            ax.set_title(f"{self.model.name}, H = {self.harmonics}{tag}")
         ax.legend(loc="best", fontsize="small")
         ax.grid(True, alpha=0.3)
         return ax

@@ -117,3 +117,23 @@ def test_multipliers_are_exact_on_a_linear_model():
         T = 2 * np.pi / curve.omega[j]
         exact = np.exp(np.array([s, s.conjugate()]) * T)
         assert np.max(np.abs(np.sort_complex(curve.multipliers[j]) - np.sort_complex(exact))) < 1e-10
+
+
+def test_cli_period_doubled_branches(tmp_path):
+    import json
+
+    from qvsym.cli import main
+
+    out = tmp_path / "pd.json"
+    assert main(["frc", "quarter-vehicle", "-H", "5", "--omega", "8:20", "--direction", "down",
+                 "--period-doubled", "--json", str(out), "--quiet"]) == 0
+    data = json.loads(out.read_text())
+    pds = sorted(b["omega"] for b in data["bifurcations"] if b["type"] == "period-doubling")
+    assert len(pds) == 2 and len(data["branches"]) == 2
+    starts = sorted(br["bifurcations"][0]["omega"] for br in data["branches"])
+    assert starts == pytest.approx(pds, abs=1e-9)
+    assert all(br["subharmonic"] == 2 and br["bifurcations"][0]["type"] == "branch-point" for br in data["branches"])
+    # the supercritical one (lower w) is stable, the subcritical one unstable
+    low = min(data["branches"], key=lambda br: br["bifurcations"][0]["omega"])
+    high = max(data["branches"], key=lambda br: br["bifurcations"][0]["omega"])
+    assert all(low["stable"][1:]) and not any(high["stable"][1:])

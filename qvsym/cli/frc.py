@@ -23,6 +23,11 @@ def add_arguments(p):
                    help="closed-form generated residuals (default) or AFT")
     p.add_argument("--max-points", type=int, default=5000, metavar="N", help="stop after N points (default 5000)")
     p.add_argument("--no-stability", action="store_true", help="skip the Floquet multipliers")
+    p.add_argument("--direction", choices=["up", "down"], default="up",
+                   help="start from the linear solution at LO and go up (default), or at HI and go down "
+                        "(the low branch of a hardening resonance)")
+    p.add_argument("--period-doubled", action="store_true",
+                   help="also trace the v = 2 branch from every period-doubling point (JSON key 'branches')")
     add_outputs(p)
 
 
@@ -48,7 +53,8 @@ def run(args):
     try:
         curve = frc(model, omega=(lo, hi), harmonics=args.harmonics, subharmonic=args.subharmonic,
                     method=args.method, dof=dof, max_points=args.max_points,
-                    stability=not args.no_stability, progress=progress_enabled(args))
+                    stability=not args.no_stability, progress=progress_enabled(args),
+                    direction=1.0 if args.direction == "up" else -1.0)
     except ConvergenceError as exc:
         if exc.partial is not None:
             if args.json:
@@ -57,20 +63,39 @@ def run(args):
             if args.plot and len(exc.partial) > 1:
                 _plot(exc.partial, args.plot)
         raise
+    branches = []
+    if args.period_doubled:
+        if args.subharmonic != 1 or args.no_stability:
+            raise InputError("--period-doubled needs a v = 1 curve with stability (no --subharmonic, no --no-stability)")
+        from ..bifurcations import switch_to_period_doubled
+
+        for b in curve.bifurcations:
+            if b.kind == "period-doubling":
+                try:
+                    branches.append(switch_to_period_doubled(curve, b, omega=(lo, hi), max_points=args.max_points))
+                except ConvergenceError as exc:
+                    print(f"qvsym: warning: no period-doubled branch from w = {b.omega:.6g}: {exc}", file=sys.stderr)
     if args.json:
-        write_json(args.json, curve.to_json())
+        data = curve.to_json()
+        if args.period_doubled:
+            data["branches"] = [c.to_json(curve.dof) for c in branches]
+        write_json(args.json, data)
     if args.plot:
-        _plot(curve, args.plot)
+        _plot(curve, args.plot, branches)
     if not args.quiet:
         _summary(curve)
+        for c in branches:
+            _summary(c)
     return 0
 
 
-def _plot(curve, path):
+def _plot(curve, path, branches=()):
     import matplotlib
 
     matplotlib.use("Agg")
     ax = curve.plot()
+    for i, c in enumerate(branches):
+        c.plot(ax=ax, color=f"C{i + 1}")
     ax.figure.savefig(path, dpi=120, bbox_inches="tight")
 
 
