@@ -40,14 +40,17 @@ __all__ = ["frc", "continue_parameter", "continue_branch", "solve_at", "point_at
 # smaller exciter, me 5.5 -> 2 kg m). Between the two NS points (rad/s) the period-1
 # orbit is unstable through a complex pair (|mu| > 1, arg mu = +-0.18 pi at the points):
 # the quasi-periodic window. Checked by tests/test_bifurcations.py (Hill and monodromy,
-# H = 3, 5, 7 agree to 1e-6 rad/s).
+# H = 3, 5, 7 agree to 1e-6 rad/s). Both NS points are supercritical: DOP853 runs of 3000
+# periods show a small invariant circle on the Poincare section that grows from the
+# points inward (spread of zs 5e-4 m at 75.6, 2.3e-3 m at 75.8, 7.8e-3 m at 76.0 rad/s;
+# 3e-4 m at 77.7), while just outside (75.0, 78.5) the orbit is period 1.
 NEIMARK_SACKER_EXAMPLE = {
     "model": "quarter-car-2dof",
     "params": {"cs": 200.0, "me": 2.0},
     "omega": (60.0, 90.0),
     "harmonics": 5,
     "neimark_sacker": (75.468651, 77.765143),
-    "quasi_periodic_omega": 76.5,
+    "quasi_periodic_omega": 75.8,
 }
 
 
