@@ -186,7 +186,8 @@ class Curve:
             "harmonics": self.amplitudes(dof).T.tolist(),
             "max_abs": self.max_abs(dof).tolist(),
             "stable": [bool(s) for s in self.stable],
-            "multipliers": [[[float(m.real), float(m.imag)] for m in row] for row in mult],
+            "multipliers": [[[float(m.real), float(m.imag)] if np.isfinite(m) else None for m in row]
+                            for row in mult],  # None where not computed (stability=False)
             "bifurcations": [dict(b.as_dict(), amplitude=float(_max_abs_point(self.layout, b.Q, dof)))
                              for b in self.bifurcations],
             "peaks": [{"harmonic": int(p.harmonic), "omega": float(p.omega), "value": float(p.value),
@@ -249,7 +250,8 @@ class Curve:
             omega = np.array(data["omega"], dtype=float)
             values = np.array(data["values"], dtype=float)
             stable = np.array(data["stable"], dtype=bool)
-            mult = np.array(data["multipliers"], dtype=float)
+            mult = np.array([[m if m is not None else [np.nan, np.nan] for m in row] for row in data["multipliers"]],
+                            dtype=float)
             mult = mult[..., 0] + 1j * mult[..., 1] if mult.size else np.zeros((len(omega), 0), complex)
             bQ = np.array(data["bifurcation_Q"], dtype=float)
             bm = np.array(data["bifurcation_multipliers"], dtype=float)
