@@ -109,6 +109,7 @@ class Verification:
     transient: int
     tolerance: float
     refinement: Refinement | None = None
+    notes: list = field(default_factory=list)
 
     @property
     def errors(self) -> np.ndarray:
@@ -134,6 +135,7 @@ class Verification:
                          f"{self.coefficient_error[j]:9.2e} {self.max_abs_error[j]:9.2e}  "
                          f"{'yes' if self.passed[j] else 'NO'}")
         lines.append(f"{int(self.passed.sum())} of {self.omega.size} points agree within {self.tolerance:g}")
+        lines += [f"note: {m}" for m in self.notes]
         if self.refinement is not None:
             r = self.refinement
             lines.append(f"refinement at omega = {r.omega:.5f} (branch {r.branch}):")
@@ -167,6 +169,7 @@ class Verification:
                  "diverged": bool(self.diverged[j]), "passed": bool(self.passed[j])}
                 for j in range(self.omega.size)],
             "passed": bool(self.passed.all()),
+            "notes": list(self.notes),
             "frc": self.curve.to_json(self.dof),
         }
         if self.refinement is not None:
@@ -252,6 +255,8 @@ def sample_points(curve, per_branch=3, margin=0.1):
     if best is not None:
         target = 0.5 * (best[0] + best[1])
         for bi in best[2:]:
+            if any(i == bi and abs(o - target) <= 1e-9 * target for o, i in zip(omegas, ids)):
+                continue
             wj, Qj = at(bi, target)
             omegas.append(wj)
             Qs.append(Qj)
@@ -359,6 +364,10 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
     sim = _run(curve, Q, omegas, steps_per_period, periods, transient, backend)
     hb_amp, nm_amp, hb_max, nm_max, harm, coef, mx = _compare(curve, dof, Q, omegas, sim)
     diverged = sim.diverged | ~(coef < 0.1)
+    notes = list(sim.messages)
+    for j in np.flatnonzero(~sim.diverged & ~(coef < 0.1)):
+        notes.append(f"the run from omega = {omegas[j]:.6g} rad/s (branch {branch[j]}) left the IHBM orbit "
+                     f"(coefficient error {coef[j]:.2g}): that solution is not an attractor of the equations")
     ref = None
     if refine:
         counts = np.bincount(branch)
@@ -386,7 +395,7 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
                         newmark_max_abs=nm_max, harmonic_error=harm, coefficient_error=coef,
                         max_abs_error=mx, diverged=diverged, steps_per_period=int(steps_per_period),
                         periods=int(periods), transient=int(transient), tolerance=float(tolerance),
-                        refinement=ref)
+                        refinement=ref, notes=notes)
 
 
 def _default_periods(curve, omegas, transient):
