@@ -319,7 +319,8 @@ class SweepResult:
         return plot_map(self, path=path, ax=ax)
 
 
-def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler=None, progress=False):
+def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler=None, progress=False,
+              executor=None):
     """Run (or resume) the sweep ``spec``; return a :class:`SweepResult`.
 
     Parameters
@@ -336,6 +337,8 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
         Address of a Dask scheduler, for example ``"tcp://10.0.0.5:8786"``.
     progress : bool
         Show chunks done / total with rate and time left (tqdm, on stderr).
+    executor : concurrent.futures.Executor, optional
+        A running process pool to use (backend ``"processes"``), kept warm across sweeps.
     """
     from .motion_map import quantity_fields
     from .sweep_backends import run_chunks
@@ -359,7 +362,7 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
     bar = _progress(progress, n, len(chunks))
     try:
         for i, arrays in run_chunks(compute_chunk, spec, missing, backend=backend, workers=workers,
-                                    scheduler=scheduler):
+                                    scheduler=scheduler, executor=executor):
             arrays = {k: np.asarray(arrays[k], dtype=fields[k]["dtype"]) for k in fields}
             if db is not None:
                 db.write(i, arrays)

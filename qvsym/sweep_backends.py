@@ -35,7 +35,7 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def run_chunks(fn, spec, indices, backend="processes", workers=None, scheduler=None):
+def run_chunks(fn, spec, indices, backend="processes", workers=None, scheduler=None, executor=None):
     """Run ``fn(spec, i)`` for every ``i`` in ``indices``; yield ``(i, result)`` as they finish.
 
     Parameters
@@ -51,6 +51,9 @@ def run_chunks(fn, spec, indices, backend="processes", workers=None, scheduler=N
         Process count for ``"processes"`` (default: all cores).
     scheduler : str or distributed.Client, optional
         Scheduler address (or client) for ``"dask"``.
+    executor : concurrent.futures.Executor, optional
+        A running pool to use for ``"processes"`` instead of starting one (its workers stay
+        warm between sweeps; ``workers`` is then its size).
     """
     indices = [int(i) for i in indices]
     if not indices:
@@ -59,31 +62,30 @@ def run_chunks(fn, spec, indices, backend="processes", workers=None, scheduler=N
         for i in indices:
             yield i, fn(spec, i)
     elif backend == "processes":
-        yield from _processes(fn, spec, indices, workers)
+        yield from _processes(fn, spec, indices, workers, executor)
     elif backend == "dask":
         yield from _dask(fn, spec, indices, scheduler)
     else:
         raise InputError(f"unknown sweep backend {backend!r}: use one of {', '.join(BACKENDS)}")
 
 
-def _processes(fn, spec, indices, workers):
+def _processes(fn, spec, indices, workers, executor=None):
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    workers = int(workers or default_workers())
+    workers = int(workers or getattr(executor, "_max_workers", 0) or default_workers())
     if workers < 1:
         raise InputError(f"--workers {workers}: use at least 1")
     workers = min(workers, len(indices))
-    if workers == 1:
+    if workers == 1 and executor is None:
         for i in indices:
             yield i, fn(spec, i)
         return
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = executor or ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    # Keep a bounded number of chunks in flight, so that a huge sweep does not pickle every
+    # task up front and an interrupt loses little queued work.
+    pending = {}
     try:
-        # Keep a bounded number of chunks in flight, so that a huge sweep does not pickle
-        # every task up front and an interrupt loses little queued work.
-        pending = {}
         todo = iter(indices)
         for i in todo:
             pending[pool.submit(fn, spec, i)] = i
@@ -98,7 +100,11 @@ def _processes(fn, spec, indices, workers):
                 if nxt is not None:
                     pending[pool.submit(fn, spec, nxt)] = nxt
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if executor is None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        else:
+            for fut in pending:
+                fut.cancel()
 
 
 def _dask(fn, spec, indices, scheduler):
