@@ -110,6 +110,9 @@ class SweepSpec:
         Integration engine of :mod:`qvsym.newmark` / :mod:`qvsym.lyapunov`. Bit-for-bit
         identity holds between runs that use the same engine (``"auto"``: numba when
         installed).
+    qvsym_version : str
+        The qvsym version that made the spec (default: this one). A worker with another
+        version refuses the chunk rather than mix results of two versions.
     """
 
     model: Model
@@ -126,6 +129,7 @@ class SweepSpec:
     max_period: int = 8
     chunk_size: int = 64
     engine: str = "auto"
+    qvsym_version: str = field(default_factory=lambda: _version())
 
     def __post_init__(self):
         model = load_model(self.model) if not isinstance(self.model, Model) else self.model
@@ -223,12 +227,11 @@ class SweepSpec:
     # ------------------------------------------------------------------ record
     def to_json(self) -> dict:
         """The specification as JSON data; equal specs give equal JSON (the store's key)."""
-        from . import __version__
         from .motion_map import quantity_fields, quantity_method
 
         return {
             "format": SPEC_FORMAT,
-            "qvsym_version": __version__,
+            "qvsym_version": self.qvsym_version,
             "model": {"name": self.model.name, "fingerprint": self.model.fingerprint,
                       "parameters": {k: v for k, v in self.model.parameters},
                       "coordinates": list(self.model.coordinates)},
@@ -244,6 +247,12 @@ class SweepSpec:
                          "dof": self.dof, "max_period": self.max_period, "engine": self.engine},
             "chunk_size": self.chunk_size,
         }
+
+
+def _version():
+    from . import __version__
+
+    return __version__
 
 
 def _whole(value, what, least):
@@ -271,6 +280,10 @@ def compute_chunk(spec: SweepSpec, index: int) -> dict:
     """
     from .motion_map import compute_quantity
 
+    here = _version()
+    if spec.qvsym_version != here:
+        raise InputError(f"this worker runs qvsym {here} but the sweep was made by qvsym {spec.qvsym_version}: "
+                         "install the same version on every Dask worker")
     omega, params = spec.point_values(spec.chunk_points(index))
     return compute_quantity(spec, omega, params)
 

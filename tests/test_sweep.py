@@ -150,3 +150,14 @@ def test_axis_over_a_parameter_at_fixed_omega():
     result = run_sweep(spec, backend="serial")
     np.testing.assert_allclose(result.fields["a1"], exact_amplitude(1.3, spec.x.values), rtol=1.2e-3)
     assert math.isclose(result.to_json()["spec"]["settings"]["omega"], 1.3)
+
+
+def test_a_worker_of_another_qvsym_version_refuses_the_chunk(tmp_path):
+    from dataclasses import replace
+
+    old = replace(linear_spec(), qvsym_version="0.0.1")
+    with pytest.raises(InputError, match="install the same version on every Dask worker"):
+        compute_chunk(old, 0)
+    run_sweep(linear_spec(), store=tmp_path / "s", backend="serial")
+    with pytest.raises(InputError, match="differs in qvsym_version"):
+        run_sweep(old, store=tmp_path / "s", backend="serial")

@@ -78,8 +78,14 @@ def run(args):
         raise InputError(f"--workers {args.workers}: use at least 1")
     if args.scheduler and args.workers is not None:
         raise InputError("--workers sets local processes; with --scheduler the cluster's workers are used")
-    result = run_sweep(spec, store=args.store, workers=args.workers, scheduler=args.scheduler,
-                       progress=progress_enabled(args))
+    try:
+        result = run_sweep(spec, store=args.store, workers=args.workers, scheduler=args.scheduler,
+                           progress=progress_enabled(args))
+    except KeyboardInterrupt:
+        if args.store:
+            print(f"qvsym: finished chunks are saved in {args.store}; run the same command to resume",
+                  file=sys.stderr)
+        raise
     if not args.quiet:
         print(_summary(result))
         for line in result.messages:
