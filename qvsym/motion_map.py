@@ -19,6 +19,12 @@ Quantities (``SweepSpec.quantity``), each computed for a whole chunk at once:
     window of ``periods - transient`` periods (at least 100; ``steps_per_period`` a multiple
     of 32). Fields: ``motion``, ``period`` (0 if none), ``lyapunov`` (largest exponent, 1/s),
     ``zero_one_K``, ``diverged``.
+``"poincare"``
+    The stroboscopic samples [q, q'](kT), k = transient .. periods, of one batched Newmark run
+    per chunk: field ``poincare`` of shape (*grid, 2n, K) (SI), and ``diverged``. Over a 1-D
+    grid with fresh initial conditions at every value this is a bifurcation diagram, drawn
+    as one (the state is not carried from value to value: that is sequential, see
+    :func:`qvsym.bifurcation_diagram`).
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ __all__ = ["MOTION_LABELS", "MAIN_FIELD", "motion_label", "quantity_fields", "qu
 UNBOUNDED, CHAOTIC, QUASI_PERIODIC = -2, -1, 0
 MOTION_LABELS = {UNBOUNDED: "unbounded", CHAOTIC: "chaotic", QUASI_PERIODIC: "quasi-periodic"}
 _CODES = {v: k for k, v in MOTION_LABELS.items()}
-MAIN_FIELD = {"amplitude": "max_abs", "lyapunov": "lyapunov", "motion": "motion"}
+MAIN_FIELD = {"amplitude": "max_abs", "lyapunov": "lyapunov", "motion": "motion", "poincare": "poincare"}
 
 _FIELDS = {
     "amplitude": {"max_abs": {"dtype": "float64", "unit": "SI (m or rad)"},
@@ -46,9 +52,11 @@ _FIELDS = {
                "lyapunov": {"dtype": "float64", "unit": "1/s"},
                "zero_one_K": {"dtype": "float64", "unit": ""},
                "diverged": {"dtype": "bool", "unit": ""}},
+    "poincare": {"poincare": {"dtype": "float64", "unit": "SI ([q, q'] at t = kT), per point (2n, K)"},
+                 "diverged": {"dtype": "bool", "unit": ""}},
 }
 _METHODS = {"amplitude": "newmark.integrate", "lyapunov": "lyapunov.integrate_variational",
-            "motion": "classify"}
+            "motion": "classify", "poincare": "newmark.integrate"}
 
 
 def motion_label(code) -> str:
@@ -75,6 +83,10 @@ def compute_quantity(spec, omega, params) -> dict:
     if spec.quantity == "lyapunov":
         lam, diverged = _largest_exponent(spec, omega, params)
         return {"lyapunov": np.where(diverged, np.nan, lam), "diverged": diverged}
+    if spec.quantity == "poincare":
+        sim = _newmark(spec, omega, params, max_harmonic=0)
+        return {"poincare": np.ascontiguousarray(np.transpose(sim.poincare, (2, 0, 1))),
+                "diverged": np.asarray(sim.diverged, dtype=bool)}
     return _motion(spec, omega, params)
 
 
@@ -239,7 +251,17 @@ def plot_map(result, path=None, ax=None):
     z = np.asarray(result.fields[name])
     xv = spec.x.values
     ax.set_xlabel(axis_label(spec, spec.x))
-    if spec.quantity == "motion":
+    if spec.quantity == "poincare":
+        if spec.y is not None:
+            from .errors import InputError
+
+            raise InputError("a 2-D grid of Poincare samples has no figure: draw a 1-D sweep, or map --quantity motion")
+        coord = spec.model.coordinates[spec.dof]
+        K = z.shape[-1]
+        ax.plot(np.repeat(xv, K), z[:, spec.dof, :].ravel(), ",", color="k", alpha=0.6)
+        ax.set_ylabel(f"{coord}(kT) ({'rad' if coord.startswith(('th', 'phi', 'psi')) else 'm'})")
+        ax.set_title(f"{spec.model.name}: bifurcation diagram (Poincare samples, fresh start at each value)")
+    elif spec.quantity == "motion":
         codes = sorted(set(np.unique(z).tolist()))
         colours = [_motion_colour(c) for c in codes]
         handles = [Patch(facecolor=_motion_colour(c), label=motion_label(c)) for c in codes]

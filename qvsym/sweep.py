@@ -37,7 +37,7 @@ __all__ = ["Axis", "SweepSpec", "SweepResult", "sweep", "run_sweep", "compute_ch
            "SPEC_FORMAT"]
 
 SPEC_FORMAT = 1
-QUANTITIES = ("motion", "lyapunov", "amplitude")
+QUANTITIES = ("motion", "lyapunov", "amplitude", "poincare")
 OMEGA_NAMES = ("omega", "w")
 
 
@@ -88,7 +88,7 @@ class SweepSpec:
     x, y : Axis
         The grid axes; ``y`` is None for a 1-D sweep. Grid point (iy, ix) has flat index
         ``iy * x.n + ix``; chunk k holds flat indices ``k*chunk_size .. (k+1)*chunk_size - 1``.
-    quantity : {"motion", "lyapunov", "amplitude"}
+    quantity : {"motion", "lyapunov", "amplitude", "poincare"}
         What is computed at each point (see :mod:`qvsym.motion_map`).
     omega : float, optional
         Exciter frequency (rad/s) when neither axis is ``omega``.
@@ -296,7 +296,8 @@ class SweepResult:
     ----------
     spec : SweepSpec
     fields : dict of str -> ndarray
-        Result arrays of shape ``spec.shape`` (y along the first axis of a 2-D map): see
+        Result arrays of shape ``spec.shape`` (y along the first axis of a 2-D map), followed
+        by per-point dimensions for ``"poincare"`` (2n, K): see
         :func:`qvsym.motion_map.quantity_fields` for the names and units per quantity.
     computed : tuple of int
         Chunks computed in this run.
@@ -390,7 +391,7 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
     out = {}
     for name, info in fields.items():
         flat = np.concatenate([chunks[i][name] for i in range(n)])
-        out[name] = flat.reshape(spec.shape)
+        out[name] = flat.reshape(spec.shape + flat.shape[1:])
     return SweepResult(spec=spec, fields=out, computed=tuple(missing), reused=reused,
                        store=None if store is None else str(store), messages=tuple(messages))
 

@@ -121,3 +121,21 @@ def test_figures_categorical_legend_and_colorbar():
                      steps_per_period=32, chunk_size=6)
     fig = run_sweep(spec, backend="serial").plot()
     assert fig.axes[1].get_ylabel() == "steady-state max |x| (m)"  # the colorbar
+
+
+def test_poincare_sweep_is_a_fresh_start_bifurcation_diagram(tmp_path):
+    spec = SweepSpec(model=qvsym.load_model("quarter-vehicle"), x=Axis("omega", 10.0, 20.0, 3),
+                     quantity="poincare", periods=260, transient=200, steps_per_period=64, chunk_size=2)
+    result = run_sweep(spec, store=tmp_path / "s", backend="serial")
+    P = result.fields["poincare"]
+    assert P.shape == (3, 2, 61)
+    x = P[:, 0, :]
+    spread = lambda row: (row.max() - row.min()) / np.abs(row).max()  # noqa: E731
+    # period-1, period-2 (two alternating points, DESIGN.md's window), period-1
+    assert spread(x[0]) < 1e-6 and spread(x[2]) < 1e-6
+    assert spread(x[1]) > 1e-2
+    np.testing.assert_allclose(x[1, 2::2], x[1, 0:-2:2], rtol=1e-6)
+    again = run_sweep(spec, store=tmp_path / "s", backend="serial")
+    assert again.computed == () and np.array_equal(again.fields["poincare"], P)
+    fig = result.plot(tmp_path / "bif.png")
+    assert fig.axes[0].get_ylabel() == "x(kT) (m)" and (tmp_path / "bif.png").stat().st_size > 5000

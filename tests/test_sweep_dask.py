@@ -29,7 +29,7 @@ def cluster():
 @pytest.mark.parametrize("quantity", ["amplitude", "motion"])
 def test_local_cluster_gives_the_local_map_bit_for_bit(cluster, quantity, tmp_path):
     spec = spec_of(quantity)
-    local = run_sweep(spec, backend="processes", workers=2)
+    local = run_sweep(spec, backend="serial")
     remote = run_sweep(spec, scheduler=cluster.scheduler_address, store=tmp_path / "s")
     assert remote.computed == tuple(range(spec.n_chunks))
     for k in local.fields:

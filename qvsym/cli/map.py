@@ -22,7 +22,7 @@ def add_arguments(p):
     p.add_argument("--x", required=True, metavar="NAME=LO:HI:N",
                    help="first axis: w (exciter frequency, rad/s) or a parameter, e.g. w=5:40:200")
     p.add_argument("--y", metavar="NAME=LO:HI:M", help="second axis (omit for a 1-D sweep), e.g. me=1:20:100")
-    p.add_argument("--quantity", choices=["motion", "lyapunov", "amplitude"], default="motion",
+    p.add_argument("--quantity", choices=["motion", "lyapunov", "amplitude", "poincare"], default="motion",
                    help="what to compute at each point (default motion)")
     p.add_argument("--omega", metavar="W", help="fixed exciter frequency (rad/s) when neither axis is w")
     p.add_argument("--periods", type=int, default=300, help="forcing periods per point, transient included (300)")
