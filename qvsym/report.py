@@ -394,6 +394,90 @@ def section_period_doubling(rep, ctx):
     return s
 
 
+def section_hysteresis(rep, ctx):
+    """Amplitude against the exciter amplitude at fixed frequency: an S-curve with two folds."""
+    from .continuation import continue_parameter
+
+    s = Section("hysteresis", "Hysteresis in the exciter amplitude at fixed frequency")
+    base, H = ctx["base"], ctx["H"]
+    w = 9.0
+    c = continue_parameter(base, "me", (0.2, 4.0), omega=w, harmonics=H)
+    ax = c.plot()
+    ax.set_title(f"quarter-vehicle at w = {w:g} rad/s: response against the exciter amplitude")
+    s.fig(rep.save_figure(ax.figure, "hysteresis_me").split("/")[-1][:-4],
+          f"max |x| against me at w = {w:g} rad/s by parameter continuation (IHBM H = {H}); folds circled.")
+    folds = sorted(b.value for b in c.bifurcations if b.kind == "fold")
+    s.p(f"Raising me at w = {w:g} rad/s the response follows the lower branch to the fold at me = "
+        + (f"{folds[-1]:.3f}" if folds else "?") + " kg m and jumps up; lowering me it stays on the upper branch "
+        "down to the fold at me = " + (f"{folds[0]:.3f}" if folds else "?") + " kg m and jumps down.")
+    if len(folds) == 2:
+        s.phenomena.append(("jump hysteresis in the exciter amplitude", f"w = {w:g} rad/s, c1 = {base.params['c1']:g} N s/m",
+                            f"folds at me = {folds[0]:.3f} and {folds[1]:.3f} kg m (IHBM parameter continuation, H = {H})"))
+    rep.save_data("hysteresis_me", c.to_json())
+    return s
+
+
+def section_bifurcation(rep, ctx):
+    """Bifurcation diagrams against w, c1 and me (Newmark, Poincare section, both sweep directions)."""
+    import matplotlib.pyplot as plt
+
+    from .bifurcation import CHAOS_EXAMPLE, bifurcation_diagram
+
+    s = Section("bifurcation", "Bifurcation diagrams against w, c1 and me")
+    quick = ctx["quick"]
+    n = 40 if quick else 160
+    kw = dict(transient=100 if quick else 200, samples=32 if quick else 64, steps_per_period=128)
+    model = ctx["model"]
+    wn = float(np.sqrt(model.params["k1"] / model.params["m"]))
+    diagrams = [("omega", model, np.linspace(10.0, 20.0, n), None,
+                 "quarter-vehicle defaults, w from 10 to 20 rad/s (both sweep directions)")]
+    if CHAOS_EXAMPLE:
+        cm = load_model(CHAOS_EXAMPLE.get("model", "quarter-vehicle")).with_params(**CHAOS_EXAMPLE.get("params", {}))
+        lo, hi = CHAOS_EXAMPLE["omega"]
+        diagrams.append(("omega", cm, np.linspace(lo, hi, n), None,
+                         f"route to chaos: {', '.join(f'{k} = {v:g}' for k, v in CHAOS_EXAMPLE.get('params', {}).items())}"))
+    diagrams += [("c1", model, np.linspace(150.0, 450.0, n), 15.5, "damping c1 at w = 15.5 rad/s"),
+                 ("me", model, np.linspace(3.0, 8.0, n), 15.5, "exciter amplitude me at w = 15.5 rad/s")]
+    rows = []
+    for k, (param, m, values, omega, text) in enumerate(diagrams):
+        d = bifurcation_diagram(m, param, values, direction="both", omega=omega, **kw)
+        fig, ax = plt.subplots(figsize=(7.5, 4.5))
+        d.plot(ax=ax, scale=wn if param == "omega" and m.name == "quarter-vehicle" else None,
+               unit=dict(m.units).get(param))
+        ax.set_title(text, fontsize="medium")
+        stem = f"bifurcation_{k}_{param}"
+        s.fig(rep.save_figure(fig, stem).split("/")[-1][:-4], f"Bifurcation diagram: {text}. x(kT) at the Poincare "
+              "section after the transient; forward sweep dots, backward crosses.")
+        def counts(direction):
+            per = d.period[d.sweep == direction]
+            return ", ".join(f"{'none' if p == 0 else ('diverged' if p < 0 else f'period-{p}')}: {int(np.sum(per == p))}"
+                             for p in np.unique(per)) or "-"
+        per = d.period[d.sweep == "forward"]
+        rows.append((text, counts("forward"), counts("backward")))
+        rep.save_data(stem, d.to_json())
+        multi = [(d.values[i], d.period[i], d.sweep[i]) for i in range(len(d.values)) if d.period[i] > 1]
+        if multi:
+            vals = [v for v, _, _ in multi]
+            s.phenomena.append((f"multi-periodic motion in the {param} sweep", text,
+                                f"Poincare period {int(max(p for _, p, _ in multi))} detected for {param} from "
+                                f"{min(vals):.4g} to {max(vals):.4g} ({', '.join(sorted({w for _, _, w in multi}))} "
+                                "sweep, Newmark)"))
+        fw = d.sweep == "forward"
+        if param == "omega" and np.any(fw) and np.any(~fw):
+            def amp(mask):
+                return np.array([np.max(np.abs(np.asarray(d.poincare[i])[:, 0])) for i in np.nonzero(mask)[0]])
+            a_f, a_b = amp(fw), amp(~fw)
+            vf, vb = d.values[fw], d.values[~fw]
+            order = np.argsort(vb)
+            gap = np.abs(a_f - np.interp(vf, vb[order], a_b[order])) > 0.2 * np.maximum(a_f, 1e-9)
+            if np.any(gap):
+                s.phenomena.append(("sweep-direction hysteresis (coexisting attractors)", text,
+                                    f"forward and backward sweeps differ for w in [{vf[gap].min():.2f}, "
+                                    f"{vf[gap].max():.2f}] rad/s"))
+    s.table(["diagram", "forward sweep: motions (values)", "backward sweep: motions (values)"], rows)
+    return s
+
+
 # ---------------------------------------------------------------------------- time domain
 def _cases(ctx):
     """The periodic, multi-periodic, chaotic and quasi-periodic cases of the time-domain study."""
@@ -489,8 +573,8 @@ def section_time_domain(rep, ctx):
     return s
 
 
-SECTIONS = [section_model, section_damping, section_exciter, section_superharmonic, section_verification,
-            section_period_doubling, section_time_domain]
+SECTIONS = [section_model, section_damping, section_exciter, section_hysteresis, section_superharmonic,
+            section_verification, section_period_doubling, section_time_domain, section_bifurcation]
 
 
 def study_context(quick):
