@@ -118,8 +118,8 @@ def half_car_4dof() -> Model:
 
         mb z''  + Ff + Fr                 = me w^2 cos(w t)
         Ib th'' - a Ff + b Fr             = -xe me w^2 cos(w t)
-        mf zf'' - Ff + ktf zf             = 0
-        mr zr'' - Fr + ktr zr             = 0
+        mf zf'' - Ff + ctf zf' + ktf zf   = 0
+        mr zr'' - Fr + ctr zr' + ktr zr   = 0
         Fi = ks_i si + ks3 si^3 + cs_i si' + cs2 si'^2
 
     The exciter sits xe m ahead of the centre of mass.
@@ -136,6 +136,9 @@ def half_car_4dof() -> Model:
     csf, csr  1000    N s/m     linear shock-absorber damping
     cs2       300     N s^2/m^2 quadratic shock-absorber damping (as quarter-vehicle)
     ktf, ktr  175.5e3 N/m       tire stiffness (DESIGN.md section 1)
+    ctf, ctr  50      N s/m     tire damping (as quarter-car-2dof); without it the mode in
+                                which body and wheels move together on the tires (no
+                                suspension deflection, ~20.8 rad/s) would be undamped
     me        11      kg m      exciter unbalance (twice quarter-vehicle's, half a car)
     xe        0.3     m         exciter position ahead of the centre of mass
     ========= ======= ========= =========================================================
@@ -146,18 +149,20 @@ def half_car_4dof() -> Model:
         parameters=(("mb", 730.0), ("Ib", 1230.0), ("mf", 40.0), ("mr", 40.0), ("a", 1.2),
                     ("b", 1.4), ("ksf", 19.96e3), ("ksr", 19.96e3), ("ks3", 7.2e6),
                     ("csf", 1000.0), ("csr", 1000.0), ("cs2", 300.0), ("ktf", 175.5e3),
-                    ("ktr", 175.5e3), ("me", 11.0), ("xe", 0.3)),
+                    ("ktr", 175.5e3), ("ctf", 50.0), ("ctr", 50.0), ("me", 11.0), ("xe", 0.3)),
         kinetic="mb*z_dot**2/2 + Ib*th_dot**2/2 + mf*zf_dot**2/2 + mr*zr_dot**2/2",
         potential=("ksf*(z - a*th - zf)**2/2 + ks3*(z - a*th - zf)**4/4"
                    " + ksr*(z + b*th - zr)**2/2 + ks3*(z + b*th - zr)**4/4"
                    " + ktf*zf**2/2 + ktr*zr**2/2"),
         dissipation=("csf*(z_dot - a*th_dot - zf_dot)**2/2 + cs2*(z_dot - a*th_dot - zf_dot)**3/3"
-                     " + csr*(z_dot + b*th_dot - zr_dot)**2/2 + cs2*(z_dot + b*th_dot - zr_dot)**3/3"),
+                     " + csr*(z_dot + b*th_dot - zr_dot)**2/2 + cs2*(z_dot + b*th_dot - zr_dot)**3/3"
+                     " + ctf*zf_dot**2/2 + ctr*zr_dot**2/2"),
         forces=(("z", "me*w**2*cos(w*t)"), ("th", "-xe*me*w**2*cos(w*t)")),
         description="Four-DOF half car: heave, pitch and two wheel hops, exciter on the body",
         units=(("mb", "kg"), ("Ib", "kg m^2"), ("mf", "kg"), ("mr", "kg"), ("a", "m"), ("b", "m"),
                ("ksf", "N/m"), ("ksr", "N/m"), ("ks3", "N/m^3"), ("csf", "N s/m"), ("csr", "N s/m"),
-               ("cs2", "N s^2/m^2"), ("ktf", "N/m"), ("ktr", "N/m"), ("me", "kg m"), ("xe", "m")),
+               ("cs2", "N s^2/m^2"), ("ktf", "N/m"), ("ktr", "N/m"), ("ctf", "N s/m"), ("ctr", "N s/m"),
+               ("me", "kg m"), ("xe", "m")),
     )
 
 

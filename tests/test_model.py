@@ -43,8 +43,8 @@ def _hand_written(name, S):
         F = g("me") * g("w") ** 2 * cos
         return [g("mb") * g("z_ddot") + Ff + Fr - F,
                 g("Ib") * g("th_ddot") - a * Ff + b * Fr + g("xe") * F,
-                g("mf") * g("zf_ddot") - Ff + g("ktf") * g("zf"),
-                g("mr") * g("zr_ddot") - Fr + g("ktr") * g("zr")]
+                g("mf") * g("zf_ddot") - Ff + g("ctf") * g("zf_dot") + g("ktf") * g("zf"),
+                g("mr") * g("zr_ddot") - Fr + g("ctr") * g("zr_dot") + g("ktr") * g("zr")]
     raise KeyError(name)
 
 
