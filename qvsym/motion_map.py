@@ -262,7 +262,8 @@ def plot_map(result, path=None, ax=None):
         ax.set_ylabel(f"{coord}(kT) ({'rad' if coord.startswith(('th', 'phi', 'psi')) else 'm'})")
         ax.set_title(f"{spec.model.name}: bifurcation diagram (Poincare samples, fresh start at each value)")
     elif spec.quantity == "motion":
-        codes = sorted(set(np.unique(z).tolist()))
+        # legend order: period-1, period-2, ..., then quasi-periodic, chaotic, unbounded
+        codes = sorted(set(np.unique(z).tolist()), key=lambda c: (c < 1, abs(c)))
         colours = [_motion_colour(c) for c in codes]
         handles = [Patch(facecolor=_motion_colour(c), label=motion_label(c)) for c in codes]
         if spec.y is None:
@@ -271,7 +272,9 @@ def plot_map(result, path=None, ax=None):
                 ax.scatter(xv[sel], np.zeros(sel.sum()), c=_motion_colour(c), s=30, marker="s")
             ax.set_yticks([])
         else:
-            index = np.searchsorted(codes, z)
+            index = np.zeros(z.shape, dtype=int)
+            for i, c in enumerate(codes):
+                index[z == c] = i
             cmap = ListedColormap(colours)
             norm = BoundaryNorm(np.arange(len(codes) + 1) - 0.5, len(codes))
             ax.pcolormesh(xv, spec.y.values, index, cmap=cmap, norm=norm, shading="nearest")
