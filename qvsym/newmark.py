@@ -228,7 +228,7 @@ class NewmarkPlan:
 def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, params=None,
              transient=None, beta=0.25, gamma=0.5, decimate=1, bound=None, progress=False, *,
              store=True, max_harmonic=None, subharmonic=1, tol=1e-10, max_iter=20,
-             backend="auto", raise_on_divergence=False) -> Simulation:
+             backend="auto", parallel=False, raise_on_divergence=False) -> Simulation:
     """Integrate a batch of trajectories of ``model`` by the Newmark-beta method.
 
     Parameters
@@ -267,6 +267,11 @@ def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, 
         Newton stops when |dq|_inf <= tol (|q|_inf + dt |q'|_inf); failing after max_iter is
         divergence.
     backend : {"auto", "numba", "numpy"}
+        Engine: the compiled kernel ("auto" uses it when numba is available and the model's
+        force kernel compiles) or the batched numpy loop.
+    parallel : bool
+        Spread the trajectories of the kernel over all cores (numba threads; a separate
+        compiled kernel). Leave False inside process pools.
     raise_on_divergence : bool
         Raise ConvergenceError (with the Simulation in ``partial``) if any trajectory diverged.
 
@@ -282,7 +287,7 @@ def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, 
     plan, omega, q0, v0, p = _prepare(model, tm, omega, periods, steps_per_period, x0, v0, params,
                                       transient, beta, gamma, decimate, bound, store, max_harmonic,
                                       subharmonic, tol, max_iter)
-    raw, used, note = _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress)
+    raw, used, note = _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress, bool(parallel))
     sim = _assemble(model, plan, omega, p, raw, used)
     if note:
         sim.messages.append(note)
@@ -294,7 +299,7 @@ def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, 
 
 def integrate(model, omega, x0=None, v0=None, params=None, *, periods, steps_per_period=128,
               transient=0, beta=0.25, gamma=0.5, bound=None, tol=1e-10, max_iter=20,
-              max_harmonic=0, subharmonic=1, backend="auto") -> Simulation:
+              max_harmonic=0, subharmonic=1, backend="auto", parallel=False) -> Simulation:
     """Summary-only Newmark run: Poincare samples, final states, max |q|, divergence.
 
     The same engine and arguments as :func:`simulate`, with no dense history stored and no
@@ -306,7 +311,7 @@ def integrate(model, omega, x0=None, v0=None, params=None, *, periods, steps_per
     return simulate(model, omega, periods=periods, steps_per_period=steps_per_period, x0=x0, v0=v0,
                     params=params, transient=transient, beta=beta, gamma=gamma, bound=bound,
                     store=False, max_harmonic=max_harmonic, subharmonic=subharmonic, tol=tol,
-                    max_iter=max_iter, backend=backend)
+                    max_iter=max_iter, backend=backend, parallel=parallel)
 
 
 # ----------------------------------------------------------------------------- input checks
@@ -411,13 +416,13 @@ def _prepare(model, tm, omega, periods, steps_per_period, x0, v0, params, transi
 
 # ----------------------------------------------------------------------------- engines
 
-def _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress):
+def _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress, parallel=False):
     if backend not in BACKENDS:
         raise InputError(f"unknown backend {backend!r}: use one of {', '.join(BACKENDS)}")
     if backend in ("auto", "numba"):
         from . import newmark_kernel
 
-        kernel, why = newmark_kernel.get_kernel(model, tm)
+        kernel, why = newmark_kernel.get_kernel(model, tm, parallel=parallel)
         if kernel is not None:
             return newmark_kernel.run(kernel, tm, plan, omega, q0, v0, p), "numba", None
         if backend == "numba":

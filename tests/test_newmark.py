@@ -217,3 +217,14 @@ def test_model_without_numba_kernel_falls_back_to_numpy(tmp_path):
     ref = solve_ivp(rhs, (0, sim.t[-1, 0]), [0.3, 0.0], method="DOP853", rtol=1e-12, atol=1e-14,
                     t_eval=sim.t[:, 0])
     assert np.max(np.abs(sim.q[0, :, 0] - ref.y[0])) < 5e-3 * np.max(np.abs(ref.y[0]))
+
+
+@pytest.mark.slow  # compiles a second (threaded) kernel: 6-30 s depending on the load
+def test_parallel_kernel_matches_serial():
+    model = qvsym.load_model("quarter-vehicle")
+    omega = np.linspace(3.0, 20.0, 7)
+    serial = integrate(model, omega, x0=0.02, periods=12, steps_per_period=64, max_harmonic=3)
+    threads = integrate(model, omega, x0=0.02, periods=12, steps_per_period=64, max_harmonic=3, parallel=True)
+    assert serial.backend == threads.backend == "numba"
+    np.testing.assert_array_equal(serial.poincare, threads.poincare)
+    np.testing.assert_array_equal(serial.harmonics, threads.harmonics)

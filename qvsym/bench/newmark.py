@@ -97,12 +97,30 @@ def run(quick=False):
     from .. import newmark_kernel
 
     model = qvsym.load_model("quarter-vehicle")
+    tm = qvsym.time_domain(model)
     rows = []
-    t0 = time.perf_counter()
-    kernel, why = newmark_kernel.get_kernel(model, qvsym.time_domain(model))
-    compile_s = time.perf_counter() - t0
-    rows.append(Row(GROUP, "numba kernel compile time (quarter-vehicle)", compile_s, "s",
+    # first use of a model: compile into an empty cache; later processes load from the disk cache
+    saved = os.environ.get("QVSYM_CACHE_DIR")
+    with tempfile.TemporaryDirectory() as fresh:
+        os.environ["QVSYM_CACHE_DIR"] = fresh
+        newmark_kernel._KERNELS.pop((model.fingerprint, False), None)
+        t0 = time.perf_counter()
+        kernel, why = newmark_kernel.get_kernel(model, tm)
+        compile_s = time.perf_counter() - t0
+        if saved is None:
+            del os.environ["QVSYM_CACHE_DIR"]
+        else:
+            os.environ["QVSYM_CACHE_DIR"] = saved
+        newmark_kernel._KERNELS.pop((model.fingerprint, False), None)
+    rows.append(Row(GROUP, "numba kernel compile, empty cache (quarter-vehicle)", compile_s, "s",
                     extra={"available": kernel is not None, "why": why}))
+    if kernel is not None:
+        newmark_kernel.get_kernel(model, tm)  # writes the user cache if it is not there yet
+        newmark_kernel._KERNELS.pop((model.fingerprint, False), None)
+        t0 = time.perf_counter()
+        kernel, why = newmark_kernel.get_kernel(model, tm)
+        rows.append(Row(GROUP, "numba kernel load, warm disk cache", time.perf_counter() - t0, "s",
+                        baseline=compile_s, baseline_name="compile", ratio=compile_s / (time.perf_counter() - t0)))
     S = 128
     sizes = [(1, 20 if quick else 60), (100, 4 if quick else 10), (1000, 1 if quick else 3)]
     for B, periods in sizes:
