@@ -228,3 +228,16 @@ def test_parallel_kernel_matches_serial():
     assert serial.backend == threads.backend == "numba"
     np.testing.assert_array_equal(serial.poincare, threads.poincare)
     np.testing.assert_array_equal(serial.harmonics, threads.harmonics)
+
+
+def test_simulate_and_verify_do_not_import_sympy():
+    import subprocess
+    import sys
+
+    code = ("import sys, qvsym\nfrom qvsym.verify import verify\n"
+            "qvsym.simulate('quarter-vehicle', 9.0, periods=3, steps_per_period=32, backend='numpy')\n"
+            "verify('duffing', omega=(0.5, 2.5), harmonics=3, refine=False, backend='numpy', steps_per_period=32,"
+            " periods=4, transient=2)\n"
+            "print('sympy' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
