@@ -478,6 +478,36 @@ def section_bifurcation(rep, ctx):
     return s
 
 
+def section_basins(rep, ctx):
+    """Basins of attraction of the coexisting stable periodic solutions in the multi-valued range."""
+    from .basins import basins_of_attraction
+
+    s = Section("basins", "Basins of attraction in the multi-valued range")
+    base = ctx["base"]
+    w = 9.0
+    grid = (40, 40) if ctx["quick"] else (120, 120)
+    bm = basins_of_attraction(base, w, (-0.1, 0.1), (-1.0, 1.0), grid=grid,
+                              transient=100 if ctx["quick"] else 150, samples=16 if ctx["quick"] else 32)
+    ax = bm.plot()
+    s.fig(rep.save_figure(ax.figure, "basins").split("/")[-1][:-4],
+          f"Basins of attraction at w = {w:g} rad/s ({_params_text(base, ['c1', 'me'])}), a frequency between "
+          "the two folds: the attractor each initial condition (x(0), x'(0)) reaches, with the attractors' "
+          "Poincare points.")
+    fr = bm.fractions()
+    rows = [(a.label, f"period-{a.period}", f"{a.max_abs * 1e3:.2f}", f"{fr.get(a.label, 0.0):.3f}") for a in bm.attractors]
+    for lab, name in ((-1, "diverged"), (-2, "not periodic")):
+        if fr.get(lab):
+            rows.append((lab, name, "-", f"{fr[lab]:.3f}"))
+    s.table(["attractor", "motion", "abs x(kT) at the Poincare points (mm)", "share of the grid"], rows)
+    if len(bm.attractors) >= 2:
+        s.phenomena.append(("coexisting attractors with intertwined basins", f"w = {w:g} rad/s, "
+                            + _params_text(base, ["c1", "me"]),
+                            f"{len(bm.attractors)} periodic attractors on a {grid[0]} x {grid[1]} grid of initial "
+                            "conditions, shares " + ", ".join(f"{fr.get(a.label, 0):.2f}" for a in bm.attractors)))
+    rep.save_data("basins", bm.to_json())
+    return s
+
+
 # ---------------------------------------------------------------------------- time domain
 def _cases(ctx):
     """The periodic, multi-periodic, chaotic and quasi-periodic cases of the time-domain study."""
@@ -574,7 +604,8 @@ def section_time_domain(rep, ctx):
 
 
 SECTIONS = [section_model, section_damping, section_exciter, section_hysteresis, section_superharmonic,
-            section_verification, section_period_doubling, section_time_domain, section_bifurcation]
+            section_verification, section_period_doubling, section_time_domain, section_bifurcation,
+            section_basins]
 
 
 def study_context(quick):
