@@ -39,6 +39,9 @@ log = logging.getLogger("qvsym")
 
 BACKENDS = ("auto", "numba", "numpy")
 
+#: largest dense history (t, q, q') that simulate allocates, in GB
+MAX_STORE_GB = 2.0
+
 #: failure codes of a trajectory (``Simulation.failure``)
 OK, NONFINITE, BOUND, NEWTON = 0, 1, 2, 3
 _REASONS = {NONFINITE: "state became NaN or infinite", BOUND: "|q| exceeded the bound",
@@ -410,6 +413,10 @@ def _prepare(model, tm, omega, periods, steps_per_period, x0, v0, params, transi
         p[names.index(name)] = np.broadcast_to(a, (B,))
     plan = NewmarkPlan(S, periods, transient, beta, gamma, bound, tol, max_iter, decimate, bool(store),
                        max_harmonic, subharmonic)
+    gigabytes = plan.n_stored * B * (2 * n + 1) * 8 / 1e9
+    if gigabytes > MAX_STORE_GB:
+        raise InputError(f"storing {plan.n_stored} samples of {B} trajectories needs {gigabytes:.1f} GB; "
+                         f"raise decimate, or pass store=False (summaries only, see integrate)")
     return (plan, np.array(np.broadcast_to(om, (B,))), np.array(np.broadcast_to(q0, (n, B))),
             np.array(np.broadcast_to(v0, (n, B))), np.array(p))
 
