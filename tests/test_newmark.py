@@ -149,7 +149,7 @@ def test_batch_of_parameters_and_initial_states():
     ({"omega": [1.0, 2.0], "x0": [0.1, 0.2, 0.3]}, "incompatible batch"),
     ({"omega": 1.0, "params": {"zz": 1.0}}, "unknown parameter"),
     ({"omega": 1.0, "backend": "fortran"}, "unknown backend"),
-    ({"omega": np.ones(1000), "periods": 300, "steps_per_period": 256}, "raise decimate"),
+    ({"omega": np.ones(1000), "periods": 600, "steps_per_period": 256}, "raise decimate"),
 ])
 def test_bad_input_is_refused(kwargs, match):
     with pytest.raises(InputError, match=match):
