@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError
+from .errors import ConvergenceError, InputError
 
 __all__ = ["Verification", "Refinement", "verify", "refinement", "sample_points"]
 
@@ -299,12 +299,9 @@ def _run(curve, Q, omega, steps_per_period, periods, transient, backend="auto"):
     from .newmark import simulate
 
     q0, v0 = initial_state(curve.layout, Q, omega)
-    p = {}
-    if curve.parameter is not None:
-        raise InputError("verify works on frequency-response curves, not parameter continuations")
     return simulate(curve.model, omega, periods=periods, steps_per_period=steps_per_period, x0=q0, v0=v0,
                     transient=transient, store=False, max_harmonic=curve.harmonics,
-                    subharmonic=curve.subharmonic, params=p, backend=backend)
+                    subharmonic=curve.subharmonic, backend=backend)
 
 
 def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per_branch=3,
@@ -329,9 +326,9 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
     steps_per_period : int
         Newmark steps per forcing period (the tolerance is documented at 512).
     periods, transient : int, optional
-        Periods integrated and discarded before the DFT; by default long enough for the
-        start-up mismatch to decay by 1e-6 at the model's slowest linear damping rate
-        (at least 40 and 20 periods after it).
+        Periods integrated and discarded before the DFT; by default the transient lets the
+        start-up mismatch decay by 1e-6 at the model's slowest linear damping rate (at
+        least 20 periods), followed by 40 v periods for the DFT.
     tolerance : float
         Relative agreement required of each point (default 1e-3).
     refine : bool
@@ -352,9 +349,11 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
         if omega is None:
             raise InputError("give the frequency range omega=(lo, hi) or a curve")
         curve = frc(load_model(model), omega=omega, harmonics=harmonics, subharmonic=subharmonic)
+    if curve.parameter is not None:
+        raise InputError("verify works on frequency-response curves, not on parameter continuations")
     harmonics = curve.harmonics
     dof = curve.layout.dof(dof)
-    if 2 * harmonics * 1 >= steps_per_period * curve.subharmonic:
+    if 2 * harmonics >= steps_per_period * curve.subharmonic:
         raise InputError(f"steps_per_period = {steps_per_period} is too few for H = {harmonics}")
     omegas, Q, branch = sample_points(curve, per_branch)
     if periods is None:
@@ -385,7 +384,11 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
         floors = {}
         for h in floor_harmonics:
             if h < harmonics:
-                Qh = _solution_at(curve, Q[:, j], omegas[j], h)
+                try:
+                    Qh = _solution_at(curve, Q[:, j], omegas[j], h)
+                except ConvergenceError:
+                    notes.append(f"no H = {h} solution found at omega = {omegas[j]:.6g} rad/s for the floor study")
+                    continue
                 scale = np.max(curve.layout.amplitudes(Q[:, j], dof))
                 floors[int(h)] = np.array([_coefficient_error(Qh, s, scale) for s in sims])
         ref = Refinement(float(omegas[j]), int(branch[j]), harmonics, tuple(int(s) for s in refine_steps),
@@ -414,7 +417,7 @@ def _default_periods(curve, omegas, transient):
     if transient is None:
         transient = int(np.ceil(13.8 / max(sigma, 1e-12) / T)) if sigma > 0 else 200
         transient = int(min(max(transient, 20), 2000))
-    return transient + 20 * curve.subharmonic * max(1, 2 // curve.subharmonic), transient
+    return transient + 40 * curve.subharmonic, transient
 
 
 def _solution_at(curve, Q, omega, harmonics):
