@@ -91,7 +91,14 @@ class Report:
 
     # -------------------------------------------------------------- rendering
     def _phenomena(self):
-        return [row for s in self.sections for row in s.phenomena]
+        rows, seen = [], set()
+        for s in self.sections:
+            for row in s.phenomena:
+                key = (row[0], row[2])   # the same finding reached by two studies is listed once
+                if key not in seen:
+                    seen.add(key)
+                    rows.append(row)
+        return rows
 
     def markdown(self):
         out = ["# qvsym reproduce: nonlinear dynamics of a quarter vehicle with external periodic excitation", ""]
@@ -226,7 +233,7 @@ def _family_section(rep, ctx, key, title, parameter, values, text):
                      ", ".join(f"{w:.3f}" for w in folds) or "none", c.status))
         if len(folds) >= 2:
             s.phenomena.append(("multi-valued hardening resonance with jumps",
-                                f"{parameter} = {v:g}, {_params_text(base.with_params(**{parameter: v}), [k for k in ('c1', 'me') if k != parameter])}",
+                                _params_text(base.with_params(**{parameter: v}), [parameter] + [k for k in ("c1", "me") if k != parameter]),
                                 f"folds at w = {folds[0]:.3f} (jump up) and {folds[-1]:.3f} rad/s (jump down), IHBM H = {ctx['H']}"))
     s.table([parameter, "w at max (rad/s)", "max abs x (mm)", "folds w (rad/s)", "status"], rows)
     s.p(text)
