@@ -216,6 +216,8 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
     rng = np.random.default_rng(seed)
     record = 32
     tol = float(lambda_tol)
+    rounds = 0
+    grown = {}
     while True:
         Y0 = np.repeat(y[:, None], ens, axis=1)
         if ens > 1:
@@ -235,28 +237,31 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
         Ks = [zero_one_test(run.poincare[0, :, b], tolerance=10 * rtol).K for b in np.nonzero(ok)[0]]
         K = float(np.median(Ks))
         curve = closed_curve_test(P)
-        more = 0
+        more = None
         if ptest.period is None:
             if lamT < -tol:  # attracting: a periodic orbit not reached yet
                 more = math.log(max(ptest.best, 10 * rtol) / rtol) / -lamT - periods
-                why = f"lambda_1 T = {lamT:.3g} < 0 but no period yet"
+                why = "attracting (lambda_1 < 0) but no period yet"
             elif abs(lamT) <= tol and not curve.closed and lam.size > 1:
                 # approach to the torus at the rate of the second exponent
                 more = math.log(1e4) / max(-lam[1] * T, 1e-3) - periods
                 why = "lambda_1 ~ 0 but the Poincare points are not on one closed curve yet"
             elif (lamT > tol) != (K > 0.5):
                 more = 3 * periods
-                why = f"lambda_1 T = {lamT:.3g} and K = {K:.2f} disagree"
-        if more <= 0 or done + periods >= max_transient:
+                why = "lambda_1 and K disagree"
+        if more is None or done + periods >= max_transient or rounds >= 8:
             break
+        rounds += 1
         more = int(min(max(more, 2 * block), max_transient - done - periods))
-        notes.append(f"{why}: transient grown by {periods + more} periods")
+        grown[why] = grown.get(why, 0) + periods + more
         y, t, done = run.final[:, 0], run.t_end, done + periods
         if more > 0:
             ext = integrate_variational(model, omega, y, t, more, tangent=False, **kw)
             if ext.diverged[0]:
                 return _unbounded(model, omega, done, [f"left the bound in period {done + ext.diverged_period[0]}"], n=n)
             y, t, done = ext.final[:, 0], ext.t_end, done + more
+    for why, extra_periods in grown.items():
+        notes.append(f"{why}: transient grown by {extra_periods} periods")
     if done > transient + 2 * block:
         notes.append(f"transient {done} periods (slow convergence near a bifurcation)")
 
@@ -289,7 +294,11 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
                          "recognised as one closed curve (torus-doubled or folded section?)")
     else:
         loose = detect_period(P, max_period, 1e-2)
-        if lamT < -tol and loose.period is not None:
+        longer = detect_period(P, min(4 * max_period, P.shape[1] // 2), rtol)
+        if lamT < 0 and longer.period is not None:
+            motion, period = f"period-{longer.period}", longer.period
+            notes.append(f"period {longer.period} exceeds max_period = {max_period}")
+        elif lamT < -tol and loose.period is not None:
             motion, period = f"period-{loose.period}", loose.period
             notes.append(f"period {loose.period} only within 1e-2 of the attractor size (still converging)")
         elif lamT > tol:
