@@ -336,7 +336,8 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
     refine_steps : tuple of int
         Steps per period of the refinement study.
     floor_harmonics : tuple of int
-        Lower H' whose truncation floors the refinement study also shows.
+        Lower H' whose truncation floors the refinement study also shows (multiplied by v
+        for a subharmonic curve, so that the forcing harmonic stays in the ansatz).
 
     Returns
     -------
@@ -382,7 +383,7 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
             errs.append(c[0])
             merrs.append(m[0])
         floors = {}
-        for h in floor_harmonics:
+        for h in (int(h) * curve.subharmonic for h in floor_harmonics):  # H' counts harmonics of w t / v
             if h < harmonics:
                 try:
                     Qh = _solution_at(curve, Q[:, j], omegas[j], h)

@@ -124,3 +124,18 @@ def test_verify_flags_ihbm_solutions_newmark_does_not_confirm():
     assert small.sum() >= 2 and large.sum() >= 1
     assert v.passed[small].all() and not v.passed[large].any()
     assert v.notes and not v.passed.all()
+
+
+def test_period_two_branch_is_confirmed_by_newmark():
+    # quarter-vehicle defaults: period doubling near 2.05 w_n on the low branch; the v = 2
+    # branch (H = 10 harmonics of w t / 2) found by branch switching is a Newmark attractor
+    from qvsym.bifurcations import switch_to_period_doubled
+
+    period_one = qvsym.frc("quarter-vehicle", omega=(8.0, 60.0), harmonics=5, direction=-1)
+    pd = min((b for b in period_one.bifurcations if b.kind == "period-doubling"), key=lambda b: b.omega)
+    branch = switch_to_period_doubled(period_one, pd, omega=(8.0, 20.0))
+    v = verify(None, curve=branch, per_branch=3, refine_steps=(128, 256, 512))
+    assert v.curve.subharmonic == 2 and v.passed.all() and np.all(v.errors < 2e-4)
+    # the half-frequency harmonic (k = 1 of w t / 2) is what period doubling adds
+    assert np.all(v.newmark_harmonics[:, 1] > 0.01)
+    np.testing.assert_allclose(v.refinement.order, 2.0, atol=0.05)
