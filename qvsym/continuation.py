@@ -416,13 +416,21 @@ def _check_range(rng, what, positive=True):
 
 
 def _check_forced(system, omegas, params=None):
+    """Refuse a model with no periodic excitation (R(0, w) has no harmonic k >= 1)."""
     Q0 = np.zeros(system.size)
+    n = system.layout.n_dof
     for w in omegas:
         R = np.asarray(system.residual(Q0, w, params), dtype=float)
-        if np.any(R != 0.0):
+        if np.any(R[n:] != 0.0):
             return
-    raise InputError(f"model {system.model.name!r} has no forcing: its periodic response is q = 0; "
-                     "add a force (or set the exciter amplitude nonzero) before computing a response curve")
+    raise InputError(f"model {system.model.name!r} has no periodic forcing: its response is static (q = 0 "
+                     "or a constant); add a force periodic in w t (or set the exciter amplitude nonzero)")
+
+
+def _check_options(system, dof, max_points):
+    system.layout.dof(dof)  # InputError naming the coordinates
+    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
+        raise InputError(f"max_points must be an integer of at least 2, got {max_points!r}")
 
 
 def solve_at(system, Q, omega, params=None, tol=1e-12, max_iterations=50):
@@ -563,6 +571,7 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
     """
     lo, hi = _check_range(omega, "omega range")
     system = harmonic_system(model, harmonics, subharmonic, method)
+    _check_options(system, dof, max_points)
     _check_forced(system, (lo, 0.5 * (lo + hi), hi))
     start_lam = None
     if isinstance(start, tuple) and len(start) == 2 and np.ndim(start[1]) == 0:
@@ -593,6 +602,7 @@ def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, m
     if not (math.isfinite(omega) and omega > 0):
         raise InputError(f"omega = {omega!r} must be a positive frequency (rad/s)")
     system = harmonic_system(model, harmonics, subharmonic, method)
+    _check_options(system, dof, max_points)
     problem = Problem(system, name, omega)
     _check_forced(system, (omega,), problem.omega_params(lo if direction > 0 else hi)[1])
     start_lam = None

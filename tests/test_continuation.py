@@ -160,7 +160,7 @@ def test_bad_ranges(rng_):
 def test_bad_harmonics_and_unforced_model():
     with pytest.raises(InputError):
         qvsym.frc("duffing", omega=(0.5, 2.0), harmonics=0)
-    with pytest.raises(InputError, match="no forcing"):
+    with pytest.raises(InputError, match="no periodic forcing"):
         qvsym.frc(qvsym.load_model("duffing").with_params(F=0.0), omega=(0.5, 2.0), harmonics=3)
 
 
@@ -203,7 +203,7 @@ def test_cli_frc_writes_design_fields(tmp_path, capsys):
                  ["--omega", "1:2", "--set", "F=0"]):
         assert main(["frc", "duffing"] + argv) == 2
     err = capsys.readouterr().err
-    assert "Traceback" not in err and "no forcing" in err
+    assert "Traceback" not in err and "no periodic forcing" in err
 
 
 def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
@@ -273,3 +273,15 @@ def test_super_harmonic_peaks_need_harmonics():
     assert np.all(np.diff(low.max_abs()) > 0)
     high = qvsym.frc(model, omega=(0.2, 0.8 * wn), harmonics=5)
     assert {p.harmonic for p in high.peaks} >= {2, 3}
+
+
+def test_hostile_options():
+    for kw in ({"dof": 3}, {"dof": "y"}, {"max_points": 1}, {"max_points": 2.5}, {"harmonics": 2.5},
+               {"omega": (float("nan"), 2.0)}, {"omega": (1.0,)}, {"start": np.zeros(5)},
+               {"method": "spectral"}):
+        args = {"omega": (0.5, 2.0), "harmonics": 3} | kw
+        with pytest.raises(InputError):
+            qvsym.frc("duffing", **args)
+    with pytest.raises(InputError, match="no periodic forcing"):
+        qvsym.continuation.continue_parameter(qvsym.load_model("duffing").with_params(F=0.0), "c",
+                                              (0.1, 0.5), 1.0, harmonics=3)
