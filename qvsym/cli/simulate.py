@@ -136,6 +136,10 @@ def run(args):
             a = sim.harmonics[0, :, b]
             cols = " ".join(f"{a[k]:11.4e}" if k < a.size else " " * 11 for k in range(4))
             print(f"{sim.omega[b]:10.5g} {r['motion']:>13s} {sim.max_abs[0, b]:12.5e} {cols}")
+        periods = {r["period"] for r in runs if r["period"] and r["period"] > 1}
+        if periods and args.subharmonic == 1:
+            print(f"note: period-{max(periods)} motion has harmonics of w/{max(periods)}; pass "
+                  f"--subharmonic {max(periods)} to report them", file=sys.stderr)
         for m in sim.messages:
             print(m, file=sys.stderr)
     return 1 if sim.diverged.all() else 0
