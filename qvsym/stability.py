@@ -13,7 +13,8 @@ where J_Q = dR/dQ is the harmonic-balance Jacobian, D the Galerkin projection of
 Of its 2N eigenvalues s, 2n are Floquet exponents (the others are copies shifted by
 i k w / v, inaccurate because of the truncation); they are picked by the
 eigenvector-symmetry criterion (the copies have eigenvectors whose harmonic content is
-centred on k != 0), and the multipliers are exp(s T), T = 2 pi v / w.
+centred on k != 0, and they lie off the strip |Im s| <= w / 2v), and the multipliers are
+exp(s T), T = 2 pi v / w.
 
 Monodromy. The state [q, q'] and its fundamental matrix are integrated over one period
 T with scipy's DOP853 from the harmonic-balance orbit (optionally refined by shooting
@@ -93,8 +94,9 @@ def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
         As :func:`hill_matrices`.
     select : {"symmetry", "imaginary"}
         Which 2n of the 2N eigenvalues are kept: those whose eigenvectors are centred on
-        the harmonic k = 0 (default; Lazarus & Thomas 2010), or those with the smallest
-        |Im s|.
+        the harmonic k = 0 (default; after Lazarus & Thomas 2010, with |Im s| v / w added
+        to the score), or those with the smallest |Im s|. Shifted copies of an exponent
+        already kept are skipped in both cases.
 
     Returns
     -------
@@ -114,7 +116,13 @@ def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
         order = np.argsort(np.abs(s.imag), kind="stable")
     elif select == "symmetry":
         s, vec = np.linalg.eig(A)
-        order = np.argsort(np.abs(_centroids(vec[:N], system.layout.harmonics, n)), kind="stable")
+        # centroid of the eigenvector (a shifted copy s + i k w / v is centred on -k) plus
+        # |Im s| in units of w / v (the copy moves by k there too): true exponents score
+        # below 1, copies about 2 |k|; the |Im| term also rejects the low-H artefact of a
+        # DC-centred pair far off the principal strip
+        score = np.abs(_centroids(vec[:N], system.layout.harmonics, n)) + \
+            np.abs(s.imag) * system.layout.subharmonic / float(omega)
+        order = np.argsort(score, kind="stable")
     else:
         from .errors import InputError
 

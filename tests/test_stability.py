@@ -83,3 +83,16 @@ def test_selection_criteria_agree_on_a_converged_point(pyharm7):
     a = hill_multipliers(system, pyharm7.Q[:, j], pyharm7.omega[j], select="symmetry")
     b = hill_multipliers(system, pyharm7.Q[:, j], pyharm7.omega[j], select="imaginary")
     assert _gap(a, b) < 1e-8
+
+
+@pytest.mark.parametrize("harmonics", [1, 3, 5])
+def test_middle_branch_between_folds_is_unstable_at_every_h(harmonics):
+    # saddle-node theory: a real multiplier passes +1 at each fold, so the middle branch
+    # is unstable and the outer ones stable (at H = 1 a DC-centred artefact pair of the
+    # truncated Hill matrix must not be taken for the exponents)
+    curve = qvsym.frc("duffing", omega=(1.0, 2.5), harmonics=harmonics)
+    i0, i1 = sorted(b.index for b in curve.bifurcations if b.kind == "fold")
+    assert not curve.stable[i0 + 1:i1 + 1].any()
+    assert curve.stable[:i0 + 1].all() and curve.stable[i1 + 1:].all()
+    mid = curve.multipliers[(i0 + i1) // 2]
+    assert np.all(np.abs(mid.imag) < 1e-12) and mid.real.max() > 1
