@@ -181,7 +181,8 @@ class Simulation:
         if self.transient:
             ax.axvline(self.transient * T, color="0.5", ls=":", lw=0.8, label="end of transient")
         ax.set_xlabel("time t (s)")
-        ax.set_ylabel(f"{self.model.coordinates[i]} (SI)")
+        name = self.model.coordinates[i]
+        ax.set_ylabel(f"{name} ({coordinate_unit(name)})")
         ax.set_title(f"{self.model.name}: w = {self.omega[b]:.6g} rad/s, S = {self.steps_per_period}")
         ax.legend(loc="upper right", fontsize=7)
         return ax
@@ -323,6 +324,11 @@ def _int_arg(value, name, low):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise InputError(f"{name} must be an integer of at least {low}, got {value!r}")
     return int(value)
+
+
+def coordinate_unit(name):
+    """Unit of a generalized coordinate for axis labels: rad for angles, else m."""
+    return "rad" if name in ("th", "theta", "phi", "psi", "alpha") else "m"
 
 
 def _dof_index(model, dof):

@@ -152,6 +152,7 @@ def _plot(sim, path):
     import matplotlib.pyplot as plt
 
     from ..figures import save_figure
+    from ..newmark import coordinate_unit
 
     b = 0
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), gridspec_kw={"width_ratios": [2, 1]})
@@ -161,8 +162,9 @@ def _plot(sim, path):
     axes[1].plot(sim.poincare[0, :, b], sim.poincare[sim.model.n_dof, :, b], ".", color="C3", ms=5,
                  label="Poincare samples")
     name = sim.model.coordinates[0]
-    axes[1].set_xlabel(f"{name} (SI)")
-    axes[1].set_ylabel(f"d{name}/dt (SI/s)")
+    unit = coordinate_unit(name)
+    axes[1].set_xlabel(f"{name} ({unit})")
+    axes[1].set_ylabel(f"d{name}/dt ({unit}/s)")
     axes[1].set_title("phase portrait")
     axes[1].legend(fontsize=7)
     save_figure(fig, path)
