@@ -30,8 +30,33 @@ from .poincare import attractor_scale, detect_period
 
 __all__ = ["BifurcationDiagram", "bifurcation_diagram", "blocks_agree", "CHAOS_EXAMPLE"]
 
-#: quarter-vehicle parameter set with a route to chaos in omega (filled in below).
-CHAOS_EXAMPLE = {}
+#: A quarter-vehicle parameter set with a route to chaos in omega (found by brute-force sweeps
+#: with this module and :func:`qvsym.classify`). Damping ratio lowered to 0.02 (c1 = 102 N s/m)
+#: and a strong exciter (me = 250 kg m: at w = 1.42 w_n the force amplitude is 250 w^2 = 25 kN,
+#: about 7 times the car's weight share, so the spring works deep in its cubic range, x ~ 0.2 m).
+#: Starting from rest at w = 1.30 w_n (period 2) and carrying the state upwards in steps of
+#: at most 0.005 w_n (0.0002 w_n from 1.41 w_n; coarser steps jump to coexisting orbits):
+#: period 2 -> 4 near 1.327 w_n, 4 -> 8 near 1.4152 w_n, 8 -> 16 near 1.4208 w_n (a
+#: period-doubling cascade, Feigenbaum-like), a narrow chaotic band and a boundary crisis back
+#: to a periodic orbit. The band sits at w / w_n = 1.4217..1.4230 with Newmark S = 512 and at
+#: 1.4225..1.4230 with RK4 S = 256 (the band is 1e-3 w_n wide, so the integrators' period
+#: errors move it visibly); across it the largest exponent grows from 0.06 to 0.13 1/s.
+#: ``chaotic_state`` is a Poincare point [x, x'] on the chaotic attractor at ``chaotic_omega``
+#: (w / w_n = 1.4229, RK4 S = 256): classify gives lambda = (0.131 +- 0.008, -0.410) 1/s
+#: (sum -c1/m), 4 bands, K = 0.97 on every 4th Poincare sample (2000 periods).
+CHAOS_EXAMPLE = {
+    "model": "quarter-vehicle",
+    "params": {"c1": 102.0, "me": 250.0},
+    "omega_n": 7.002935,
+    "start": {"omega": 1.30 * 7.002935, "x0": 0.0, "v0": 0.0},
+    "omega": (1.30 * 7.002935, 1.425 * 7.002935),
+    "route": "period-doubling cascade 2 -> 4 -> 8 -> 16 -> chaos, then a boundary crisis",
+    "period_doubling": {"2->4": 1.327, "4->8": 1.4152, "8->16": 1.4208},
+    "chaotic_band": {"newmark_S512": (1.4217, 1.4230), "rk4_S256": (1.4225, 1.4230)},
+    "chaotic_omega": 9.96448,
+    "chaotic_state": (0.17419395, 3.88987371),
+    "lyapunov": (0.1306, -0.4101),
+}
 
 
 @dataclass(frozen=True)

@@ -18,9 +18,12 @@ Decision, with thresholds relative to the forcing period T (lambda T is the grow
   of the attractor size;
 - "chaotic": no period, largest exponent lambda_1 T > ``lambda_tol`` (and beyond 3 standard
   errors) and 0-1 test K > 0.5;
-- "quasi-periodic": no period, |lambda_1 T| within the tolerance, K < 0.5 (the Poincare
-  points on one closed curve is reported as evidence and required unless lambda_1 ~ 0 and
-  K ~ 0 both hold).
+- "quasi-periodic": no period, |lambda_1 T| within the tolerance, K < 0.5 and the Poincare
+  points on one closed curve.
+
+Evidence that does not fit one of these (say a positive exponent with a low K, as banded
+chaos gives) first grows the transient; what remains is decided by the exponent and K, with
+a note in ``evidence["notes"]``.
 
 The evidence (exponents, K, period test, curve test, spectrum peaks, notes) is kept in
 ``Classification.evidence``.
@@ -114,6 +117,28 @@ def _unbounded(model, omega, transient, notes, poincare=None, n=1):
                           evidence={"transient": transient, "notes": notes},
                           poincare=np.zeros((2 * n, 0)) if poincare is None else poincare,
                           omega=float(omega), model=model.name)
+
+
+def _banded_zero_one(model, omega, y, t, P, max_period, kw, spread=0.25, samples=200):
+    """(p, K) for chaos confined to p bands visited in turn (None, nan if not banded).
+
+    Bands exist if some p <= 4 max_period has |x_{k+p} - x_k| below ``spread`` of the
+    attractor size for every k; their number is the smallest p whose return distance is
+    within 1.5 times the smallest one. The 0-1 test then runs on ``samples`` samples taken
+    every p periods of a continued trajectory.
+    """
+    test = detect_period(P, min(4 * int(max_period), P.shape[1] // 4), spread)
+    if test.period is None:
+        return None, float("nan")
+    # the band count gives the smallest return distance (its multiples do as well as it)
+    d = test.distances
+    p = int(np.nonzero(d <= 1.5 * np.min(d))[0][0] + 1)
+    if p < 2:
+        return None, float("nan")
+    ext = integrate_variational(model, omega, y, t, p * samples, tangent=False, **kw)
+    if ext.diverged[0]:
+        return None, float("nan")
+    return p, zero_one_test(ext.poincare[0, p - 1::p, 0], tolerance=1e-7).K
 
 
 def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods=500,
@@ -237,6 +262,13 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
         Ks = [zero_one_test(run.poincare[0, :, b], tolerance=10 * rtol).K for b in np.nonzero(ok)[0]]
         K = float(np.median(Ks))
         curve = closed_curve_test(P)
+        bands = None
+        if ptest.period is None and lamT > tol and K <= 0.5:
+            # banded chaos: the attractor visits p bands in turn, which the 0-1 test on every
+            # period sees as periodic; test the samples taken every p periods instead
+            bands, K_band = _banded_zero_one(model, omega, run.final[:, 0], run.t_end, P, max_period, kw)
+            if bands is not None:
+                K = K_band
         more = None
         if ptest.period is None:
             if lamT < -tol:  # attracting: a periodic orbit not reached yet
@@ -287,11 +319,8 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
             notes.append(f"Poincare points repeat but lambda_1 T = {lamT:.3g} > 0: check steps_per_period")
     elif lamT > tol and K > 0.5:
         motion, period = "chaotic", None
-    elif abs(lamT) <= tol and K < 0.5:
+    elif abs(lamT) <= tol and K < 0.5 and curve.closed:
         motion, period = "quasi-periodic", None
-        if not curve.closed:
-            notes.append("quasi-periodic by lambda_1 ~ 0 and K ~ 0, but the Poincare points were not "
-                         "recognised as one closed curve (torus-doubled or folded section?)")
     else:
         loose = detect_period(P, max_period, 1e-2)
         longer = detect_period(P, min(4 * max_period, P.shape[1] // 2), rtol)
@@ -303,15 +332,25 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
             notes.append(f"period {loose.period} only within 1e-2 of the attractor size (still converging)")
         elif lamT > tol:
             motion, period = "chaotic", None
-            notes.append(f"lambda_1 T = {lamT:.3g} > 0 but K = {K:.2f}: weak or transient chaos")
+            notes.append(f"lambda_1 T = {lamT:.3g} > 0 but K = {K:.2f}: weak or banded chaos")
         elif K > 0.5:
             motion, period = "chaotic", None
             notes.append(f"K = {K:.2f} but lambda_1 T = {lamT:.3g}: chaos not confirmed by the exponent")
+        elif curve.closed:
+            motion, period = "quasi-periodic", None
+            notes.append(f"one closed curve and K = {K:.2f}, but lambda_1 T = {lamT:.3g}")
+        elif lamT >= 0:
+            motion, period = "chaotic", None
+            notes.append(f"no period, no closed curve, lambda_1 T = {lamT:.3g} ~ 0, K = {K:.2f}: "
+                         "weak chaos or a long transient; raise periods or max_transient")
         else:
             motion, period = "quasi-periodic", None
-            notes.append(f"no period up to {max_period}, lambda_1 T = {lamT:.3g} < 0, K = {K:.2f}: "
-                         "a long period or a slow transient; raise max_period or max_transient")
+            notes.append(f"no period up to {4 * max_period}, no closed curve, lambda_1 T = {lamT:.3g} < 0, "
+                         f"K = {K:.2f}: a long transient; raise max_transient")
+    if bands is not None:
+        notes.append(f"banded chaos with {bands} bands: K from the samples taken every {bands} periods")
     evidence = {
+        "bands": bands,
         "lyapunov_error": spec.largest_error,
         "lyapunov_per_period": (lam * T).tolist(),
         "lyapunov_sum": spec.sum,

@@ -253,3 +253,38 @@ def test_basins_of_coexisting_attractors():
         c = classify("quarter-vehicle", 17.0, x0=a.points[0, 0], v0=a.points[1, 0], transient=20)
         assert c.period == a.period
         assert np.min(np.abs(c.poincare[0, -1] - a.points[0])) < 1e-3 * a.max_abs
+
+
+# ----------------------------------------------------------------- quarter-vehicle route to chaos
+
+def test_quarter_vehicle_period_doubling_cascade_to_chaos():
+    from qvsym.bifurcation import CHAOS_EXAMPLE as ex, bifurcation_diagram
+
+    model = qvsym.load_model(ex["model"]).with_params(**ex["params"])
+    wn = ex["omega_n"]
+    assert wn == pytest.approx(math.sqrt(model.params["k1"] / model.params["m"]), rel=1e-6)
+    r = np.concatenate([np.linspace(1.30, 1.41, 23)[:-1], np.arange(1.41, 1.4240, 0.0002)])
+    d = bifurcation_diagram(model, "omega", r * wn, steps_per_period=512, transient=300, samples=64)
+    per = list(d.period)
+    first = {p: per.index(p) for p in (2, 4, 8, 16) if p in per}
+    assert list(first) == [2, 4, 8, 16] and sorted(first.values()) == list(first.values())
+    chaos = [i for i, p in enumerate(per) if p == 0 and i > first[16]]
+    lo, hi = ex["chaotic_band"]["newmark_S512"]
+    assert chaos and lo - 5e-4 <= r[chaos[0]] and r[chaos[-1]] <= hi + 5e-4
+    assert per[-1] in (1, 2)  # the crisis ends the band on a periodic orbit
+    assert r[first[4]] == pytest.approx(ex["period_doubling"]["2->4"], abs=0.01)
+    assert r[first[8]] == pytest.approx(ex["period_doubling"]["4->8"], abs=5e-4)
+    assert r[first[16]] == pytest.approx(ex["period_doubling"]["8->16"], abs=5e-4)
+
+
+def test_quarter_vehicle_chaotic_band_evidence():
+    from qvsym.bifurcation import CHAOS_EXAMPLE as ex
+
+    model = qvsym.load_model(ex["model"]).with_params(**ex["params"])
+    x0, v0 = ex["chaotic_state"]
+    c = classify(model, ex["chaotic_omega"], x0=x0, v0=v0, steps_per_period=256, periods=2000, transient=100)
+    assert c.motion == "chaotic"
+    assert c.lyapunov[0] == pytest.approx(ex["lyapunov"][0], abs=0.03)
+    assert c.lyapunov[0] > 3 * c.evidence["lyapunov_error"]
+    assert np.sum(c.lyapunov) == pytest.approx(-102.0 / 365.0, abs=1e-5)
+    assert c.zero_one_K > 0.9 and c.evidence["bands"] >= 2

@@ -4,10 +4,10 @@ Rows (quarter-vehicle, Newmark S = 128 steps per period):
 
 - a bifurcation diagram in omega with 1000 values (quick: 100), carried state (sequential),
   200 transient periods + 64 Poincare samples per value: wall time, values/s; baseline the
-  numpy Newmark engine on the first 50 values (quick: 3), scaled, ratio numpy / kernel;
+  numpy Newmark engine on the first 10 values (quick: 3), scaled, ratio numpy / kernel;
 - the same diagram with fresh initial conditions (one batch of 1000 trajectories);
 - a basin map of 200 x 200 initial conditions (quick: 40 x 40), 100 transient periods + 32
-  samples: wall time, initial conditions/s; baseline the numpy engine on 40 x 40 (quick:
+  samples: wall time, initial conditions/s; baseline the numpy engine on 20 x 20 (quick:
   10 x 10), scaled;
 - classify (RK4 + variational equations + 0-1 test) on the twin-well Duffing chaotic case:
   wall time per classification.
@@ -45,7 +45,7 @@ def run(quick: bool):
     basins_of_attraction(model, 17.0, (-0.1, 0.1), (-1, 1), grid=(2, 2), transient=2, samples=16)
     classify("duffing", 1.0, periods=100, transient=1)
 
-    sub = values[: 3 if quick else M // 20]
+    sub = values[: 3 if quick else 10]
     t_np, _ = _time(lambda: bifurcation_diagram(model, "omega", sub, transient=tr, samples=ns, extend=0,
                                                 backend="numpy"))
     t_np *= M / sub.size
@@ -63,7 +63,7 @@ def run(quick: bool):
 
     G = 40 if quick else 200
     btr, bns = 100, 32
-    small = 10 if quick else 40
+    small = 10 if quick else 20
     t_bnp, _ = _time(lambda: basins_of_attraction(model, 17.0, (-0.1, 0.1), (-1.5, 1.5), grid=(small, small),
                                                   transient=btr, samples=bns, backend="numpy"))
     t_bnp *= (G * G) / (small * small)
