@@ -59,17 +59,42 @@ def get_kernel(model, tm, parallel=False):
     if key in _KERNELS:
         return _KERNELS[key]
     t0 = time.perf_counter()
-    try:
-        kernel = _build(model, tm, parallel)
-        _warm_up(kernel, tm, model)
-        result = (kernel, "")
-    except Exception as exc:  # numba typing/lowering errors: fall back to numpy, say why
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        result = (None, f"the model's force kernel does not compile with numba "
-                        f"({type(exc).__name__}: {msg[:120]})")
+    result = None
+    for attempt in range(2):
+        try:
+            kernel = _build(model, tm, parallel)
+            _warm_up(kernel, tm, model)
+            result = (kernel, "")
+            break
+        except Exception as exc:  # numba typing/lowering errors: fall back to numpy, say why
+            msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+            result = (None, f"the model's force kernel does not compile with numba "
+                            f"({type(exc).__name__}: {msg[:120]})")
+            # A stale or foreign entry of numba's on-disk cache (seen: an index whose
+            # environment names a module '<dynamic>') fails to load; drop this model's cache
+            # files and compile once more from source before falling back to numpy.
+            if attempt == 0 and not _purge_cache(model):
+                break
     _COMPILE[key] = time.perf_counter() - t0
     _KERNELS[key] = result
     return result
+
+
+def _purge_cache(model):
+    """Delete numba's cache files of ``model``'s kernel modules; True if any were removed."""
+    from .modules import cache_dir
+
+    folder = Path(cache_dir()) / "newmark" / "__pycache__"
+    removed = False
+    for f in folder.glob(f"{model.module_stem}_newmark_*"):
+        try:
+            f.unlink()
+            removed = True
+        except OSError:
+            pass
+    for name in [m for m in sys.modules if m.startswith(f"qvsym_newmark_{model.module_stem}_")]:
+        del sys.modules[name]
+    return removed
 
 
 def _build(model, tm, parallel):
