@@ -38,6 +38,16 @@ def _warm(seconds):
     return True
 
 
+def _burn(seconds):
+    """CPU-bound pure Python for about ``seconds`` (the control of the parallel speed-up)."""
+    t0 = time.perf_counter()
+    n = 0
+    while time.perf_counter() - t0 < seconds:
+        for i in range(10000):
+            n += i * i
+    return n
+
+
 def _engine():
     """"numba" if the Newmark kernel of quarter-vehicle is available in this process, else "numpy"."""
     from .. import newmark_kernel
@@ -73,6 +83,11 @@ def run(quick: bool):
     try:
         t_warm, _ = _timed(lambda: [f.result() for f in [pool.submit(_warm, 1.0) for _ in range(2)]])
         t2, pooled = _timed(lambda: run_sweep(spec, backend="processes", executor=pool))
+        # control: how much parallelism does the machine give right now (other load)?
+        w1 = _burn(1.0)
+        w2 = sum(f.result() for f in [pool.submit(_burn, 1.0) for _ in range(2)])
+        rows.append(Row(GROUP, "control: CPU-bound pure Python, 2 processes vs 1 (machine capacity)", w2 / w1,
+                        "x", extra={"note": "about 2 on an idle 2-core machine; below, other load shares the cores"}))
         same = all((serial.fields[k] == pooled.fields[k]).all() for k in serial.fields if k != "diverged")
         steps = spec.n_points * spec.periods * spec.steps_per_period
         rows.append(Row(GROUP, f"amplitude map {n_omega}x{n_me}, {spec.n_chunks} chunks: 2 workers vs 1",
