@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError
-from .lyapunov import _spectrum_from_logs, initial_state, integrate_variational
+from .lyapunov import _spectrum_from_logs, initial_state, integrate_variational, perturbed_copies
 from .poincare import closed_curve_test, detect_period
 from .spectrum import amplitude_spectrum, spectrum_peaks
 from .zero_one import zero_one_test
@@ -244,10 +244,7 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
     rounds = 0
     grown = {}
     while True:
-        Y0 = np.repeat(y[:, None], ens, axis=1)
-        if ens > 1:
-            scale = np.maximum(np.abs(y), 1e-9 * max(float(np.max(np.abs(y))), 1e-12))
-            Y0[:, 1:] += 1e-6 * scale[:, None] * rng.standard_normal((y.size, ens - 1))
+        Y0 = perturbed_copies(y, ens, 1e-6, rng)
         run = integrate_variational(model, omega, Y0, t, periods, tangent=True, record=record, **kw)
         ok = ~run.diverged
         if not ok[0]:

@@ -33,7 +33,7 @@ import numpy as np
 from .errors import InputError
 
 __all__ = ["LyapunovSpectrum", "qr_lyapunov", "lyapunov_spectrum", "VariationalRun",
-           "integrate_variational", "state_bound"]
+           "integrate_variational", "DEFAULT_BOUND", "initial_state", "perturbed_copies"]
 
 
 @dataclass(frozen=True)
@@ -188,9 +188,8 @@ def _spectrum_from_logs(logs, interval, blocks=10):
 
 # ----------------------------------------------------------------- qvsym models
 
-def state_bound(model, params=None):
-    """Default divergence bound on |q|, |q'| (SI): generous for suspension models."""
-    return 1e6
+#: default divergence bound on |q| and |q'| (SI units), as Newmark's
+DEFAULT_BOUND = 1e6
 
 
 @dataclass(frozen=True)
@@ -508,7 +507,7 @@ def integrate_variational(model, omega, y0, t0=0.0, periods=100, steps_per_perio
         raise InputError(f"record={record} must divide steps_per_period={spp}")
     w0 = float(omega[0])
     dt = 2 * math.pi / w0 / spp
-    bound = float(state_bound(model) if bound is None else bound)
+    bound = float(DEFAULT_BOUND if bound is None else bound)
     runner = None
     if backend in ("auto", "numba"):
         runner = _numba_runner(tm)
@@ -540,6 +539,19 @@ def initial_state(model, x0=None, v0=None):
     if not np.all(np.isfinite(y)):
         raise InputError("x0 and v0 must be finite")
     return y
+
+
+def perturbed_copies(y, count, perturbation=1e-6, rng=None):
+    """``count`` copies (2n, count) of the state y (2n,): the first exact, the others moved by
+    ``perturbation`` times the size of each component (seeded normal draws from ``rng``)."""
+    y = np.asarray(y, dtype=float)
+    count = max(1, int(count))
+    Y = np.repeat(y[:, None], count, axis=1)
+    if count > 1:
+        rng = np.random.default_rng(0) if rng is None else rng
+        scale = np.maximum(np.abs(y), 1e-9 * max(float(np.max(np.abs(y))), 1e-12))
+        Y[:, 1:] += perturbation * scale[:, None] * rng.standard_normal((y.size, count - 1))
+    return Y
 
 
 def lyapunov_spectrum(model, omega, x0=None, v0=None, params=None, periods=400, transient=200,
@@ -586,12 +598,7 @@ def lyapunov_spectrum(model, omega, x0=None, v0=None, params=None, periods=400, 
             raise InputError(f"the motion is unbounded at omega={omega:g} rad/s (diverged in the transient)")
         y = pre.final[:, 0]
         t0 = int(transient) * T
-    ens = max(1, int(ensemble))
-    Y0 = np.repeat(y[:, None], ens, axis=1)
-    if ens > 1:
-        rng = np.random.default_rng(seed)
-        scale = np.maximum(np.abs(y), 1e-12)
-        Y0[:, 1:] += perturbation * scale[:, None] * rng.standard_normal((y.size, ens - 1))
+    Y0 = perturbed_copies(y, ensemble, perturbation, np.random.default_rng(seed))
     run = integrate_variational(model, omega, Y0, t0, int(periods), steps_per_period,
                                 tangent=True, backend=backend)
     ok = ~run.diverged
