@@ -607,6 +607,38 @@ def _solve(A, b):
 
 # ----------------------------------------------------------------------------- results
 
+#: Fewer steps than this per period of the highest harmonic that matters lose accuracy:
+#: average acceleration then errs by more than 0.8 % in that harmonic's period
+#: (REFERENCES.md: T_b/T = 1.008171 at dt/T = 0.05).
+MIN_STEPS_PER_HARMONIC = 20
+
+
+def step_warning(amplitudes, steps_per_period, subharmonic=1, significant=1e-3):
+    """A warning text when the step is too large for the response, else None.
+
+    ``amplitudes`` (n, Hmax + 1, B) are the steady-state harmonic amplitudes at k w / v. The
+    highest harmonic k whose amplitude exceeds ``significant`` times the largest one has
+    S v / k steps per period; below :data:`MIN_STEPS_PER_HARMONIC` accuracy is lost.
+    """
+    amp = np.asarray(amplitudes, dtype=float)[:, 1:]
+    S = int(steps_per_period) * int(subharmonic)
+    if amp.shape[1] == 0:
+        return (f"{steps_per_period} steps per forcing period lose accuracy even for the fundamental; use at least "
+                f"{MIN_STEPS_PER_HARMONIC}") if S < MIN_STEPS_PER_HARMONIC else None
+    with np.errstate(invalid="ignore"):
+        ref = np.nanmax(amp, axis=(0, 1))                          # (B,)
+        big = amp > significant * ref[None, None, :]
+    k = np.arange(1, amp.shape[1] + 1)
+    kmax = np.max(np.where(big.any(axis=0), k[:, None], 0), axis=0)  # (B,)
+    worst = int(kmax.max()) if kmax.size else 0
+    if worst == 0 or S / worst >= MIN_STEPS_PER_HARMONIC:
+        return None
+    order = f"{worst}/{subharmonic}" if subharmonic > 1 else str(worst)
+    return (f"accuracy lost: harmonic {order} of the exciter frequency carries more than {significant:g} of the "
+            f"response but gets only {S / worst:.1f} steps per its period; use steps_per_period >= "
+            f"{int(np.ceil(MIN_STEPS_PER_HARMONIC * worst / subharmonic))}")
+
+
 def _assemble(model, plan, omega, p, raw, backend):
     n, B = raw["q"].shape
     S = plan.steps_per_period
@@ -637,6 +669,10 @@ def _assemble(model, plan, omega, p, raw, backend):
         t = np.zeros((0, B))
     for arr in (raw["q"], raw["qd"], raw["max_abs"], amp, coef):
         arr[..., diverged] = np.nan
+    warning = step_warning(amp, S, plan.subharmonic)
+    if warning:
+        log.warning("qvsym: %s", warning)
+        messages.append(warning)
     return Simulation(model=model, omega=omega, params=p, steps_per_period=S, periods=plan.periods,
                       transient=plan.transient, beta=plan.beta, gamma=plan.gamma, t=t,
                       q=raw["dense_q"], qd=raw["dense_qd"], poincare=poincare, harmonics=amp,

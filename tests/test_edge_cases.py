@@ -1,0 +1,71 @@
+"""Numerical edge cases, each with a clear outcome (issue 9)."""
+
+import numpy as np
+import pytest
+
+import qvsym
+from qvsym.errors import InputError
+from qvsym.newmark import MIN_STEPS_PER_HARMONIC, step_warning
+
+DUFFING = qvsym.load_model("duffing")
+
+
+def test_zero_damping_frc_satisfies_the_undamped_relation_and_sits_on_the_unit_circle():
+    m = DUFFING.with_params(c=0.0)
+    c = qvsym.frc(m, omega=(0.6, 2.5), harmonics=1)
+    assert c.status == "complete"
+    Q = c.Q
+    A = np.hypot(Q[1], Q[2])
+    # single-harmonic undamped Duffing: (k - m w^2 + 3/4 k3 A^2) A = +-F
+    resid = np.abs((1 - c.omega**2 + 0.75 * A**2) * A) - 1.0
+    assert np.max(np.abs(resid)) < 1e-9
+    # conservative: |det monodromy| = 1, the multipliers of stable points lie on the unit circle
+    mu = c.multipliers[c.stable]
+    assert mu.size and np.allclose(np.abs(mu), 1.0, atol=1e-8)
+
+
+def test_zero_damping_start_on_a_harmonic_resonance_is_refused_clearly():
+    # H = 3, c = 0: harmonic 2 of w = 0.5 meets w_n = 1, the linear start is singular
+    with pytest.raises(InputError, match="singular"):
+        qvsym.frc(DUFFING.with_params(c=0.0), omega=(0.5, 2.5), harmonics=3)
+
+
+def test_negative_linear_stiffness_gives_the_unstable_branch_about_the_saddle():
+    c = qvsym.frc(DUFFING.with_params(k=-1.0, c=0.2, F=0.3), omega=(0.5, 2.5), harmonics=3)
+    assert c.status == "complete" and not c.stable.any()
+    assert np.all(np.abs(c.multipliers[:, 0]) > 1.0)
+
+
+def test_frequency_near_zero_is_the_quasi_static_response():
+    # quasi-static: k x + k3 x^3 = F at the crest, the real root of x^3 + x - 1 = 0; the HB
+    # value of x(theta = 0) converges to it as H grows (the waveform is smooth, not a sine)
+    errors = []
+    for H in (3, 5, 7):
+        c = qvsym.frc(DUFFING, omega=(1e-4, 0.3), harmonics=H)
+        assert c.stable[0]
+        x0 = float(np.sum(c.Q[[0] + [2 * k - 1 for k in range(1, H + 1)], 0]))
+        errors.append(abs(x0 - 0.6823278038))
+    assert errors[0] > errors[1] > errors[2] and errors[2] < 1e-3
+
+
+def test_very_large_frequency_is_the_mass_line():
+    c = qvsym.frc(DUFFING, omega=(10.0, 1e4), harmonics=3)
+    a1 = c.amplitudes()[1][-1]
+    assert a1 == pytest.approx(1.0 / (1e8 - 1.0), rel=1e-6)
+
+
+def test_newmark_warns_when_the_step_is_too_large_for_the_response():
+    ok = qvsym.simulate("quarter-vehicle", 15.5, periods=200, steps_per_period=128)
+    assert not any("accuracy lost" in m for m in ok.messages)
+    coarse = qvsym.simulate("quarter-vehicle", 15.5, periods=200, steps_per_period=32)
+    warn = [m for m in coarse.messages if "accuracy lost" in m]
+    assert len(warn) == 1 and "steps_per_period >=" in warn[0]
+
+
+def test_step_warning_threshold():
+    amp = np.zeros((1, 6, 1))
+    amp[0, 1, 0], amp[0, 3, 0] = 1.0, 2e-3          # harmonic 3 matters
+    assert step_warning(amp, 3 * MIN_STEPS_PER_HARMONIC) is None
+    assert "harmonic 3" in step_warning(amp, 3 * MIN_STEPS_PER_HARMONIC - 1)
+    amp[0, 3, 0] = 5e-4                              # below the significance level
+    assert step_warning(amp, 30) is None
