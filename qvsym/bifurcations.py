@@ -87,10 +87,10 @@ def _point_at(problem, base, sigma, settings, with_mu):
     t = _tangent(J, Jl, scale, border / np.linalg.norm(border))
     p = _Point(y[:N], y[-1], J, Jl, t, scale, it, sigma)
     if with_mu:
-        from .stability import hill_multipliers
+        from .stability import floquet_multipliers
 
         w, par = problem.omega_params(p.lam)
-        p.mu = hill_multipliers(problem.system, p.Q, w, par, J_Q=J)
+        p.mu = floquet_multipliers(problem.system, p.Q, w, par, J_Q=J)[0]
     return p
 
 
@@ -295,9 +295,9 @@ def switch_to_period_doubled(curve, bifurcation, omega=None, harmonics=None, dir
         half = exc.partial
     from dataclasses import replace
 
-    from .stability import hill_multipliers
+    from .stability import floquet_multipliers
 
-    mu0 = hill_multipliers(system, Q2, w0, J_Q=np.asarray(J)) if stability else \
+    mu0 = floquet_multipliers(system, Q2, w0, J_Q=np.asarray(J))[0] if stability else \
         np.full(2 * curve.layout.n_dof, np.nan + 0j)
     start = Bifurcation("branch-point", w0, _max_abs(system.layout, Q2, curve.dof), 0, Q2, w0, mu0)
     shift = [replace(x, index=x.index + 1) for x in half.bifurcations]

@@ -276,12 +276,15 @@ def continue_branch(problem, lam_range, start=None, start_lam=None, direction=1.
     failure = None
     omega_of = problem.omega_params
 
+    fallbacks = [0]
+
     def finish_point(p):
         if stability:
-            from .stability import hill_multipliers
+            from .stability import floquet_multipliers
 
             w, par = omega_of(p.lam)
-            p.mu = hill_multipliers(system, p.Q, w, par, J_Q=p.J)
+            p.mu, how = floquet_multipliers(system, p.Q, w, par, J_Q=p.J)
+            fallbacks[0] += how != "hill"
         p.tests = bif.test_functions(p, problem, dof)
 
     finish_point(points[0])
@@ -355,13 +358,13 @@ def continue_branch(problem, lam_range, start=None, start_lam=None, direction=1.
                 last_progress = pct // 5
                 print(f"\r{_name(problem)} = {new.lam:.5g} ({len(points)} points)", end="", file=sys.stderr)
         if checkpoint is not None and len(points) % 200 == 0:
-            _build(problem, points, [], "running", dof, total_newton).save(checkpoint)
+            _build(problem, points, [], "running", dof, total_newton, fallbacks[0]).save(checkpoint)
         if leaving:
             break
     if progress:
         print(file=sys.stderr)
     found = bif.locate_all(problem, points, dof, settings) if locate else []
-    curve = _build(problem, points, found, status if failure is None else failure, dof, total_newton)
+    curve = _build(problem, points, found, status if failure is None else failure, dof, total_newton, fallbacks[0])
     if checkpoint is not None:
         curve.save(checkpoint)
     if failure is not None:
@@ -379,7 +382,7 @@ def _max_abs(layout, Q, dof, samples=256):
     return max_abs(layout, Q, dof, samples)
 
 
-def _build(problem, points, bifurcations, status, dof, newton):
+def _build(problem, points, bifurcations, status, dof, newton, fallbacks=0):
     system = problem.system
     n = system.layout.n_dof
     lam = np.array([p.lam for p in points])
@@ -398,7 +401,8 @@ def _build(problem, points, bifurcations, status, dof, newton):
     bifs = [b for b in bifurcations if not isinstance(b, Peak)]
     peaks = [b for b in bifurcations if isinstance(b, Peak)]
     return Curve(system.model, system.harmonics, system.subharmonic, omega, problem.parameter, lam, Q, stable,
-                 mu, bifs, system.layout, status, system.method, system.layout.dof(dof), int(newton), peaks)
+                 mu, bifs, system.layout, status, system.method, system.layout.dof(dof), int(newton), peaks,
+                 int(fallbacks))
 
 
 def _check_range(rng, what, positive=True):

@@ -116,6 +116,9 @@ class Curve:
     peaks : list of Peak
         Located local maxima of the amplitudes of harmonics 1, 2, 3 of ``dof`` (the
         primary resonance in harmonic 1, super-harmonic resonances in 2 and 3).
+    stability_fallbacks : int
+        Points whose Hill multipliers failed the Liouville check and were replaced (by
+        the |Im s| selection or the monodromy matrix); many of them mean H is too small.
     """
 
     model: object
@@ -134,6 +137,7 @@ class Curve:
     dof: int = 0
     newton_iterations: int = 0
     peaks: list = field(default_factory=list)
+    stability_fallbacks: int = 0
 
     def __post_init__(self):
         if self.layout is None:
@@ -195,6 +199,7 @@ class Curve:
             "status": self.status,
             "method": self.method,
             "newton_iterations": int(self.newton_iterations),
+            "stability_fallbacks": int(self.stability_fallbacks),
         }
 
     # -- persistence -------------------------------------------------------------------
@@ -204,6 +209,7 @@ class Curve:
         return {"model_toml": model_to_toml(self.model), "harmonics": self.harmonics,
                 "subharmonic": self.subharmonic, "parameter": self.parameter, "status": self.status,
                 "method": self.method, "dof": self.dof, "newton_iterations": int(self.newton_iterations),
+                "stability_fallbacks": int(self.stability_fallbacks),
                 "bifurcations": [b.as_dict() for b in self.bifurcations],
                 "peaks": [{"omega": float(p.omega), "value": float(p.value), "harmonic": int(p.harmonic),
                            "amplitude": float(p.amplitude), "max_abs": float(p.max_abs), "index": int(p.index),
@@ -269,7 +275,7 @@ class Curve:
                       np.array(p["Q"], dtype=float)) for p in meta.get("peaks", [])]
         return cls(model, meta["harmonics"], meta["subharmonic"], omega, meta["parameter"], values, Q,
                    stable, mult, bifs, None, meta["status"], meta["method"], meta["dof"],
-                   meta["newton_iterations"], peaks)
+                   meta["newton_iterations"], peaks, meta.get("stability_fallbacks", 0))
 
     # -- figure ------------------------------------------------------------------------
     def plot(self, ax=None, dof=None, harmonic=None, **line):

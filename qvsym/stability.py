@@ -13,8 +13,7 @@ where J_Q = dR/dQ is the harmonic-balance Jacobian, D the Galerkin projection of
 Of its 2N eigenvalues s, 2n are Floquet exponents (the others are copies shifted by
 i k w / v, inaccurate because of the truncation); they are picked by the
 eigenvector-symmetry criterion (the copies have eigenvectors whose harmonic content is
-centred on k != 0, and they lie off the strip |Im s| <= w / 2v), and the multipliers are
-exp(s T), T = 2 pi v / w.
+centred on k != 0), and the multipliers are exp(s T), T = 2 pi v / w.
 
 Monodromy. The state [q, q'] and its fundamental matrix are integrated over one period
 T with scipy's DOP853 from the harmonic-balance orbit (optionally refined by shooting
@@ -29,10 +28,14 @@ import functools
 import numpy as np
 
 __all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "is_stable",
-           "STABILITY_TOLERANCE"]
+           "liouville_log_product", "floquet_multipliers", "STABILITY_TOLERANCE"]
 
 # |mu| above 1 + this is unstable (multipliers of a converged HB solution carry round-off).
 STABILITY_TOLERANCE = 1e-9
+# two Hill candidates whose multipliers agree to this (relative) are one Floquet family
+DUPLICATE_TOLERANCE = 1e-4
+# Hill multipliers are trusted when sum log|mu| matches Liouville's formula to this
+LIOUVILLE_TOLERANCE = 1e-3
 
 
 @functools.lru_cache(maxsize=64)
@@ -94,8 +97,8 @@ def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
         As :func:`hill_matrices`.
     select : {"symmetry", "imaginary"}
         Which 2n of the 2N eigenvalues are kept: those whose eigenvectors are centred on
-        the harmonic k = 0 (default; after Lazarus & Thomas 2010, with |Im s| v / w added
-        to the score), or those with the smallest |Im s|. Shifted copies of an exponent
+        the harmonic k = 0 (default; after Lazarus & Thomas 2010, ties broken by |Im s|),
+        or those with the smallest |Im s|. Shifted copies of an exponent
         already kept are skipped in both cases.
 
     Returns
@@ -116,36 +119,36 @@ def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
         order = np.argsort(np.abs(s.imag), kind="stable")
     elif select == "symmetry":
         s, vec = np.linalg.eig(A)
-        # centroid of the eigenvector (a shifted copy s + i k w / v is centred on -k) plus
-        # |Im s| in units of w / v (the copy moves by k there too): true exponents score
-        # below 1, copies about 2 |k|; the |Im| term also rejects the low-H artefact of a
-        # DC-centred pair far off the principal strip
+        # centroid of the eigenvector (a shifted copy s + i k w / v is centred on k away
+        # from the true one); ties broken by a small |Im s| v / w term, which rejects the
+        # low-H artefact of a DC-centred pair far off the principal strip without hurting
+        # modes much faster than the excitation (|Im s| >> w, centroid 0)
         score = np.abs(_centroids(vec[:N], system.layout.harmonics, n)) + \
-            np.abs(s.imag) * system.layout.subharmonic / float(omega)
+            0.01 * np.abs(s.imag) * system.layout.subharmonic / float(omega)
         order = np.argsort(score, kind="stable")
     else:
         from .errors import InputError
 
         raise InputError(f"unknown eigenvalue selection {select!r}: use 'symmetry' or 'imaginary'")
-    # Greedy pick in that order, skipping a shifted copy (s + i k w / v, k != 0) of an
-    # exponent already taken: at real negative multipliers the two best-centred eigenvalues
-    # are a + i w / 2v and its exact conjugate a - i w / 2v, one family, not two.
-    step = float(omega) / system.layout.subharmonic
-    chosen = []
+    # Greedy pick in that order, skipping a candidate whose multiplier exp(s T) repeats one
+    # already taken (to DUPLICATE_TOLERANCE): shifted copies s + i k w / v of one family give
+    # the same multiplier. At real negative multipliers the two best candidates are
+    # a + i w / 2v and its conjugate, one family: without this the multiplier comes out
+    # twice. A truly double multiplier is refilled from the skipped candidates at the end,
+    # so the error is bounded by the tolerance.
+    T = 2.0 * np.pi * system.layout.subharmonic / float(omega)
+    chosen, kept_mu, skipped = [], [], []
     for j in order:
         c = s[j]
-        dup = False
-        for a in chosen:
-            d = c - a
-            k = np.rint(d.imag / step)
-            tol = 1e-9 * (abs(a) + step)
-            if k != 0 and abs(d.real) <= tol and abs(d.imag - k * step) <= tol:
-                dup = True
-                break
-        if not dup:
-            chosen.append(c)
-            if len(chosen) == 2 * n:
-                break
+        mu = np.exp(min(c.real * T, 300.0)) * np.exp(1j * c.imag * T)
+        if any(abs(mu - m) <= DUPLICATE_TOLERANCE * max(abs(m), 1e-300) for m in kept_mu):
+            skipped.append(c)
+            continue
+        chosen.append(c)
+        kept_mu.append(mu)
+        if len(chosen) == 2 * n:
+            break
+    chosen += skipped[:2 * n - len(chosen)]
     chosen = np.array(chosen)
     return chosen[np.argsort(-chosen.real, kind="stable")]
 
@@ -182,7 +185,8 @@ def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False
     refine : bool
         First correct the initial state by shooting (Newton on x(T) - x(0) with the
         monodromy matrix), so that the multipliers are those of the exact periodic orbit
-        rather than of the truncated harmonic-balance one.
+        rather than of the truncated harmonic-balance one. Steps that do not reduce
+        |x(T) - x(0)| are refused, so a poor start keeps the harmonic-balance orbit.
 
     Returns
     -------
@@ -230,11 +234,73 @@ def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False
 
     xT, Phi = flow(x0)
     if refine:
+        from .errors import ConvergenceError
+
         for _ in range(max_refine):
             r = xT - x0
             if np.linalg.norm(r) <= 1e-13 * scale:
                 break
-            x0 = x0 - np.linalg.solve(Phi - np.eye(2 * n), r)
-            xT, Phi = flow(x0)
+            try:
+                x1 = x0 - np.linalg.solve(Phi - np.eye(2 * n), r)
+                xT1, Phi1 = flow(x1)
+            except (np.linalg.LinAlgError, ConvergenceError):
+                break
+            if not np.linalg.norm(xT1 - x1) < np.linalg.norm(r):
+                break  # shooting is not converging (a poor start): keep the last orbit
+            x0, xT, Phi = x1, xT1, Phi1
     mu = np.linalg.eigvals(Phi)
     return mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0
+
+
+def liouville_log_product(system, Q, omega, params=None, samples=None):
+    """log of the product of all Floquet multipliers by Liouville's formula:
+    log det Phi(T) = -int_0^T tr(M^-1 df/dq'(t)) dt, from the harmonic-balance orbit.
+
+    Exact for any model (the trace is integrated with ``samples`` >= 4 (H + 1) points,
+    exact for polynomial damping of degree <= 3). Returns a float.
+    """
+    layout = system.layout
+    H, v = layout.harmonics, layout.subharmonic
+    omega = float(omega)
+    p = system._p(params)
+    m = samples or 8 * (H + 1)
+    theta = 2 * np.pi * np.arange(m) / m
+    q = layout.synthesize(Q, theta)
+    qd = layout.synthesize(Q, theta, derivative=1) * omega / v
+    t = theta * v / omega
+    _, C = system.time.force_tangents(q, qd, t, omega, p[:, None] * np.ones(m))
+    Minv = np.linalg.inv(np.atleast_2d(system.time.mass(p)))
+    trace = np.einsum("ij,ji...->...", Minv, np.asarray(C))
+    T = 2 * np.pi * v / omega
+    return -float(np.mean(trace)) * T
+
+
+def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
+    """Floquet multipliers by Hill's method, checked against Liouville's formula.
+
+    When the selected Hill multipliers do not multiply to exp(-int tr(M^-1 C) dt) (to
+    LIOUVILLE_TOLERANCE in the log), the selection is not trustworthy (low H, strongly
+    nonlinear orbits): the smallest-|Im s| selection is tried, then the monodromy matrix
+    of the harmonic-balance orbit (DOP853).
+
+    Returns
+    -------
+    multipliers : ndarray, shape (2n,), complex
+    method : str
+        "hill", "hill-imaginary" or "monodromy".
+    """
+    target = liouville_log_product(system, Q, omega, params)
+    scale = max(1.0, abs(target))
+    for select in ("symmetry", "imaginary"):
+        mu = hill_multipliers(system, Q, omega, params, J_Q, select)
+        with np.errstate(divide="ignore"):
+            got = float(np.sum(np.log(np.abs(mu))))
+        if np.isfinite(got) and abs(got - target) <= LIOUVILLE_TOLERANCE * scale:
+            return mu, ("hill" if select == "symmetry" else "hill-imaginary")
+        if not np.isfinite(got) and np.isfinite(target) and target < -600:
+            return mu, "hill"  # all multipliers underflow together: tiny, stable
+    try:
+        mu, _, _ = monodromy(system, Q, omega, params, rtol=1e-10)
+    except Exception:  # the orbit cannot be integrated: keep Hill's answer
+        return hill_multipliers(system, Q, omega, params, J_Q), "hill"
+    return mu, "monodromy"
