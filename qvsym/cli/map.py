@@ -74,6 +74,8 @@ def run(args):
         v0=_vector(args.v0, "--v0"), dof=args.dof, max_period=args.max_period, chunk_size=args.chunk_size,
         engine=args.engine,
     )
+    if args.plot and spec.quantity == "poincare" and spec.y is not None:
+        raise InputError("--plot: a 2-D grid of Poincare samples has no figure; drop --y, or use --quantity motion")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: use at least 1")
     if args.scheduler and args.workers is not None:
