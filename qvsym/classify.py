@@ -79,7 +79,42 @@ class Classification:
     poincare: np.ndarray
     omega: float
     model: str = ""
+    coordinates: tuple = ("x",)
+    time: np.ndarray | None = None
+    states: np.ndarray | None = None
+    spectrum: object = None
     extra: dict = field(default_factory=dict)
+
+    def plot(self, dof=0, periods=20, fig=None):
+        """Time history (last ``periods`` periods), phase portrait with the Poincare points,
+        and amplitude spectrum (against multiples of the exciter frequency) of coordinate
+        ``dof``. Returns the matplotlib Figure."""
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        from .poincare import plot_phase_portrait
+        from .spectrum import plot_spectrum, plot_time_history
+
+        if fig is None:
+            fig = plt.figure(figsize=(12, 3.8))
+        axs = fig.subplots(1, 3)
+        n = len(self.coordinates)
+        name = self.coordinates[dof]
+        title = f"{self.model}, w = {self.omega:g} rad/s: {self.motion}"
+        if self.states is None or self.states.shape[1] == 0:
+            axs[0].set_title(title)
+            return fig
+        k = min(self.states.shape[1], int(periods) * (self.states.shape[1] // max(1, self.poincare.shape[1])))
+        plot_time_history(self.time[-k:], self.states[dof, -k:], ax=axs[0], label=name)
+        plot_phase_portrait(self.states[dof, -k:], self.states[dof + n, -k:],
+                            self.poincare[[dof, dof + n]], ax=axs[1], coordinate=name)
+        plot_spectrum(self.spectrum, ax=axs[2])
+        lam = self.lyapunov[0] if self.lyapunov.size else float("nan")
+        axs[1].set_title(f"{title}\nlambda_1 = {lam:.3g} 1/s, K = {self.zero_one_K:.2f}", fontsize="small")
+        fig.tight_layout()
+        return fig
 
     def to_json(self):
         """The DESIGN.md fields (motion, period, lyapunov, zero_one_K) plus the evidence."""
@@ -294,6 +329,7 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
     if done > transient + 2 * block:
         notes.append(f"transient {done} periods (slow convergence near a bifurcation)")
 
+    t_start = run.t_end - periods * T
     x = run.dense[0, :, 0]
     sp = amplitude_spectrum(x, T / record, omega, window="none" if ptest.period else "hann")
     peaks = spectrum_peaks(sp, count=6)
@@ -363,4 +399,6 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
         "notes": notes,
     }
     return Classification(motion=motion, period=period, lyapunov=lam, zero_one_K=K, evidence=evidence,
-                          poincare=P, omega=omega, model=model.name)
+                          poincare=P, omega=omega, model=model.name, coordinates=tuple(model.coordinates),
+                          time=t_start + np.arange(1, x.size + 1) * (T / record), states=run.dense[:, :, 0],
+                          spectrum=sp)

@@ -288,3 +288,22 @@ def test_quarter_vehicle_chaotic_band_evidence():
     assert c.lyapunov[0] > 3 * c.evidence["lyapunov_error"]
     assert np.sum(c.lyapunov) == pytest.approx(-102.0 / 365.0, abs=1e-5)
     assert c.zero_one_K > 0.9 and c.evidence["bands"] >= 2
+
+
+def test_cli_classify_and_bifurcation_figures(tmp_path):
+    import json
+
+    from qvsym.cli import main
+
+    js, fig = tmp_path / "c.json", tmp_path / "c.png"
+    assert main(["classify", "quarter-vehicle", "--omega", "15", "--json", str(js), "--plot", str(fig), "--quiet"]) == 0
+    data = json.loads(js.read_text())
+    assert (data["motion"], data["period"]) == ("period-2", 2)
+    assert fig.stat().st_size > 20000
+    bj, bf = tmp_path / "b.json", tmp_path / "b.png"
+    assert main(["bifurcation", "quarter-vehicle", "--range", "13:17:5", "--direction", "both", "--samples", "8",
+                 "--transient", "100", "--json", str(bj), "--plot", str(bf), "--quiet"]) == 0
+    data = json.loads(bj.read_text())
+    assert data["direction"] == "both" and len(data["poincare"]) == 10 and data["period"][4] == 2
+    assert bf.stat().st_size > 10000
+    assert main(["classify", "quarter-vehicle", "--omega", "15", "--steps-per-period", "100"]) == 2

@@ -79,12 +79,6 @@ def _plot(c, model, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = len(model.coordinates)
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    ax.plot(c.poincare[0], c.poincare[n], ".", ms=2.5, color="C3")
-    ax.set_xlabel(f"{model.coordinates[0]}(kT) (m)")
-    ax.set_ylabel(f"{model.coordinates[0]}'(kT) (m/s)")
-    ax.set_title(f"{model.name}, w = {c.omega:g} rad/s: {c.motion} (K = {c.zero_one_K:.2f}, "
-                 f"lambda1 = {c.lyapunov[0]:.3g}/s)" if c.lyapunov.size else f"{c.motion}", fontsize="small")
+    fig = c.plot()
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
