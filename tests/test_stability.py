@@ -96,3 +96,28 @@ def test_middle_branch_between_folds_is_unstable_at_every_h(harmonics):
     assert curve.stable[:i0 + 1].all() and curve.stable[i1 + 1:].all()
     mid = curve.multipliers[(i0 + i1) // 2]
     assert np.all(np.abs(mid.imag) < 1e-12) and mid.real.max() > 1
+
+
+def test_liouville_formula_from_the_hb_orbit():
+    from qvsym.stability import liouville_log_product
+
+    model = qvsym.load_model("quarter-vehicle")
+    system = qvsym.harmonic_system(model, 5)
+    curve = qvsym.frc(model, omega=(8.0, 30.0), harmonics=5, direction=-1)
+    for j in range(0, len(curve), 10):
+        w = curve.omega[j]
+        # c2 x'^2 contributes 2 c2 x' / m, whose mean over a period is zero
+        assert liouville_log_product(system, curve.Q[:, j], w) == pytest.approx(-250 / 365 * 2 * np.pi / w,
+                                                                                rel=1e-12)
+
+
+def test_low_h_falls_back_instead_of_inventing_neimark_sacker():
+    # at H = 1 the truncated Hill matrix turns the period doubling of the SDOF model into a
+    # complex pair crossing the unit circle; the Liouville check catches it (product 1.23
+    # instead of exp(-c1 T / m) = 0.76) and the monodromy matrix gives the -1 multiplier
+    curve = qvsym.frc("quarter-vehicle", omega=(8.0, 30.0), harmonics=1, direction=-1)
+    kinds = sorted(b.kind for b in curve.bifurcations)
+    assert kinds == ["fold", "period-doubling", "period-doubling"]
+    assert curve.stability_fallbacks > 0
+    pds = sorted(b.omega for b in curve.bifurcations if b.kind == "period-doubling")
+    assert pds == pytest.approx([14.375, 16.141], abs=0.01)  # H = 5 values, to H = 1 accuracy
