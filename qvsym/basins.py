@@ -92,7 +92,7 @@ class BasinMap:
         ax.set_ylabel(f"initial {name}' (m/s)")
         ax.set_title(f"{self.model}: basins of attraction at w = {self.omega:g} rad/s", fontsize="small")
         if handles:
-            ax.legend(handles=handles, loc="upper right", fontsize="x-small")
+            ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small")
         return ax
 
 
