@@ -438,16 +438,22 @@ def section_bifurcation(rep, ctx):
     wn = float(np.sqrt(model.params["k1"] / model.params["m"]))
     diagrams = [("omega", model, np.linspace(10.0, 20.0, n), None,
                  "quarter-vehicle defaults, w from 10 to 20 rad/s (both sweep directions)")]
-    if CHAOS_EXAMPLE:
-        cm = load_model(CHAOS_EXAMPLE.get("model", "quarter-vehicle")).with_params(**CHAOS_EXAMPLE.get("params", {}))
-        lo, hi = CHAOS_EXAMPLE["omega"]
-        diagrams.append(("omega", cm, np.linspace(lo, hi, n), None,
-                         f"route to chaos: {', '.join(f'{k} = {v:g}' for k, v in CHAOS_EXAMPLE.get('params', {}).items())}"))
-    diagrams += [("c1", model, np.linspace(150.0, 450.0, n), 15.5, "damping c1 at w = 15.5 rad/s"),
-                 ("me", model, np.linspace(3.0, 8.0, n), 15.5, "exciter amplitude me at w = 15.5 rad/s")]
+    ex = CHAOS_EXAMPLE
+    cm = load_model(ex["model"]).with_params(**ex["params"])
+    ptext = ", ".join(f"{k} = {v:g}" for k, v in ex["params"].items())
+    # the cascade accumulates near 1.42 w_n: a coarse grid up to 1.41 w_n, then a fine one;
+    # the strongly nonlinear orbit (x up to 0.2 m) needs 512 steps per period (DESIGN.md, CHAOS_EXAMPLE)
+    ratio = np.concatenate([np.linspace(1.30, 1.41, 12 if quick else 23)[:-1],
+                            np.arange(1.41, 1.4240, 0.0005 if quick else 0.0002)])
+    route = dict(kw, steps_per_period=512, transient=150 if quick else 300)
+    diagrams.append(("omega", cm, ratio * ex["omega_n"], None, f"route to chaos ({ptext}): {ex['route']}",
+                     "forward", route))
+    diagrams += [("c1", model, np.linspace(150.0, 450.0, n), 15.5, "damping c1 at w = 15.5 rad/s", "both", kw),
+                 ("me", model, np.linspace(3.0, 8.0, n), 15.5, "exciter amplitude me at w = 15.5 rad/s", "both", kw)]
+    diagrams[0] = diagrams[0] + ("both", kw)
     rows = []
-    for k, (param, m, values, omega, text) in enumerate(diagrams):
-        d = bifurcation_diagram(m, param, values, direction="both", omega=omega, **kw)
+    for k, (param, m, values, omega, text, direction, opts) in enumerate(diagrams):
+        d = bifurcation_diagram(m, param, values, direction=direction, omega=omega, **opts)
         fig, ax = plt.subplots(figsize=(7.5, 4.5))
         d.plot(ax=ax, scale=wn if param == "omega" and m.name == "quarter-vehicle" else None,
                unit=dict(m.units).get(param))
@@ -523,14 +529,14 @@ def _cases(ctx):
 
     qv = "quarter-vehicle"
     cases = [
-        ("periodic", qv, {"me": 1.5}, 5.0, "period-1 response below the primary resonance"),
-        ("multi-periodic", qv, {}, 15.5, "period-2 response at the default parameters, w about 2.2 w_n"),
+        ("periodic", qv, {"me": 1.5}, 5.0, None, "period-1 response below the primary resonance"),
+        ("multi-periodic", qv, {}, 15.5, None, "period-2 response at the default parameters, w about 2.2 w_n"),
     ]
-    if CHAOS_EXAMPLE:
-        cases.append(("chaotic", CHAOS_EXAMPLE.get("model", qv), dict(CHAOS_EXAMPLE.get("params", {})),
-                      float(CHAOS_EXAMPLE["chaotic_omega"]), CHAOS_EXAMPLE.get("note", "chaotic window")))
+    ex = CHAOS_EXAMPLE
+    cases.append(("chaotic", ex["model"], dict(ex["params"]), float(ex["chaotic_omega"]),
+                  tuple(ex["chaotic_state"]), f"the chaotic band at the end of the {ex['route']}"))
     ns = NEIMARK_SACKER_EXAMPLE
-    cases.append(("quasi-periodic", ns["model"], dict(ns["params"]), float(ns["quasi_periodic_omega"]),
+    cases.append(("quasi-periodic", ns["model"], dict(ns["params"]), float(ns["quasi_periodic_omega"]), None,
                   "between the two Neimark-Sacker points of the 2-DOF quarter car"))
     return cases
 
@@ -585,13 +591,15 @@ def section_time_domain(rep, ctx):
         "classifier (Poincare period test, closed-curve test, Lyapunov spectrum by QR on the variational "
         "equations, 0-1 test on stroboscopic samples).")
     rows = []
-    spp = 128 if ctx["quick"] else 256
     periods, transient = (300, 200) if ctx["quick"] else (600, 300)
-    for label, model_name, params, omega, note in _cases(ctx):
+    for label, model_name, params, omega, state, note in _cases(ctx):
         model = load_model(model_name).with_params(**params)
-        sim = simulate(model, omega, periods=periods, steps_per_period=spp, transient=transient)
-        cls = classify(model, omega, periods=200 if ctx["quick"] else 400,
-                       transient=100 if ctx["quick"] else 200)
+        x0, v0 = state if state is not None else (None, None)
+        # the chaotic orbit is strongly nonlinear (x up to 0.2 m): 512 steps per period
+        spp = 512 if label == "chaotic" else (128 if ctx["quick"] else 256)
+        sim = simulate(model, omega, periods=periods, steps_per_period=spp, transient=transient, x0=x0, v0=v0)
+        cls = classify(model, omega, x0=x0, v0=v0, periods=(400 if label == "chaotic" else 200) if ctx["quick"] else 1000,
+                       transient=100 if ctx["quick"] else 200, steps_per_period=256 if label == "chaotic" else 128)
         lam = ", ".join(f"{v:.4f}" for v in cls.lyapunov)
         title = (f"{label}: {model.name}, w = {omega:g} rad/s"
                  + (f", {', '.join(f'{k} = {v:g}' for k, v in params.items())}" if params else "")
