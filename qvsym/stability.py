@@ -252,27 +252,18 @@ def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False
     return mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0
 
 
-def liouville_log_product(system, Q, omega, params=None, samples=None):
+def liouville_log_product(system, Q, omega, params=None):
     """log of the product of all Floquet multipliers by Liouville's formula:
-    log det Phi(T) = -int_0^T tr(M^-1 df/dq'(t)) dt, from the harmonic-balance orbit.
-
-    Exact for any model (the trace is integrated with ``samples`` >= 4 (H + 1) points,
-    exact for polynomial damping of degree <= 3). Returns a float.
+    log det Phi(T) = -int_0^T tr(M^-1 df/dq'(t)) dt = -T tr(M^-1 D_00), with D_00 the
+    constant-constant block of ``velocity_jacobian`` (the period mean of df/dq'), exact
+    in closed form. Returns a float.
     """
     layout = system.layout
-    H, v = layout.harmonics, layout.subharmonic
-    omega = float(omega)
-    p = system._p(params)
-    m = samples or 8 * (H + 1)
-    theta = 2 * np.pi * np.arange(m) / m
-    q = layout.synthesize(Q, theta)
-    qd = layout.synthesize(Q, theta, derivative=1) * omega / v
-    t = theta * v / omega
-    _, C = system.time.force_tangents(q, qd, t, omega, p[:, None] * np.ones(m))
-    Minv = np.linalg.inv(np.atleast_2d(system.time.mass(p)))
-    trace = np.einsum("ij,ji...->...", Minv, np.asarray(C))
-    T = 2 * np.pi * v / omega
-    return -float(np.mean(trace)) * T
+    n = layout.n_dof
+    D = np.asarray(system.velocity_jacobian(Q, omega, params), dtype=float)
+    Minv = np.linalg.inv(np.atleast_2d(np.asarray(system.mass(params), dtype=float)))
+    T = 2 * np.pi * layout.subharmonic / float(omega)
+    return -float(np.trace(Minv @ D[:n, :n])) * T
 
 
 def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
