@@ -105,6 +105,7 @@ class SweepStore:
         self.fields = dict(fields)
         self.done = {}  # index -> {"sha256", "bytes"}
         self.rejected = []  # (index, reason) found while opening
+        self._verified = {}  # index -> arrays decoded and verified while opening
         self._last_manifest = 0.0
         self._open()
 
@@ -151,9 +152,11 @@ class SweepStore:
         if len(data) != entry.get("bytes") or hashlib.sha256(data).hexdigest() != entry.get("sha256"):
             self.rejected.append((index, "checksum or size mismatch"))
             return
-        if self._decode(index, data) is None:
+        arrays = self._decode(index, data)
+        if arrays is None:
             return
         self.done[index] = dict(entry)
+        self._verified[index] = arrays
 
     def _adopt_unlisted(self):
         # A chunk whose file was written but whose manifest update was lost (crash in between,
@@ -166,8 +169,10 @@ class SweepStore:
             if index in self.done or any(i == index for i, _ in self.rejected) or index >= self.n_chunks:
                 continue
             data = p.read_bytes()
-            if self._decode(index, data) is not None:
+            arrays = self._decode(index, data)
+            if arrays is not None:
                 self.done[index] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+                self._verified[index] = arrays
         for index, reason in self.rejected:
             log.warning("store %s: chunk %d is invalid (%s); it will be recomputed", self.path, index, reason)
 
@@ -198,6 +203,8 @@ class SweepStore:
         entry = self.done.get(index)
         if entry is None:
             return None
+        if index in self._verified:  # read and verified moments ago, when the store was opened
+            return self._verified.pop(index)
         try:
             data = self.chunk_path(index).read_bytes()
         except OSError:
