@@ -139,3 +139,17 @@ def test_poincare_sweep_is_a_fresh_start_bifurcation_diagram(tmp_path):
     assert again.computed == () and np.array_equal(again.fields["poincare"], P)
     fig = result.plot(tmp_path / "bif.png")
     assert fig.axes[0].get_ylabel() == "x(kT) (m)" and (tmp_path / "bif.png").stat().st_size > 5000
+
+
+def test_quasi_periodic_window_between_the_neimark_sacker_points():
+    # helper A's continuation (Hill's method) finds Neimark-Sacker points of quarter-car-2dof at
+    # w = 75.47 and 77.77 rad/s: a 1-D motion sweep must show a torus between them only
+    from qvsym.continuation import NEIMARK_SACKER_EXAMPLE as ns
+
+    model = qvsym.load_model(ns["model"]).with_params(**ns["params"])
+    spec = SweepSpec(model=model, x=Axis("omega", 74.0, 79.0, 6), quantity="motion", periods=400, transient=200,
+                     steps_per_period=64, chunk_size=3)
+    result = run_sweep(spec, backend="serial")
+    inside = (spec.x.values > ns["neimark_sacker"][0]) & (spec.x.values < ns["neimark_sacker"][1])
+    assert inside.tolist() == [False, False, True, True, False, False]
+    assert result.to_json()["motion"] == ["quasi-periodic" if i else "period-1" for i in inside]
