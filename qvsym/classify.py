@@ -327,7 +327,7 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
     for why, extra_periods in grown.items():
         notes.append(f"{why}: transient grown by {extra_periods} periods")
     if done > transient + 2 * block:
-        notes.append(f"transient {done} periods (slow convergence near a bifurcation)")
+        notes.append(f"transient grown to {done} periods (slow convergence: light damping or a nearby bifurcation)")
 
     t_start = run.t_end - periods * T
     x = run.dense[0, :, 0]
