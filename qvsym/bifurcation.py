@@ -28,7 +28,8 @@ import numpy as np
 from .errors import InputError
 from .poincare import attractor_scale, detect_period
 
-__all__ = ["BifurcationDiagram", "bifurcation_diagram", "blocks_agree", "CHAOS_EXAMPLE"]
+__all__ = ["BifurcationDiagram", "bifurcation_diagram", "blocks_agree", "CHAOS_EXAMPLE",
+           "chaos_example_diagram"]
 
 #: A quarter-vehicle parameter set with a route to chaos in omega (found by brute-force sweeps
 #: with this module and :func:`qvsym.classify`). Damping ratio lowered to 0.02 (c1 = 102 N s/m)
@@ -107,7 +108,8 @@ class BifurcationDiagram:
             "parameter": self.parameter,
             "omega": self.omega,
             "values": [float(v) for v in self.values],
-            "poincare": [np.where(np.isfinite(p), p, np.nan).tolist() for p in self.poincare],
+            "poincare": [[[float(v) if np.isfinite(v) else None for v in row] for row in np.asarray(p)]
+                         for p in self.poincare],
             "direction": self.direction,
             "sweep": [str(s) for s in self.sweep],
             "period": [int(p) for p in self.period],
@@ -342,3 +344,19 @@ def bifurcation_diagram(model, param, values, direction="forward", omega=None, c
         extra={"transient": transient, "samples": samples, "steps_per_period": int(steps_per_period),
                "carry": bool(carry)},
     )
+
+
+def chaos_example_diagram(steps_per_period=512, transient=300, samples=64, coarse=23, fine=0.0002):
+    """The :data:`CHAOS_EXAMPLE` diagram: from rest at 1.30 w_n up to 1.424 w_n.
+
+    ``coarse`` values from 1.30 to 1.41 w_n, then steps of ``fine`` w_n (the cascade needs
+    small steps: coarse ones jump to coexisting orbits). About 15 s at S = 512.
+    Returns a :class:`BifurcationDiagram` in omega (rad/s); plot it with ``scale=omega_n``.
+    """
+    from .model import load_model
+
+    ex = CHAOS_EXAMPLE
+    model = load_model(ex["model"]).with_params(**ex["params"])
+    r = np.concatenate([np.linspace(1.30, 1.41, int(coarse))[:-1], np.arange(1.41, 1.4240, float(fine))])
+    return bifurcation_diagram(model, "omega", r * ex["omega_n"], steps_per_period=steps_per_period,
+                               transient=transient, samples=samples)

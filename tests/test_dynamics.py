@@ -258,13 +258,13 @@ def test_basins_of_coexisting_attractors():
 # ----------------------------------------------------------------- quarter-vehicle route to chaos
 
 def test_quarter_vehicle_period_doubling_cascade_to_chaos():
-    from qvsym.bifurcation import CHAOS_EXAMPLE as ex, bifurcation_diagram
+    from qvsym.bifurcation import CHAOS_EXAMPLE as ex, chaos_example_diagram
 
     model = qvsym.load_model(ex["model"]).with_params(**ex["params"])
     wn = ex["omega_n"]
     assert wn == pytest.approx(math.sqrt(model.params["k1"] / model.params["m"]), rel=1e-6)
-    r = np.concatenate([np.linspace(1.30, 1.41, 23)[:-1], np.arange(1.41, 1.4240, 0.0002)])
-    d = bifurcation_diagram(model, "omega", r * wn, steps_per_period=512, transient=300, samples=64)
+    d = chaos_example_diagram()
+    r = d.values / wn
     per = list(d.period)
     first = {p: per.index(p) for p in (2, 4, 8, 16) if p in per}
     assert list(first) == [2, 4, 8, 16] and sorted(first.values()) == list(first.values())
