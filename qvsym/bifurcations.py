@@ -161,6 +161,8 @@ def locate_all(problem, points, dof, settings):
     system = problem.system
     layout = system.layout
     found = []
+    # peaks of harmonics that are round-off (symmetric models: even harmonics ~1e-19) are noise
+    floor = 1e-12 * max(float(np.max(np.abs(p.Q))) for p in points)
     for i in range(len(points) - 1):
         a, b = points[i], points[i + 1]
         for kind in _TESTS:
@@ -178,6 +180,8 @@ def locate_all(problem, points, dof, settings):
             if kind.startswith("peak"):
                 k = int(kind[4:])
                 amp = float(layout.amplitudes(p.Q, dof)[k])
+                if amp <= floor:
+                    continue
                 found.append(Peak(w, float(p.lam), k, amp, _max_abs(layout, p.Q, dof), i, p.Q))
             else:
                 found.append(Bifurcation(kind, w, _max_abs(layout, p.Q, dof), i, p.Q, float(p.lam), p.mu))

@@ -533,7 +533,8 @@ def point_at(curve, omega, stable=None, which=0):
 
 
 def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
-        max_points=5000, stability=True, progress=False, checkpoint=None, max_step=None, direction=1.0):
+        max_points=5000, stability=True, progress=False, checkpoint=None, max_step=None, direction=1.0,
+        samples=None):
     """Amplitude-frequency response curve by IHBM pseudo-arclength continuation in w.
 
     Parameters
@@ -561,6 +562,12 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
         Path (.npz/.json) where the curve is saved as it grows and at the end.
     max_step : float, optional
         Largest arclength step in scaled unknowns (default 0.05).
+    direction : float
+        +1: start at the lower bound and go up; -1: start at the upper bound and go down.
+    samples : int, optional
+        AFT phases per period (method "aft"). Non-smooth terms (Max, abs, Piecewise) need
+        many (1024 and more): with too few the residual is piecewise smooth and the branch
+        zigzags, which shows as a cluster of spurious folds.
 
     Returns
     -------
@@ -574,7 +581,7 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
         Newton failed after step reduction; ``partial`` holds the computed part.
     """
     lo, hi = _check_range(omega, "omega range")
-    system = harmonic_system(model, harmonics, subharmonic, method)
+    system = harmonic_system(model, harmonics, subharmonic, method, samples)
     _check_options(system, dof, max_points)
     _check_forced(system, (lo, 0.5 * (lo + hi), hi))
     start_lam = None
@@ -588,7 +595,7 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
 
 def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, method="closed-form", dof=0,
                        start=None, max_points=5000, stability=True, progress=False, checkpoint=None,
-                       max_step=None, direction=1.0):
+                       max_step=None, direction=1.0, samples=None):
     """Amplitude versus the model parameter ``name`` over ``values`` = (lo, hi), at fixed
     excitation frequency ``omega`` (rad/s); see :func:`frc` for the other arguments.
     The curve's ``values`` hold the parameter, its ``omega`` the fixed frequency."""
@@ -605,7 +612,7 @@ def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, m
         raise InputError(f"omega must be a number (rad/s), got {omega!r}") from None
     if not (math.isfinite(omega) and omega > 0):
         raise InputError(f"omega = {omega!r} must be a positive frequency (rad/s)")
-    system = harmonic_system(model, harmonics, subharmonic, method)
+    system = harmonic_system(model, harmonics, subharmonic, method, samples)
     _check_options(system, dof, max_points)
     problem = Problem(system, name, omega)
     _check_forced(system, (omega,), problem.omega_params(lo if direction > 0 else hi)[1])

@@ -137,3 +137,30 @@ def test_cli_period_doubled_branches(tmp_path):
     low = min(data["branches"], key=lambda br: br["bifurcations"][0]["omega"])
     high = max(data["branches"], key=lambda br: br["bifurcations"][0]["omega"])
     assert all(low["stable"][1:]) and not any(high["stable"][1:])
+
+
+def test_non_smooth_model_by_aft(tmp_path):
+    # a one-sided stop (Max term): AFT only; enough phases give one clean hardening fold pair
+    path = tmp_path / "stop.toml"
+    path.write_text("""[model]
+name = "duffing-stop"
+coordinates = ["x"]
+[parameters]
+m = 1.0
+c = 0.1
+k = 1.0
+kb = 10.0
+g = 0.5
+F = 0.3
+[energy]
+kinetic = "m*x_dot**2/2"
+potential = "k*x**2/2"
+dissipation = "c*x_dot**2/2"
+[forces]
+x = "F*cos(w*t) - kb*Max(x - g, 0)"
+""")
+    curve = qvsym.frc(str(path), omega=(1.0, 2.0), harmonics=7, method="aft", samples=1024)
+    folds = sorted(b.omega for b in curve.bifurcations if b.kind == "fold")
+    assert folds == pytest.approx([1.2592, 1.4330], abs=1e-3)  # AFT of a kink: ~1e-4 from the sampling
+    # round-off harmonics never produce peaks; the even harmonics here are real (one-sided)
+    assert all(p.amplitude > 1e-6 for p in curve.peaks)

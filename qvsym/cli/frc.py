@@ -21,6 +21,8 @@ def add_arguments(p):
     p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
     p.add_argument("--method", choices=["closed-form", "aft"], default="closed-form",
                    help="closed-form generated residuals (default) or AFT")
+    p.add_argument("--aft-samples", type=int, metavar="N",
+                   help="AFT phases per period (with --method aft; non-smooth terms need 1024 or more)")
     p.add_argument("--max-points", type=int, default=5000, metavar="N", help="stop after N points (default 5000)")
     p.add_argument("--no-stability", action="store_true", help="skip the Floquet multipliers")
     p.add_argument("--direction", choices=["up", "down"], default="up",
@@ -44,6 +46,8 @@ def run(args):
         raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
     if args.subharmonic < 1:
         raise InputError(f"--subharmonic {args.subharmonic}: v must be at least 1")
+    if args.aft_samples is not None and (args.method != "aft" or args.aft_samples < 4):
+        raise InputError("--aft-samples N needs --method aft and N >= 4")
     if args.max_points < 2:
         raise InputError(f"--max-points {args.max_points}: need at least 2 points")
     check_output(args.json, args.force)
@@ -54,7 +58,7 @@ def run(args):
         curve = frc(model, omega=(lo, hi), harmonics=args.harmonics, subharmonic=args.subharmonic,
                     method=args.method, dof=dof, max_points=args.max_points,
                     stability=not args.no_stability, progress=progress_enabled(args),
-                    direction=1.0 if args.direction == "up" else -1.0)
+                    direction=1.0 if args.direction == "up" else -1.0, samples=args.aft_samples)
     except ConvergenceError as exc:
         if exc.partial is not None:
             if args.json:
