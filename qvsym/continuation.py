@@ -427,7 +427,7 @@ def _check_forced(system, omegas, params=None):
         R = np.asarray(system.residual(Q0, w, params), dtype=float)
         if np.any(R[n:] != 0.0):
             return
-    raise InputError(f"model {system.model.name!r} has no periodic forcing: its response is static (q = 0 "
+    raise InputError(f"model {system.model.name!r} has no forcing periodic in w t: its response is static (q = 0 "
                      "or a constant); add a force periodic in w t (or set the exciter amplitude nonzero)")
 
 

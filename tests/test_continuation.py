@@ -160,7 +160,7 @@ def test_bad_ranges(rng_):
 def test_bad_harmonics_and_unforced_model():
     with pytest.raises(InputError):
         qvsym.frc("duffing", omega=(0.5, 2.0), harmonics=0)
-    with pytest.raises(InputError, match="no periodic forcing"):
+    with pytest.raises(InputError, match="no forcing"):
         qvsym.frc(qvsym.load_model("duffing").with_params(F=0.0), omega=(0.5, 2.0), harmonics=3)
 
 
@@ -203,7 +203,7 @@ def test_cli_frc_writes_design_fields(tmp_path, capsys):
                  ["--omega", "1:2", "--set", "F=0"]):
         assert main(["frc", "duffing"] + argv) == 2
     err = capsys.readouterr().err
-    assert "Traceback" not in err and "no periodic forcing" in err
+    assert "Traceback" not in err and "no forcing" in err
 
 
 def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
@@ -282,6 +282,6 @@ def test_hostile_options():
         args = {"omega": (0.5, 2.0), "harmonics": 3} | kw
         with pytest.raises(InputError):
             qvsym.frc("duffing", **args)
-    with pytest.raises(InputError, match="no periodic forcing"):
+    with pytest.raises(InputError, match="no forcing"):
         qvsym.continuation.continue_parameter(qvsym.load_model("duffing").with_params(F=0.0), "c",
                                               (0.1, 0.5), 1.0, harmonics=3)
