@@ -428,11 +428,11 @@ def section_bifurcation(rep, ctx):
     """Bifurcation diagrams against w, c1 and me (Newmark, Poincare section, both sweep directions)."""
     import matplotlib.pyplot as plt
 
-    from .bifurcation import CHAOS_EXAMPLE, bifurcation_diagram
+    from .bifurcation import CHAOS_EXAMPLE, bifurcation_diagram, chaos_example_diagram
 
     s = Section("bifurcation", "Bifurcation diagrams against w, c1 and me")
     quick = ctx["quick"]
-    n = 40 if quick else 160
+    n = 40 if quick else 250
     kw = dict(transient=100 if quick else 200, samples=32 if quick else 64, steps_per_period=128)
     model = ctx["model"]
     wn = float(np.sqrt(model.params["k1"] / model.params["m"]))
@@ -441,19 +441,29 @@ def section_bifurcation(rep, ctx):
     ex = CHAOS_EXAMPLE
     cm = load_model(ex["model"]).with_params(**ex["params"])
     ptext = ", ".join(f"{k} = {v:g}" for k, v in ex["params"].items())
-    # the cascade accumulates near 1.42 w_n: a coarse grid up to 1.41 w_n, then a fine one;
-    # the strongly nonlinear orbit (x up to 0.2 m) needs 512 steps per period (DESIGN.md, CHAOS_EXAMPLE)
-    ratio = np.concatenate([np.linspace(1.30, 1.41, 12 if quick else 23)[:-1],
-                            np.arange(1.41, 1.4240, 0.0005 if quick else 0.0002)])
-    route = dict(kw, steps_per_period=512, transient=150 if quick else 300)
-    diagrams.append(("omega", cm, ratio * ex["omega_n"], None, f"route to chaos ({ptext}): {ex['route']}",
-                     "forward", route))
+    # the documented path: from rest at 1.30 w_n, coarse steps to 1.41 w_n, then fine ones
+    # (coarse steps jump to coexisting orbits); 512 steps per period for the 0.2 m orbit
+    route = dict(coarse=23, fine=0.0005 if quick else 0.0001, transient=150 if quick else 300,
+                 samples=kw["samples"])
+    diagrams.append(("omega", cm, None, None, f"route to chaos ({ptext}): {ex['route']}", "forward", route))
     diagrams += [("c1", model, np.linspace(150.0, 450.0, n), 15.5, "damping c1 at w = 15.5 rad/s", "both", kw),
                  ("me", model, np.linspace(3.0, 8.0, n), 15.5, "exciter amplitude me at w = 15.5 rad/s", "both", kw)]
     diagrams[0] = diagrams[0] + ("both", kw)
     rows = []
     for k, (param, m, values, omega, text, direction, opts) in enumerate(diagrams):
-        d = bifurcation_diagram(m, param, values, direction=direction, omega=omega, **opts)
+        if values is None:
+            d = chaos_example_diagram(**opts)
+            per = list(d.period)
+            first = {p: per.index(p) for p in (2, 4, 8, 16) if p in per}
+            last = max(first.values()) if first else 0
+            band = [d.values[i] / ex["omega_n"] for i in range(last, len(per)) if per[i] == 0]
+            s.phenomena.append(("period-doubling route to chaos", f"quarter-vehicle, {ptext}",
+                                "period " + " -> ".join(str(p) for p in first) + " first at w/w_n = "
+                                + ", ".join(f"{d.values[i] / ex['omega_n']:.4f}" for i in first.values())
+                                + (f"; no period up to 16 for w/w_n in [{min(band):.4f}, {max(band):.4f}] "
+                                   "(the chaotic band; Lyapunov and 0-1 evidence in the chaotic case)" if band else "")))
+        else:
+            d = bifurcation_diagram(m, param, values, direction=direction, omega=omega, **opts)
         fig, ax = plt.subplots(figsize=(7.5, 4.5))
         d.plot(ax=ax, scale=wn if param == "omega" and m.name == "quarter-vehicle" else None,
                unit=dict(m.units).get(param))
@@ -498,7 +508,7 @@ def section_basins(rep, ctx):
     s = Section("basins", "Basins of attraction in the multi-valued range")
     base = ctx["base"]
     w = 9.0
-    grid = (40, 40) if ctx["quick"] else (120, 120)
+    grid = (40, 40) if ctx["quick"] else (160, 160)
     bm = basins_of_attraction(base, w, (-0.1, 0.1), (-1.0, 1.0), grid=grid,
                               transient=100 if ctx["quick"] else 150, samples=16 if ctx["quick"] else 32)
     ax = bm.plot()
@@ -567,7 +577,8 @@ def _case_figure(rep, key, sim, cls, title, spp):
     axes[0, 1].set_ylabel(f"amplitude of {name} (mm)")
     axes[0, 1].set_title(f"amplitude spectrum ({window} window, {spec.periods} periods)")
     pc = sim.poincare[:, :, 0]
-    axes[1, 0].plot(q[steady] * 1e3, qd[steady], lw=0.4, color="0.5", label="trajectory")
+    recent = t >= t[-1] - 100 * T   # the last 100 periods of the orbit; every Poincare point
+    axes[1, 0].plot(q[recent] * 1e3, qd[recent], lw=0.4, color="0.5", label="trajectory (last 100 periods)")
     axes[1, 0].plot(pc[0] * 1e3, pc[model.n_dof], ".", ms=3, color="C3", label="Poincare points")
     axes[1, 0].set_xlabel(f"{name} (mm)")
     axes[1, 0].set_ylabel(f"{name}' (m/s)")
@@ -597,7 +608,8 @@ def section_time_domain(rep, ctx):
         x0, v0 = state if state is not None else (None, None)
         # the chaotic orbit is strongly nonlinear (x up to 0.2 m): 512 steps per period
         spp = 512 if label == "chaotic" else (128 if ctx["quick"] else 256)
-        sim = simulate(model, omega, periods=periods, steps_per_period=spp, transient=transient, x0=x0, v0=v0)
+        n_periods = periods + (1500 if label in ("chaotic", "quasi-periodic") else 0)  # fill the Poincare map
+        sim = simulate(model, omega, periods=n_periods, steps_per_period=spp, transient=transient, x0=x0, v0=v0)
         cls = classify(model, omega, x0=x0, v0=v0, periods=(400 if label == "chaotic" else 200) if ctx["quick"] else 1000,
                        transient=100 if ctx["quick"] else 200, steps_per_period=256 if label == "chaotic" else 128)
         lam = ", ".join(f"{v:.4f}" for v in cls.lyapunov)
@@ -650,13 +662,18 @@ def reproduce(out, quick=False, progress=True, sections=None) -> Report:
         from tqdm import tqdm
 
         bar = tqdm(total=len(chosen), desc="reproduce", unit="section", file=sys.stderr)
+    import matplotlib
+
+    from .figures import STYLE
+
     for fn in chosen:
         t0 = time.perf_counter()
         name = fn.__name__.removeprefix("section_")
         if bar:
             bar.set_postfix_str(name)
         try:
-            sec = fn(rep, ctx)
+            with matplotlib.rc_context(STYLE):   # one style for every figure of the report
+                sec = fn(rep, ctx)
         except (QvsymError, np.linalg.LinAlgError, FloatingPointError, ArithmeticError) as exc:
             sec = Section(name, name.replace("_", " ").capitalize())
             sec.error = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"

@@ -96,7 +96,7 @@ def test_generate_check_passes(capsys):
     (["frc", "duffing", "--omega", "0.5:2", "--harmonics", "0"], "at least 1"),
     (["frc", "duffing", "--omega", "0.5:2", "--set", "kk=1"], "unknown parameter 'kk'"),
     (["frc", "duffing", "--omega", "0.5:2", "--set", "c"], "NAME=VALUE"),
-    (["frc", "duffing", "--omega", "0.5:2", "--set", "F=0"], "no forcing"),
+    (["frc", "duffing", "--omega", "0.5:2", "--set", "F=0"], "forcing"),
     (["frc", "no-such-model", "--omega", "0.5:2"], "unknown model"),
     (["bifurcation", "duffing", "--range", "0:1:0"], "at least 1"),
     (["simulate", "duffing", "--omega", "-1"], "positive"),
