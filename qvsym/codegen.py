@@ -261,11 +261,11 @@ def time_module_source(model: Model, eom: EquationsOfMotion | None = None) -> st
     s = eom.symbols
     n, P = model.n_dof, len(model.parameters)
     f = list(eom.force)
-    K = {(i, j): sp.diff(f[i], s.q[j]) for i in range(n) for j in range(n)}
-    C = {(i, j): sp.diff(f[i], s.qd[j]) for i in range(n) for j in range(n)}
+    K = {(i, j): _ae_diff(f[i], s.q[j]) for i in range(n) for j in range(n)}
+    C = {(i, j): _ae_diff(f[i], s.qd[j]) for i in range(n) for j in range(n)}
     tau = sp.Symbol("_tau", real=True)
-    fw = [sp.diff(fi.subs(s.t, tau / s.w), s.w).subs(tau, s.w * s.t) for fi in f]
-    fp = {(i, k): sp.diff(f[i], ps) for i in range(n) for k, ps in enumerate(s.params)}
+    fw = [_ae_diff(fi.subs(s.t, tau / s.w), s.w).subs(tau, s.w * s.t) for fi in f]
+    fp = {(i, k): _ae_diff(f[i], ps) for i in range(n) for k, ps in enumerate(s.params)}
     Mm = {(i, j): eom.mass[i, j] for i in range(n) for j in range(n)}
     Mp = {(i, j, k): sp.diff(eom.mass[i, j], ps) for i in range(n) for j in range(n)
           for k, ps in enumerate(s.params)}
@@ -337,6 +337,16 @@ force_dw is df/dw at fixed phase w t (the derivative harmonic balance needs).
              _TIME_INPUTS.strip("\n"), "", ""]
     parts.append("\n\n".join(funcs))
     return seal("\n".join(parts).rstrip("\n") + "\n")
+
+
+def _ae_diff(expr, var):
+    """Derivative almost everywhere: the DiracDelta terms of d sign / d x or d Heaviside / d x
+    vanish except on a set of measure zero, and have no numeric value; drop them (this is
+    the tangent a Newton iteration or AFT can use)."""
+    d = sp.diff(expr, var)
+    if d.has(sp.DiracDelta):
+        d = d.replace(sp.DiracDelta, lambda *args: sp.S.Zero)
+    return d
 
 
 def _kernel_function(model, em, fr, Kr, Cr):

@@ -620,14 +620,13 @@ def step_warning(amplitudes, steps_per_period, subharmonic=1, significant=1e-3):
     highest harmonic k whose amplitude exceeds ``significant`` times the largest one has
     S v / k steps per period; below :data:`MIN_STEPS_PER_HARMONIC` accuracy is lost.
     """
-    amp = np.asarray(amplitudes, dtype=float)[:, 1:]
+    amp = np.nan_to_num(np.asarray(amplitudes, dtype=float)[:, 1:], nan=0.0)  # diverged runs: no content
     S = int(steps_per_period) * int(subharmonic)
     if amp.shape[1] == 0:
         return (f"{steps_per_period} steps per forcing period lose accuracy even for the fundamental; use at least "
                 f"{MIN_STEPS_PER_HARMONIC}") if S < MIN_STEPS_PER_HARMONIC else None
-    with np.errstate(invalid="ignore"):
-        ref = np.nanmax(amp, axis=(0, 1))                          # (B,)
-        big = amp > significant * ref[None, None, :]
+    ref = np.max(amp, axis=(0, 1))                                 # (B,)
+    big = (amp > significant * ref[None, None, :]) & (ref[None, None, :] > 0)
     k = np.arange(1, amp.shape[1] + 1)
     kmax = np.max(np.where(big.any(axis=0), k[:, None], 0), axis=0)  # (B,)
     worst = int(kmax.max()) if kmax.size else 0

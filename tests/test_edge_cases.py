@@ -69,3 +69,18 @@ def test_step_warning_threshold():
     assert "harmonic 3" in step_warning(amp, 3 * MIN_STEPS_PER_HARMONIC - 1)
     amp[0, 3, 0] = 5e-4                              # below the significance level
     assert step_warning(amp, 30) is None
+
+
+def test_sign_and_heaviside_terms_generate_time_functions_and_run_by_aft():
+    """d sign/dx and d Heaviside/dx are DiracDelta: the tangents use the derivative almost
+    everywhere (zero), closed form refuses the terms, AFT evaluates them."""
+    m = qvsym.Model("coulomb", ("x",), (("m", 1.0), ("c", 0.1), ("k", 1.0), ("mu", 0.05), ("F", 0.5)),
+                    kinetic="m*x_dot**2/2", potential="k*x**2/2", dissipation="c*x_dot**2/2",
+                    forces=(("x", "F*cos(w*t) - mu*sign(x_dot) - 0.01*Heaviside(x)"),))
+    td = qvsym.time_domain(m)
+    f, K, C = td.force_and_tangents(np.array([0.1]), np.array([0.2]), 0.0, 1.2, np.array(m.parameter_vector()))
+    assert f[0] == pytest.approx(0.1 * 0.2 + 0.1 - 0.5 + 0.05 + 0.01) and K[0, 0] == 1.0 and C[0, 0] == 0.1
+    with pytest.raises(qvsym.GenerationError, match="aft"):
+        qvsym.harmonic_system(m, 3)
+    af = qvsym.harmonic_system(m, 3, method="aft", samples=1024)
+    assert np.all(np.isfinite(af.residual(np.full(7, 0.1), 1.2)))
