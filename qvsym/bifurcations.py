@@ -148,6 +148,11 @@ def _accept(kind, p):
     if kind == "period-doubling":
         return bool(np.min(np.abs(mu + 1.0)) < 1e-4)
     on_circle = (np.abs(np.abs(mu) - 1.0) < 1e-4) & (np.abs(mu.imag) > 1e-6)
+    # A conservative system (zero damping: |prod mu| = 1 by Liouville) keeps its complex
+    # pairs on the unit circle all along the branch; mu_i mu_j - 1 then vanishes identically
+    # and its sign flips are round-off, not Neimark-Sacker points.
+    if abs(np.sum(np.log(np.abs(mu)))) < 1e-8:
+        return False
     return bool(np.count_nonzero(on_circle) >= 2)
 
 

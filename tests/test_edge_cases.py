@@ -84,3 +84,15 @@ def test_sign_and_heaviside_terms_generate_time_functions_and_run_by_aft():
         qvsym.harmonic_system(m, 3)
     af = qvsym.harmonic_system(m, 3, method="aft", samples=1024)
     assert np.all(np.isfinite(af.residual(np.full(7, 0.1), 1.2)))
+
+
+def test_zero_damping_reports_no_spurious_neimark_sacker_points():
+    c = qvsym.frc(DUFFING.with_params(c=0.0), omega=(0.6, 2.5), harmonics=3)
+    assert not [b for b in c.bifurcations if b.kind == "neimark-sacker"]
+    # while the damped 2-DOF example keeps its genuine pair of NS points
+    from qvsym.continuation import NEIMARK_SACKER_EXAMPLE as ns
+
+    m = qvsym.load_model(ns["model"]).with_params(**ns["params"])
+    d = qvsym.frc(m, omega=ns["omega"], harmonics=ns["harmonics"])
+    got = sorted(b.omega for b in d.bifurcations if b.kind == "neimark-sacker")
+    assert np.allclose(got, ns["neimark_sacker"], atol=1e-5)
