@@ -22,6 +22,7 @@ Q = 0, then corrected) and stops exactly at the bounds.
 
 from __future__ import annotations
 
+import logging
 import math
 import sys
 from dataclasses import dataclass
@@ -589,8 +590,25 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
         start, start_lam = start[0], float(start[1])
         if not lo <= start_lam <= hi:
             raise InputError(f"start frequency {start_lam:g} is outside the omega range ({lo:g}, {hi:g})")
-    return continue_branch(Problem(system), (lo, hi), start, start_lam, direction, dof, max_points,
-                           stability, progress, checkpoint, max_step)
+    curve = continue_branch(Problem(system), (lo, hi), start, start_lam, direction, dof, max_points,
+                            stability, progress, checkpoint, max_step)
+    warn_truncation(curve)
+    return curve
+
+
+#: Warn when the neglected harmonics are estimated above this share of the response.
+TRUNCATION_WARNING = 1e-2
+
+
+def warn_truncation(curve):
+    """Log a warning (and return its text) when H is too small for the response."""
+    ratio = curve.truncation()
+    if ratio <= TRUNCATION_WARNING:
+        return None
+    text = (f"H = {curve.harmonics} may be too small: the harmonics above H are estimated at up to {ratio:.1e} of the "
+            f"response on this curve; raise the harmonics (for example to {2 * curve.harmonics + 1})")
+    logging.getLogger("qvsym").warning("qvsym: %s", text)
+    return text
 
 
 def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, method="closed-form", dof=0,

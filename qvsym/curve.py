@@ -170,6 +170,37 @@ class Curve:
         (k = 0 is |Q0|)."""
         return self.layout.amplitudes(self.Q, self.dof if dof is None else dof)
 
+    def truncation(self, chunk=64):
+        """First-order estimate of what the harmonics above H would be, relative to the
+        response: max over points of max_{k>H} |dQ_k| / max_{1<=k<=H} |Q_k|, where dQ solves
+        the neglected part of the residual, J_hh dQ_h = -R_h, in an AFT system with 3H + 2
+        harmonics. Above about 1e-2 the harmonic count is too small for the response.
+        """
+        from .harmonic import harmonic_system
+
+        H = self.harmonics
+        hs = harmonic_system(self.model, 3 * H + 2, self.subharmonic, method="aft")
+        n, N = hs.layout.n_dof, self.Q.shape[0]
+        worst = 0.0
+        for a in range(0, self.Q.shape[1], chunk):
+            Q = np.zeros((hs.size, min(chunk, self.Q.shape[1] - a)))
+            Q[:N] = self.Q[:, a:a + chunk]
+            w = self.omega[a:a + chunk]
+            P = np.array([self.params_at(k) for k in range(a, a + Q.shape[1])]).T
+            R, J, _ = hs.residual_jacobian(Q, w, P)
+            try:
+                dQ = np.linalg.solve(np.moveaxis(J[N:, N:], -1, 0), np.moveaxis(R[N:], -1, 0)[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                return float("inf")
+            Q[N:] = -dQ.T
+            amp = np.array([hs.layout.amplitudes(Q, i) for i in range(n)])   # (n, 3H + 3, M)
+            top = np.max(amp[:, 1:H + 1], axis=(0, 1))
+            est = np.max(amp[:, H + 1:], axis=(0, 1))
+            ok = top > 0
+            if np.any(ok):
+                worst = max(worst, float(np.max(est[ok] / top[ok])))
+        return worst
+
     def max_abs(self, dof=None, samples=256):
         """max over one period of |q_dof(t)| at every point, shape (M,)."""
         return max_abs(self.layout, self.Q, self.dof if dof is None else dof, samples)

@@ -96,3 +96,24 @@ def test_zero_damping_reports_no_spurious_neimark_sacker_points():
     d = qvsym.frc(m, omega=ns["omega"], harmonics=ns["harmonics"])
     got = sorted(b.omega for b in d.bifurcations if b.kind == "neimark-sacker")
     assert np.allclose(got, ns["neimark_sacker"], atol=1e-5)
+
+
+def test_too_few_harmonics_is_flagged_with_an_estimate(caplog):
+    import logging
+
+    with caplog.at_level(logging.WARNING, logger="qvsym"):
+        c1 = qvsym.frc(DUFFING, omega=(0.5, 2.5), harmonics=1)
+    assert any("may be too small" in r.getMessage() for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="qvsym"):
+        c7 = qvsym.frc(DUFFING, omega=(0.5, 2.5), harmonics=7)
+    assert not any("may be too small" in r.getMessage() for r in caplog.records)
+    # the estimate of the neglected harmonics falls geometrically with H
+    assert c1.truncation() > 0.1 > 1e-3 > c7.truncation()
+    # and it predicts the harmonics the truncated solution misses: compare with the H = 7 curve
+    A = c7.amplitudes()
+    true_above_1 = np.max(A[2:] / A[1:].max(axis=0))
+    true_above_3 = np.max(A[4:] / A[1:].max(axis=0))
+    c3 = qvsym.frc(DUFFING, omega=(0.5, 2.5), harmonics=3)
+    assert c1.truncation() == pytest.approx(true_above_1, rel=0.25)
+    assert c3.truncation() == pytest.approx(true_above_3, rel=0.1)
