@@ -668,7 +668,16 @@ def _assemble(model, plan, omega, p, raw, backend):
         t = np.zeros((0, B))
     for arr in (raw["q"], raw["qd"], raw["max_abs"], amp, coef):
         arr[..., diverged] = np.nan
-    warning = step_warning(amp, S, plan.subharmonic)
+    # the harmonics are those of a steady periodic response only: judge the step on
+    # trajectories whose Poincare samples repeat with the period v
+    pc = np.nan_to_num(poincare[:, -min(poincare.shape[1], 17):])
+    scale = np.max(np.abs(pc), axis=(0, 1)) if pc.size else np.ones(B)
+    periodic = np.zeros(B, dtype=bool)
+    for lag in range(1, min(8, pc.shape[1] - 1) + 1):   # period-1 .. period-8 responses
+        spread = np.max(np.abs(pc[:, lag:] - pc[:, :-lag]), axis=(0, 1))
+        periodic |= spread <= 1e-3 * np.maximum(scale, 1e-300)
+    periodic &= ~diverged
+    warning = step_warning(amp[..., periodic], S, plan.subharmonic) if np.any(periodic) else None
     if warning:
         log.warning("qvsym: %s", warning)
         messages.append(warning)

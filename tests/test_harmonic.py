@@ -58,7 +58,10 @@ def test_jacobians_equal_central_differences(name, rng):
     fd = (hs.residual(Q, w + h, p) - hs.residual(Q, w - h, p)) / (2 * h)
     assert np.allclose(Jw, fd, rtol=1e-6, atol=1e-7 * np.max(np.abs(Jw)))
     for k in range(len(p)):
-        h = 1e-6 * abs(p[k])
+        # a larger relative step: R is polynomial of low degree in each parameter (truncation
+        # error ~1e-8), and small parameters (tire damping 50 N s/m beside 1e5 N/m stiffness
+        # terms) would otherwise drown in round-off
+        h = 1e-4 * abs(p[k])
         e = np.zeros_like(p)
         e[k] = h
         fd = (hs.residual(Q, w, p + e) - hs.residual(Q, w, p - e)) / (2 * h)

@@ -112,7 +112,8 @@ def test_divergence_is_reported_per_trajectory(backend):
     sim = simulate(model, 1.0, x0=x0, periods=20, steps_per_period=64, backend=backend, bound=100.0)
     assert sim.diverged.tolist() == [False, True, False]
     assert 0 < sim.diverged_time[1] < 2 * np.pi and np.isnan(sim.diverged_time[[0, 2]]).all()
-    assert len(sim.messages) == 1 and "trajectory 1" in sim.messages[0]
+    diverged = [m for m in sim.messages if "diverged" in m]
+    assert len(diverged) == 1 and "trajectory 1" in diverged[0]
     assert np.isnan(sim.final_q[0, 1]) and np.isnan(sim.max_abs[0, 1])
     # the survivors are unaffected by their neighbour's failure
     alone = simulate(model, 1.0, x0=x0[[0, 2]], periods=20, steps_per_period=64, backend=backend)
