@@ -117,3 +117,19 @@ def test_too_few_harmonics_is_flagged_with_an_estimate(caplog):
     c3 = qvsym.frc(DUFFING, omega=(0.5, 2.5), harmonics=3)
     assert c1.truncation() == pytest.approx(true_above_1, rel=0.25)
     assert c3.truncation() == pytest.approx(true_above_3, rel=0.1)
+
+
+def test_continuation_through_the_cusp_where_the_two_folds_merge():
+    """Near the cusp of the fold curve (me ~ 0.84 kg m) the jump interval shrinks to a point;
+    the continuation neither fails nor invents folds, and below the cusp there are none."""
+    base = qvsym.load_model("quarter-vehicle")
+    gaps = []
+    for me in (1.0, 0.95, 0.9, 0.85):
+        c = qvsym.frc(base.with_params(me=me), omega=(5.0, 12.0), harmonics=3)
+        folds = sorted(b.omega for b in c.bifurcations if b.kind == "fold")
+        assert c.status == "complete" and len(folds) == 2
+        gaps.append(folds[1] - folds[0])
+    assert all(a > b for a, b in zip(gaps, gaps[1:])) and gaps[-1] < 0.01
+    below = qvsym.frc(base.with_params(me=0.8), omega=(5.0, 12.0), harmonics=3)
+    assert below.status == "complete" and not [b for b in below.bifurcations if b.kind == "fold"]
+    assert below.stable.all()
