@@ -117,12 +117,16 @@ def test_existing_output_is_not_overwritten_without_force(tmp_path, capsys):
     assert code == 2 and "--force" in err and path.read_text() == "previous"
 
 
-def test_same_command_gives_byte_identical_json_across_hash_seeds(tmp_path):
+@pytest.mark.parametrize("argv", [
+    ["frc", "quarter-vehicle", "--set", "me=1.5", "--harmonics", "3", "--omega", "1:20"],
+    ["simulate", "quarter-vehicle", "--omega", "15.5", "--periods", "100", "--steps-per-period", "64"],
+], ids=["frc", "simulate"])
+def test_same_command_gives_byte_identical_json_across_hash_seeds(tmp_path, argv):
     outs = []
     for seed in ("1", "999"):
-        path = tmp_path / f"frc{seed}.json"
+        path = tmp_path / f"out{seed}.json"
         env = dict(os.environ, PYTHONHASHSEED=seed)
-        subprocess.run([sys.executable, "-m", "qvsym", "frc", "quarter-vehicle", "--set", "me=1.5", "--harmonics", "3",
-                        "--omega", "1:20", "--json", str(path), "--quiet"], check=True, env=env, timeout=300)
+        subprocess.run([sys.executable, "-m", "qvsym", *argv, "--json", str(path), "--quiet"], check=True, env=env,
+                       timeout=300)
         outs.append(path.read_bytes())
-    assert outs[0] == outs[1]
+    assert outs[0] == outs[1] and len(outs[0]) > 1000
