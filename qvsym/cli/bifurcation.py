@@ -34,6 +34,10 @@ def add_arguments(p):
     p.add_argument("--steps-per-period", type=int, default=128, metavar="S",
                    help="Newmark steps per forcing period (default 128)")
     p.add_argument("--dof", default="0", metavar="I", help="coordinate plotted (index or name, default 0)")
+    p.add_argument("--store", metavar="DIR", help="with --fresh: run on the sweep engine and checkpoint the chunks "
+                   "in DIR (rerunning resumes)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --fresh: run the chunks on this Dask cluster")
+    p.add_argument("--workers", type=int, metavar="K", help="with --fresh: local worker processes of the sweep engine")
     add_outputs(p)
 
 
@@ -68,10 +72,25 @@ def run(args):
         if show:
             print(f"\r{done}/{total} values", end="", file=sys.stderr, flush=True)
 
-    d = bifurcation_diagram(model, args.param, values, direction=args.direction, omega=omega,
-                            carry=not args.fresh, x0=parse_vector(args.x0, "--x0"),
-                            v0=parse_vector(args.v0, "--v0"), transient=args.transient,
-                            samples=args.samples, steps_per_period=args.steps_per_period, progress=progress)
+    engine = args.store or args.scheduler or args.workers
+    if engine and not args.fresh:
+        raise InputError("--store, --scheduler and --workers need --fresh: a sweep that carries the state from "
+                         "value to value is sequential and cannot be split into chunks")
+    if engine and args.direction != "forward":
+        raise InputError("--fresh starts every value from --x0/--v0, so --direction has no meaning with --store, "
+                         "--scheduler or --workers; drop it")
+    if engine:
+        from ..bifurcation import sweep_diagram
+
+        d = sweep_diagram(model, args.param, lo, hi, count, omega=omega, x0=parse_vector(args.x0, "--x0"),
+                          v0=parse_vector(args.v0, "--v0"), transient=args.transient, samples=args.samples,
+                          steps_per_period=args.steps_per_period, store=args.store, scheduler=args.scheduler,
+                          workers=args.workers, progress=show)
+    else:
+        d = bifurcation_diagram(model, args.param, values, direction=args.direction, omega=omega,
+                                carry=not args.fresh, x0=parse_vector(args.x0, "--x0"),
+                                v0=parse_vector(args.v0, "--v0"), transient=args.transient,
+                                samples=args.samples, steps_per_period=args.steps_per_period, progress=progress)
     if show:
         print(file=sys.stderr)
     if args.json:

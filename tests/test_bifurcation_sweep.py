@@ -1,0 +1,34 @@
+"""Fresh-start bifurcation diagrams on the sweep engine: same points as the direct path,
+checkpointed and resumable."""
+
+import json
+
+import numpy as np
+
+from qvsym.bifurcation import bifurcation_diagram, sweep_diagram
+from qvsym.cli import main
+
+
+def test_sweep_engine_diagram_equals_the_direct_fresh_diagram_and_resumes(tmp_path):
+    a = sweep_diagram("quarter-vehicle", "omega", 13.0, 17.0, 9, transient=150, samples=32, workers=1,
+                      store=tmp_path / "store", chunk_size=3)
+    b = bifurcation_diagram("quarter-vehicle", "omega", np.linspace(13.0, 17.0, 9), carry=False, transient=150,
+                            samples=32)
+    assert all(np.array_equal(x, y) for x, y in zip(a.poincare, b.poincare))
+    assert list(a.period) == list(b.period) and 2 in list(a.period)      # the period-2 window of the defaults
+    assert a.extra["computed"] == 3 and a.extra["reused"] == 0
+    again = sweep_diagram("quarter-vehicle", "omega", 13.0, 17.0, 9, transient=150, samples=32, workers=1,
+                          store=tmp_path / "store", chunk_size=3)
+    assert again.extra["computed"] == 0 and again.extra["reused"] == 3
+    assert all(np.array_equal(x, y) for x, y in zip(a.poincare, again.poincare))
+
+
+def test_cli_store_needs_fresh(tmp_path, capsys):
+    code = main(["bifurcation", "quarter-vehicle", "--range", "13:17:5", "--store", str(tmp_path / "s")])
+    assert code == 2 and "--fresh" in capsys.readouterr().err
+    out = tmp_path / "b.json"
+    code = main(["bifurcation", "quarter-vehicle", "--range", "13:17:5", "--fresh", "--store", str(tmp_path / "s"),
+                 "--transient", "100", "--samples", "16", "--workers", "1", "--json", str(out), "--quiet"])
+    assert code == 0
+    data = json.loads(out.read_text())
+    assert len(data["values"]) == 5 and len(data["poincare"][0]) == 16
