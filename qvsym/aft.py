@@ -121,7 +121,7 @@ class AFTModule:
         return self._out(self._project(g), 1, shape)
 
     def _jac(self, Qb, wb, pb, want_r=True):
-        n, N = self.N_DOF, self.N_UNKNOWNS
+        N = self.N_UNKNOWNS
         q, qd, qdd, dq, ddq, t, wm, pm, Om = self._signals(Qb, wb, pb)
         f, Kt, Ct = self.time.force_and_tangents(q, qd, t, wm, pm)
         Mm = self.time.mass(pb)

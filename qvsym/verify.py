@@ -20,7 +20,7 @@ import numpy as np
 
 from .errors import ConvergenceError, InputError
 
-__all__ = ["Verification", "Refinement", "verify", "refinement", "sample_points"]
+__all__ = ["Verification", "Refinement", "verify", "sample_points"]
 
 #: documented agreement at S = 512 steps per period and H = 7 (relative, see Verification)
 TOLERANCE = 1e-3

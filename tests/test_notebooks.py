@@ -1,7 +1,6 @@
 """Every notebook in notebooks/ executes (quick setting), outputs kept out of git."""
 
 import json
-import os
 from pathlib import Path
 
 import pytest
