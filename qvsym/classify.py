@@ -382,6 +382,10 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
                          f"K = {K:.2f}: a long transient; raise max_transient")
     if bands is not None:
         notes.append(f"banded chaos with {bands} bands: K from the samples taken every {bands} periods")
+    if motion == "quasi-periodic" and n == 1 and tm_trace is not None and tm_trace < 0:
+        notes.append("a damped single-DOF model has no Neimark-Sacker route (Liouville: the multipliers of "
+                     "every periodic orbit multiply to less than 1); this label more likely marks a long "
+                     "transient or weak chaos: raise periods or max_transient")
     evidence = {
         "bands": bands,
         "lyapunov_error": spec.largest_error,
