@@ -112,16 +112,38 @@ def frc_family(model, parameter, values, omega=(0.5, 25.0), harmonics=7, progres
     return Study(model, parameter, values, "frc", items, messages)
 
 
-def bifurcation_family(model, parameter, values, sweep="omega", sweep_values=None, progress=None, **kw) -> Study:
-    """Bifurcation diagrams in ``sweep`` (default the exciter frequency "omega") for each value of ``parameter``."""
-    from .bifurcation import bifurcation_diagram
+def bifurcation_family(model, parameter, values, sweep="omega", sweep_values=None, progress=None, store=None,
+                       scheduler=None, workers=None, **kw) -> Study:
+    """Bifurcation diagrams in ``sweep`` (default the exciter frequency "omega") for each value
+    of ``parameter``.
+
+    With ``store``, ``scheduler`` or ``workers`` every member is a fresh-start diagram on the
+    chunked sweep engine (:func:`qvsym.bifurcation.sweep_diagram`; ``sweep_values`` must then
+    be evenly spaced), checkpointed in ``store/<parameter>=<value>`` so an interrupted study
+    resumes; otherwise each member is a carried sweep (:func:`qvsym.bifurcation.bifurcation_diagram`).
+    """
+    from pathlib import Path
+
+    from .bifurcation import bifurcation_diagram, sweep_diagram
 
     model, values = _values(model, parameter, values)
     if sweep_values is None:
         sweep_values = np.linspace(0.5, 25.0, 200)
+    sweep_values = np.asarray(sweep_values, dtype=float)
+    engine = store is not None or scheduler is not None or workers is not None
+    if engine and len(sweep_values) > 1 and not np.allclose(np.diff(sweep_values), sweep_values[1] - sweep_values[0]):
+        raise InputError("the sweep engine needs evenly spaced sweep values")
     items = []
     for k, v in enumerate(values):
-        items.append(bifurcation_diagram(model.with_params(**{parameter: v}), sweep, sweep_values, **kw))
+        member = model.with_params(**{parameter: v})
+        if engine:
+            opts = {key: kw[key] for key in ("omega", "x0", "v0", "transient", "samples", "steps_per_period")
+                    if key in kw}
+            items.append(sweep_diagram(member, sweep, sweep_values[0], sweep_values[-1], len(sweep_values),
+                                       store=None if store is None else Path(store) / f"{parameter}={v:g}",
+                                       scheduler=scheduler, workers=workers, **opts))
+        else:
+            items.append(bifurcation_diagram(member, sweep, sweep_values, **kw))
         if progress:
             progress(k + 1, len(values))
     return Study(model, parameter, values, "bifurcation", items, [])

@@ -32,3 +32,16 @@ def test_cli_store_needs_fresh(tmp_path, capsys):
     assert code == 0
     data = json.loads(out.read_text())
     assert len(data["values"]) == 5 and len(data["poincare"][0]) == 16
+
+
+def test_study_of_bifurcation_diagrams_on_the_sweep_engine_resumes(tmp_path, capsys):
+    argv = ["study", "quarter-vehicle", "--vary", "c1=250,400", "--kind", "bifurcation", "--omega", "13:17",
+            "--points", "6", "--store", str(tmp_path / "st"), "--workers", "1", "--json", str(tmp_path / "s.json"),
+            "--quiet", "--force"]
+    assert main(argv) == 0
+    first = json.loads((tmp_path / "s.json").read_text())
+    assert sorted(p.name for p in (tmp_path / "st").iterdir()) == ["c1=250", "c1=400"]
+    assert main(argv) == 0   # resumed from the store: the same result
+    assert json.loads((tmp_path / "s.json").read_text()) == first
+    assert len(first["members"]) == 2 and len(first["members"][0]["values"]) == 6
+    assert main(["study", "quarter-vehicle", "--vary", "c1=250", "--store", str(tmp_path / "x")]) == 2

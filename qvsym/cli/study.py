@@ -20,6 +20,10 @@ def add_arguments(p):
                    help="frc (default) or bifurcation diagrams in omega (Newmark)")
     p.add_argument("--points", type=int, default=200, help="omega values per bifurcation diagram (default 200)")
     p.add_argument("--dof", default=None, help="DOF to draw (name or index; default the first)")
+    p.add_argument("--store", metavar="DIR", help="with --kind bifurcation: fresh-start diagrams on the sweep "
+                   "engine, checkpointed in DIR (rerunning resumes)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --kind bifurcation: run on this Dask cluster")
+    p.add_argument("--workers", type=int, metavar="K", help="with --kind bifurcation: local worker processes")
     add_outputs(p)
 
 
@@ -43,6 +47,8 @@ def run(args):
     lo, hi = parse_range(args.omega, "--omega", positive=True)
     if args.harmonics < 1:
         raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
+    if args.kind == "frc" and (args.store or args.scheduler or args.workers):
+        raise InputError("--store, --scheduler and --workers apply to --kind bifurcation (Newmark sweeps)")
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
     bar = None
@@ -58,7 +64,8 @@ def run(args):
                                progress=progress, dof=0 if dof is None else dof)
         else:
             study = bifurcation_family(model, name, values, "omega", np.linspace(lo, hi, args.points),
-                                       progress=progress)
+                                       progress=progress, store=args.store, scheduler=args.scheduler,
+                                       workers=args.workers)
     finally:
         if bar:
             bar.close()
