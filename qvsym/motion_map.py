@@ -302,5 +302,7 @@ def plot_map(result, path=None, ax=None):
         ax.set_title(f"{spec.model.name}: {label.split(' (')[0]}"
                      + (" (black: unbounded)" if spec.y is not None and np.isnan(z).any() else ""))
     if path is not None:
-        fig.savefig(path, dpi=130)
+        from .figures import save_figure
+
+        save_figure(fig, path, close=False)
     return fig

@@ -99,8 +99,10 @@ def run(args):
         import matplotlib
 
         matplotlib.use("Agg")
+        from ..figures import save_figure
+
         ax = d.plot(dof=dof)
-        ax.figure.savefig(args.plot, dpi=130, bbox_inches="tight")
+        save_figure(ax.figure, args.plot)
     if not args.quiet:
         per = d.period
         print(f"{model.name}: {len(d.values)} values of {d.parameter}, direction {d.direction}; "

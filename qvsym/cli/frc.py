@@ -100,7 +100,9 @@ def _plot(curve, path, branches=()):
     ax = curve.plot()
     for i, c in enumerate(branches):
         c.plot(ax=ax, color=f"C{i + 1}")
-    ax.figure.savefig(path, dpi=120, bbox_inches="tight")
+    from ..figures import save_figure
+
+    save_figure(ax.figure, path)
 
 
 def _summary(curve):
