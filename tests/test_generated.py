@@ -68,3 +68,17 @@ def test_every_subpackage_ships_in_the_wheel():
     declared = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     found = {".".join(p.parent.relative_to(REPO).parts) for p in (REPO / "qvsym").rglob("__init__.py")}
     assert found | {"qvsym.generated"} <= declared, f"add {sorted(found - declared)} to pyproject packages"
+
+
+def test_solve_only_path_never_imports_sympy():
+    """frc, simulate, classify and verify on a preset run from the committed modules alone."""
+    code = ("import sys, qvsym\n"
+            "qvsym.frc('quarter-vehicle', omega=(0.5, 25.0), harmonics=5)\n"
+            "qvsym.simulate('quarter-vehicle', 9.0, periods=20, steps_per_period=64)\n"
+            "qvsym.classify('quarter-vehicle', 5.0, periods=100, transient=50)\n"
+            "from qvsym.verify import verify\n"
+            "print(sorted(m for m in sys.modules if m == 'sympy' or m.startswith('sympy.')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO / "tests",
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[]"
