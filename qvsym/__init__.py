@@ -27,6 +27,7 @@ _EXPORTS = {
     "time_domain": "qvsym.harmonic",
     "Layout": "qvsym.layout",
     "generate": "qvsym.codegen",
+    "nondimensionalize": "qvsym.nondimensional",
     "frc": "qvsym.continuation",
     "Curve": "qvsym.curve",
     "simulate": "qvsym.newmark",
