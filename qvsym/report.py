@@ -74,11 +74,12 @@ class Report:
 
     # -------------------------------------------------------------- outputs
     def save_figure(self, fig, stem):
+        """Write ``fig`` as figures/<stem>.pdf and .png; return ``stem`` (for :meth:`Section.fig`)."""
         from .figures import save_figure
 
         save_figure(fig, self.out / "figures" / f"{stem}.pdf", close=False)
         save_figure(fig, self.out / "figures" / f"{stem}.png")
-        return f"figures/{stem}.png"
+        return stem
 
     def save_data(self, stem, data):
         text = json.dumps(data, sort_keys=True, indent=1, default=_json_default) + "\n"
@@ -221,7 +222,7 @@ def _family_section(rep, ctx, key, title, parameter, values, text):
     base = ctx["base"]
     study = frc_family(base, parameter, values, omega=ctx["omega"], harmonics=ctx["H"])
     ax = study.plot()
-    s.fig(rep.save_figure(ax.figure, key).split("/")[-1][:-4],
+    s.fig(rep.save_figure(ax.figure, key),
           f"Amplitude-frequency curves of quarter-vehicle for several {parameter} (H = {ctx['H']}); stable "
           "solid, unstable dashed, folds (jump points) circled.")
     rep.save_data(key, study.to_json())
@@ -281,7 +282,7 @@ def section_superharmonic(rep, ctx):
     ax.set_ylim(1e-9, None)
     ax.set_title(f"quarter-vehicle harmonics, H = {H} ({_params_text(base, ['c1', 'me'])})")
     ax.legend(fontsize="small")
-    s.fig(rep.save_figure(fig, "superharmonic").split("/")[-1][:-4],
+    s.fig(rep.save_figure(fig, "superharmonic"),
           "Amplitude of each harmonic k w of the response against the excitation frequency; triangles mark the "
           "located super-harmonic resonance peaks (harmonic k resonating when k w is near w_n).")
     rows = []
@@ -315,7 +316,7 @@ def section_verification(rep, ctx):
                refine=True, refine_steps=refine_steps, floor_harmonics=(1, 3))
     ax = v.plot()
     ax.set_title(f"quarter-vehicle: IHBM (H = {H}) and Newmark (512 steps/period)")
-    s.fig(rep.save_figure(ax.figure, "verification").split("/")[-1][:-4],
+    s.fig(rep.save_figure(ax.figure, "verification"),
           "Amplitude-frequency curve by IHBM with the steady-state max |x| of Newmark runs started on each stable "
           "branch (crosses), including both stable solutions inside the multi-valued range.")
     rows = [(f"{w:.4f}", int(b), f"{hm * 1e3:.4f}", f"{nm * 1e3:.4f}", f"{e:.2e}")
@@ -335,7 +336,7 @@ def section_verification(rep, ctx):
         ax.set_ylabel("relative gap of the harmonic coefficients (-)")
         ax.set_title(f"refinement at w = {r.omega:.3f} rad/s (branch {r.branch})")
         ax.legend(fontsize="small")
-        s.fig(rep.save_figure(fig, "refinement").split("/")[-1][:-4],
+        s.fig(rep.save_figure(fig, "refinement"),
               "The gap between Newmark and IHBM falls as dt^2 until it reaches the truncation floor of the "
               "harmonic count it is compared with.")
         s.p("Observed orders between successive refinements: " + ", ".join(f"{o:.2f}" for o in r.order) + ".")
@@ -394,7 +395,7 @@ def section_period_doubling(rep, ctx):
         rep.save_data("period_doubling", {"period1": curve.to_json(), "period2": v2.to_json()})
     ax.legend(fontsize="small")
     ax.set_title("quarter-vehicle defaults: period doubling of the low branch")
-    s.fig(rep.save_figure(fig, "period_doubling").split("/")[-1][:-4],
+    s.fig(rep.save_figure(fig, "period_doubling"),
           "Period-1 branch (blue, stable solid, unstable dashed) with its bifurcations, the period-2 branch "
           "from branch switching (green) and Newmark (cross).")
     s.table(["bifurcation", "w (rad/s)", "max abs x (mm)"], rows)
@@ -411,7 +412,7 @@ def section_hysteresis(rep, ctx):
     c = continue_parameter(base, "me", (0.2, 4.0), omega=w, harmonics=H)
     ax = c.plot()
     ax.set_title(f"quarter-vehicle at w = {w:g} rad/s: response against the exciter amplitude")
-    s.fig(rep.save_figure(ax.figure, "hysteresis_me").split("/")[-1][:-4],
+    s.fig(rep.save_figure(ax.figure, "hysteresis_me"),
           f"max |x| against me at w = {w:g} rad/s by parameter continuation (IHBM H = {H}); folds circled.")
     folds = sorted(b.value for b in c.bifurcations if b.kind == "fold")
     s.p(f"Raising me at w = {w:g} rad/s the response follows the lower branch to the fold at me = "
@@ -469,7 +470,7 @@ def section_bifurcation(rep, ctx):
                unit=dict(m.units).get(param))
         ax.set_title(text, fontsize="medium")
         stem = f"bifurcation_{k}_{param}"
-        s.fig(rep.save_figure(fig, stem).split("/")[-1][:-4], f"Bifurcation diagram: {text}. x(kT) at the Poincare "
+        s.fig(rep.save_figure(fig, stem), f"Bifurcation diagram: {text}. x(kT) at the Poincare "
               "section after the transient; forward sweep dots, backward crosses.")
         def counts(direction):
             per = d.period[d.sweep == direction]
@@ -512,7 +513,7 @@ def section_basins(rep, ctx):
     bm = basins_of_attraction(base, w, (-0.1, 0.1), (-1.0, 1.0), grid=grid,
                               transient=100 if ctx["quick"] else 150, samples=16 if ctx["quick"] else 32)
     ax = bm.plot()
-    s.fig(rep.save_figure(ax.figure, "basins").split("/")[-1][:-4],
+    s.fig(rep.save_figure(ax.figure, "basins"),
           f"Basins of attraction at w = {w:g} rad/s ({_params_text(base, ['c1', 'me'])}), a frequency between "
           "the two folds: the attractor each initial condition (x(0), x'(0)) reaches, with the attractors' "
           "Poincare points.")
@@ -590,7 +591,7 @@ def _case_figure(rep, key, sim, cls, title, spp):
     axes[1, 1].set_title(f"Poincare map ({pc.shape[1]} points)")
     fig.suptitle(title)
     fig.tight_layout()
-    return rep.save_figure(fig, key).split("/")[-1][:-4]
+    return rep.save_figure(fig, key)
 
 
 def section_time_domain(rep, ctx):
