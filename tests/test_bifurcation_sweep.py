@@ -5,8 +5,9 @@ import json
 
 import numpy as np
 
-from qvsym.bifurcation import bifurcation_diagram, sweep_diagram
 from qvsym.cli import main
+from qvsym.dynamics.diagram import bifurcation_diagram
+from qvsym.sweep.diagram import sweep_diagram
 
 
 def test_sweep_engine_diagram_equals_the_direct_fresh_diagram_and_resumes(tmp_path):

@@ -1,11 +1,11 @@
-"""Bifurcation detection and exact location (qvsym.bifurcations)."""
+"""Bifurcation detection and exact location (qvsym.hb.detection)."""
 
 import numpy as np
 import pytest
 
 import qvsym
-from qvsym.continuation import NEIMARK_SACKER_EXAMPLE as NS
-from qvsym.stability import monodromy
+from qvsym.hb.stability import monodromy
+from qvsym.studies.examples import NEIMARK_SACKER_EXAMPLE as NS
 
 
 def test_neimark_sacker_of_the_two_dof_quarter_car():
@@ -65,8 +65,8 @@ def test_period_doubling_located_exactly(lower_branch):
 
 
 def test_branch_switching_onto_period_two(lower_branch):
-    from qvsym.bifurcations import switch_to_period_doubled
-    from qvsym.continuation import point_at
+    from qvsym.hb.continuation import point_at
+    from qvsym.hb.switching import switch_to_period_doubled
 
     pd = min((b for b in lower_branch.bifurcations if b.kind == "period-doubling"), key=lambda b: b.omega)
     branch = switch_to_period_doubled(lower_branch, pd, omega=(8.0, 20.0))
@@ -83,7 +83,7 @@ def test_branch_switching_onto_period_two(lower_branch):
     assert amps[1] > 1e-2
     system = qvsym.harmonic_system("quarter-vehicle", 10, subharmonic=2)
     mu, _, x0 = monodromy(system, Q, 15.5, refine=True)
-    from qvsym.stability import hill_multipliers
+    from qvsym.hb.stability import hill_multipliers
 
     assert np.max(np.abs(np.sort_complex(mu) - np.sort_complex(hill_multipliers(system, Q, 15.5)))) < 1e-5
     assert np.max(np.abs(mu)) < 1

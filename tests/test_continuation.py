@@ -1,4 +1,4 @@
-"""Continuation (qvsym.continuation, qvsym.curve) against exact and published values."""
+"""Continuation (qvsym.hb.continuation, qvsym.hb.curve) against exact and published values."""
 
 import numpy as np
 import pytest
@@ -115,7 +115,7 @@ def test_parameter_continuation_matches_frequency_curve():
     model = qvsym.load_model("duffing")
     frc = qvsym.frc(model, omega=(0.5, 1.2), harmonics=3)
     w = 1.2
-    path = qvsym.continuation.continue_parameter(model, "F", (0.2, 1.0), w, harmonics=3)
+    path = qvsym.hb.continuation.continue_parameter(model, "F", (0.2, 1.0), w, harmonics=3)
     assert path.parameter == "F" and path.values[0] == 0.2 and path.values[-1] == 1.0
     assert np.all(path.omega == w)
     # at F = 1 the end point is the frequency curve's end point at w = 1.2
@@ -168,7 +168,7 @@ def test_failure_keeps_the_partial_curve(tmp_path, monkeypatch):
     # max_points stops cleanly; a Newton failure raises with the computed part kept
     curve = qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, max_points=10)
     assert len(curve) == 10 and curve.status.startswith("stopped")
-    import qvsym.continuation as cont
+    import qvsym.hb.continuation as cont
 
     real, calls = cont._newton, []
 
@@ -209,7 +209,7 @@ def test_cli_frc_writes_design_fields(tmp_path, capsys):
 def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
     import json
 
-    import qvsym.continuation as cont
+    import qvsym.hb.continuation as cont
     from qvsym.cli import main
 
     real, calls = cont._newton, []
@@ -231,7 +231,7 @@ def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
 def test_undamped_duffing_period_converges_to_elliptic(w0, eps, A, T_ref):
     from scipy.special import ellipk
 
-    from qvsym.continuation import free_periodic
+    from qvsym.hb.continuation import free_periodic
 
     W = np.sqrt(w0**2 + eps * A**2)
     T_exact = 4 * ellipk(eps * A**2 / (2 * W**2)) / W
@@ -253,7 +253,7 @@ def test_parameter_continuation_in_the_exciter_amplitude():
     # amplitude versus me at w = 9 rad/s from the small linear response: it stays on the
     # low branch, which at me = 1.5 is the end of the frequency curve traced down from 30
     model = qvsym.load_model("quarter-vehicle")
-    path = qvsym.continuation.continue_parameter(model, "me", (0.5, 1.5), 9.0, harmonics=3)
+    path = qvsym.hb.continuation.continue_parameter(model, "me", (0.5, 1.5), 9.0, harmonics=3)
     assert path.values[-1] == 1.5 and path.status == "complete" and np.all(path.omega == 9.0)
     low = qvsym.frc(model.with_params(me=1.5), omega=(9.0, 30.0), harmonics=3, direction=-1)
     assert low.omega[-1] == 9.0
@@ -262,7 +262,7 @@ def test_parameter_continuation_in_the_exciter_amplitude():
     a = path.amplitudes()[1]
     assert a[-1] / a[0] == pytest.approx(3.0, rel=0.05)
     with pytest.raises(InputError, match="unknown parameter"):
-        qvsym.continuation.continue_parameter(model, "zz", (0.5, 1.5), 9.0)
+        qvsym.hb.continuation.continue_parameter(model, "zz", (0.5, 1.5), 9.0)
 
 
 def test_super_harmonic_peaks_need_harmonics():
@@ -283,5 +283,5 @@ def test_hostile_options():
         with pytest.raises(InputError):
             qvsym.frc("duffing", **args)
     with pytest.raises(InputError, match="no forcing"):
-        qvsym.continuation.continue_parameter(qvsym.load_model("duffing").with_params(F=0.0), "c",
+        qvsym.hb.continuation.continue_parameter(qvsym.load_model("duffing").with_params(F=0.0), "c",
                                               (0.1, 0.5), 1.0, harmonics=3)

@@ -6,12 +6,16 @@ import numpy as np
 import pytest
 
 import qvsym
-from qvsym.classify import classify
+from qvsym.dynamics.classify import classify
+from qvsym.dynamics.lyapunov import (
+    integrate_variational,
+    lyapunov_spectrum,
+    qr_lyapunov,
+)
+from qvsym.dynamics.poincare import closed_curve_test, detect_period, stroboscopic
+from qvsym.dynamics.spectrum import amplitude_spectrum, spectrum_peaks
+from qvsym.dynamics.zero_one import zero_one_test
 from qvsym.errors import InputError
-from qvsym.lyapunov import integrate_variational, lyapunov_spectrum, qr_lyapunov
-from qvsym.poincare import closed_curve_test, detect_period, stroboscopic
-from qvsym.spectrum import amplitude_spectrum, spectrum_peaks
-from qvsym.zero_one import zero_one_test
 
 TWIN_WELL = dict(k=-1.0, c=0.2, k3=1.0, F=0.3)
 
@@ -181,7 +185,7 @@ def test_unbounded_motion():
 
 
 def test_quarter_car_2dof_beyond_neimark_sacker_is_quasi_periodic():
-    from qvsym.continuation import NEIMARK_SACKER_EXAMPLE as ns
+    from qvsym.studies.examples import NEIMARK_SACKER_EXAMPLE as ns
 
     model = qvsym.load_model(ns["model"]).with_params(**ns["params"])
     lo, hi = ns["neimark_sacker"]
@@ -210,7 +214,7 @@ def _ihbm_points(omegas, harmonics=5):
 
 
 def test_bifurcation_diagram_follows_ihbm_branch_and_shows_hysteresis():
-    from qvsym.bifurcation import bifurcation_diagram
+    from qvsym.dynamics.diagram import bifurcation_diagram
 
     model = qvsym.load_model("quarter-vehicle")
     pts = _ihbm_points([12.0, 13.0, 14.0])
@@ -231,7 +235,7 @@ def test_bifurcation_diagram_follows_ihbm_branch_and_shows_hysteresis():
 
 
 def test_bifurcation_in_a_model_parameter_and_fresh_starts():
-    from qvsym.bifurcation import bifurcation_diagram
+    from qvsym.dynamics.diagram import bifurcation_diagram
 
     model = qvsym.load_model("quarter-vehicle")
     d = bifurcation_diagram(model, "c1", [150.0, 250.0, 600.0], omega=15.0, carry=False, samples=32)
@@ -243,7 +247,7 @@ def test_bifurcation_in_a_model_parameter_and_fresh_starts():
 
 
 def test_basins_of_coexisting_attractors():
-    from qvsym.basins import basins_of_attraction
+    from qvsym.dynamics.basins import basins_of_attraction
 
     b = basins_of_attraction("quarter-vehicle", 17.0, (-0.1, 0.1), (-1.5, 1.5), grid=(16, 16))
     assert sorted(a.period for a in b.attractors) == [1, 1, 2]
@@ -258,7 +262,8 @@ def test_basins_of_coexisting_attractors():
 # ----------------------------------------------------------------- quarter-vehicle route to chaos
 
 def test_quarter_vehicle_period_doubling_cascade_to_chaos():
-    from qvsym.bifurcation import CHAOS_EXAMPLE as ex, chaos_example_diagram
+    from qvsym.studies.examples import CHAOS_EXAMPLE as ex
+    from qvsym.studies.examples import chaos_example_diagram
 
     model = qvsym.load_model(ex["model"]).with_params(**ex["params"])
     wn = ex["omega_n"]
@@ -278,7 +283,7 @@ def test_quarter_vehicle_period_doubling_cascade_to_chaos():
 
 
 def test_quarter_vehicle_chaotic_band_evidence():
-    from qvsym.bifurcation import CHAOS_EXAMPLE as ex
+    from qvsym.studies.examples import CHAOS_EXAMPLE as ex
 
     model = qvsym.load_model(ex["model"]).with_params(**ex["params"])
     x0, v0 = ex["chaotic_state"]

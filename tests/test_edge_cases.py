@@ -5,7 +5,7 @@ import pytest
 
 import qvsym
 from qvsym.errors import InputError
-from qvsym.newmark import MIN_STEPS_PER_HARMONIC, step_warning
+from qvsym.time.newmark import MIN_STEPS_PER_HARMONIC, step_warning
 
 DUFFING = qvsym.load_model("duffing")
 
@@ -90,7 +90,7 @@ def test_zero_damping_reports_no_spurious_neimark_sacker_points():
     c = qvsym.frc(DUFFING.with_params(c=0.0), omega=(0.6, 2.5), harmonics=3)
     assert not [b for b in c.bifurcations if b.kind == "neimark-sacker"]
     # while the damped 2-DOF example keeps its genuine pair of NS points
-    from qvsym.continuation import NEIMARK_SACKER_EXAMPLE as ns
+    from qvsym.studies.examples import NEIMARK_SACKER_EXAMPLE as ns
 
     m = qvsym.load_model(ns["model"]).with_params(**ns["params"])
     d = qvsym.frc(m, omega=ns["omega"], harmonics=ns["harmonics"])

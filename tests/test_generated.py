@@ -11,7 +11,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def test_regeneration_is_byte_identical_under_two_hash_seeds():
-    code = ("from qvsym.codegen import check_committed; import sys; "
+    code = ("from qvsym.codegen.writer import check_committed; import sys; "
             f"stale, extra = check_committed({str(REPO / 'generated')!r}); "
             "print('stale', stale, 'extra', extra); sys.exit(1 if stale or extra else 0)")
     procs = []
@@ -27,7 +27,7 @@ def test_regeneration_is_byte_identical_under_two_hash_seeds():
 def test_check_names_a_stale_file(tmp_path):
     import shutil
 
-    from qvsym.codegen import check_committed
+    from qvsym.codegen.writer import check_committed
 
     d = tmp_path / "generated"
     shutil.copytree(REPO / "generated", d, ignore=shutil.ignore_patterns("__pycache__"))
@@ -42,7 +42,7 @@ def test_installed_package_carries_generated_modules():
     import qvsym.generated  # the wheel maps generated/ to qvsym.generated
 
     import qvsym
-    from qvsym.modules import load_module
+    from qvsym.codegen.loader import load_module
 
     mod = load_module(qvsym.load_model("quarter-vehicle"), 7, generate=False)
     assert mod.HARMONICS == 7 and Path(mod.__file__).parent.name == "generated"
@@ -75,8 +75,8 @@ def test_solve_only_path_never_imports_sympy():
     code = ("import sys, qvsym\n"
             "qvsym.frc('quarter-vehicle', omega=(0.5, 25.0), harmonics=5)\n"
             "qvsym.simulate('quarter-vehicle', 9.0, periods=20, steps_per_period=64)\n"
-            "qvsym.classify('quarter-vehicle', 5.0, periods=100, transient=50)\n"
-            "from qvsym.verify import verify\n"
+            "qvsym.dynamics.classify('quarter-vehicle', 5.0, periods=100, transient=50)\n"
+            "from qvsym.studies.verify import verify\n"
             "print(sorted(m for m in sys.modules if m == 'sympy' or m.startswith('sympy.')))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO / "tests",
                          timeout=300)

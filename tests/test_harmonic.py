@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 import qvsym
-from qvsym.codegen import COMMITTED
+from qvsym.codegen.loader import load_module
+from qvsym.codegen.naming import committed_dirs
+from qvsym.codegen.writer import COMMITTED
 from qvsym.errors import GenerationError
-from qvsym.modules import committed_dirs, load_module
 
 FUNCS = ["residual", "jacobian", "residual_jacobian", "jacobian_params", "velocity_jacobian"]
 CASES = [(name, H, v) for name, by_v in COMMITTED.items() for v, hs in by_v.items() for H in hs]

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import qvsym
 from qvsym.errors import GenerationError, ModelError, QvsymError
-from qvsym.model import model_from_toml, model_to_toml
+from qvsym.model.toml_format import model_from_toml, model_to_toml
 
 COORDS = ["x", "y"]
 

@@ -1,4 +1,4 @@
-"""Map quantities (motion via qvsym.classify, largest Lyapunov exponent), the figure and the
+"""Map quantities (motion via qvsym.dynamics.classify, largest Lyapunov exponent), the figure and the
 `qvsym map` command line, checked against exact values and the design's reference cases."""
 
 import json
@@ -8,7 +8,7 @@ import pytest
 
 import qvsym
 from qvsym.cli import main
-from qvsym.sweep import Axis, SweepSpec, run_sweep
+from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
 
 LINEAR = dict(m=1.0, c=0.3, k=1.0, k3=0.0)
 # twin-well Duffing x'' + 0.2 x' - x + x^3 = F cos t: chaotic at F = 0.3 (largest exponent
@@ -144,7 +144,7 @@ def test_poincare_sweep_is_a_fresh_start_bifurcation_diagram(tmp_path):
 def test_quasi_periodic_window_between_the_neimark_sacker_points():
     # helper A's continuation (Hill's method) finds Neimark-Sacker points of quarter-car-2dof at
     # w = 75.47 and 77.77 rad/s: a 1-D motion sweep must show a torus between them only
-    from qvsym.continuation import NEIMARK_SACKER_EXAMPLE as ns
+    from qvsym.studies.examples import NEIMARK_SACKER_EXAMPLE as ns
 
     model = qvsym.load_model(ns["model"]).with_params(**ns["params"])
     spec = SweepSpec(model=model, x=Axis("omega", 74.0, 79.0, 6), quantity="motion", periods=400, transient=200,

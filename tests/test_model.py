@@ -6,9 +6,10 @@ import pytest
 import sympy as sp
 
 import qvsym
-from qvsym.eom import derive_equations
 from qvsym.errors import ModelError
-from qvsym.model import Model, model_from_toml, model_to_toml
+from qvsym.model.core import Model
+from qvsym.model.eom import derive_equations
+from qvsym.model.toml_format import model_from_toml, model_to_toml
 
 
 def _symbols(eom):

@@ -1,11 +1,11 @@
-"""Newmark-beta integration (qvsym.newmark) against exact solutions, REFERENCES.md and DOP853."""
+"""Newmark-beta integration (qvsym.time.newmark) against exact solutions, REFERENCES.md and DOP853."""
 
 import numpy as np
 import pytest
 
 import qvsym
 from qvsym.errors import InputError
-from qvsym.newmark import integrate, simulate
+from qvsym.time.newmark import integrate, simulate
 
 BACKENDS = ["numpy", "numba"]
 
@@ -236,7 +236,7 @@ def test_simulate_and_verify_do_not_import_sympy():
     import subprocess
     import sys
 
-    code = ("import sys, qvsym\nfrom qvsym.verify import verify\n"
+    code = ("import sys, qvsym\nfrom qvsym.studies.verify import verify\n"
             "qvsym.simulate('quarter-vehicle', 9.0, periods=3, steps_per_period=32, backend='numpy')\n"
             "verify('duffing', omega=(0.5, 2.5), harmonics=3, refine=False, backend='numpy', steps_per_period=32,"
             " periods=4, transient=2)\n"

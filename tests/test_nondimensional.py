@@ -6,7 +6,7 @@ import sympy as sp
 
 import qvsym
 from qvsym.errors import ModelError
-from qvsym.nondimensional import nondimensionalize, reference_scales
+from qvsym.model.nondimensional import nondimensionalize, reference_scales
 
 
 def test_quarter_vehicle_nondimensional_equation_has_the_design_groups():

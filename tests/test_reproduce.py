@@ -5,7 +5,7 @@ import re
 import pytest
 
 from qvsym.cli import main
-from qvsym.report import SECTIONS
+from qvsym.studies.reproduce import SECTIONS
 
 
 @pytest.fixture(scope="module")

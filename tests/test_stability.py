@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import qvsym
-from qvsym.continuation import point_at
-from qvsym.stability import hill_multipliers, is_stable, monodromy
+from qvsym.hb.continuation import point_at
+from qvsym.hb.stability import hill_multipliers, is_stable, monodromy
 
 
 def _gap(a, b):
@@ -99,7 +99,7 @@ def test_middle_branch_between_folds_is_unstable_at_every_h(harmonics):
 
 
 def test_liouville_formula_from_the_hb_orbit():
-    from qvsym.stability import liouville_log_product
+    from qvsym.hb.stability import liouville_log_product
 
     model = qvsym.load_model("quarter-vehicle")
     system = qvsym.harmonic_system(model, 5)

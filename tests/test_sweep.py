@@ -9,7 +9,7 @@ import pytest
 
 import qvsym
 from qvsym.errors import InputError
-from qvsym.sweep import Axis, SweepSpec, compute_chunk, run_sweep
+from qvsym.sweep.engine import Axis, SweepSpec, compute_chunk, run_sweep
 
 # duffing with k3 = 0 is the linear oscillator x'' + 0.3 x' + x = F cos(w t): exact steady state
 LINEAR = dict(m=1.0, c=0.3, k=1.0, k3=0.0)

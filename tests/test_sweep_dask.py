@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import qvsym
-from qvsym.sweep import Axis, SweepSpec, run_sweep
+from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
 
 distributed = pytest.importorskip("distributed")
 

@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 import qvsym
-from qvsym.sweep import Axis, SweepSpec, run_sweep
+from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
 
 ARGS = ["duffing", "--set", "k3=0.5", "--x", "w=0.5:2:6", "--y", "F=0.5:2:4", "--quantity", "amplitude",
         "--periods", "40", "--steps-per-period", "48", "--chunk-size", "1", "--workers", "1",

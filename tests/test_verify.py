@@ -1,4 +1,4 @@
-"""IHBM against Newmark (qvsym.verify) and the simulate / verify command lines."""
+"""IHBM against Newmark (qvsym.studies.verify) and the simulate / verify command lines."""
 
 import json
 
@@ -7,7 +7,7 @@ import pytest
 
 import qvsym
 from qvsym.cli import main
-from qvsym.verify import verify
+from qvsym.studies.verify import verify
 
 
 @pytest.fixture(scope="module")
@@ -53,8 +53,8 @@ def test_refinement_falls_as_dt_squared_to_the_truncation_floor(verification):
 
 def test_verification_against_own_newton_solution(multi_valued):
     # an independent path: Newton on the generated residual at a fixed frequency, then Newmark
-    from qvsym.curve import max_abs
-    from qvsym.newmark import simulate
+    from qvsym.hb.curve import max_abs
+    from qvsym.time.newmark import simulate
 
     hs = qvsym.harmonic_system(multi_valued, 7)
     w = 12.0
@@ -130,7 +130,7 @@ def test_verify_flags_ihbm_solutions_newmark_does_not_confirm():
 def test_period_two_branch_is_confirmed_by_newmark():
     # quarter-vehicle defaults: period doubling near 2.05 w_n on the low branch; the v = 2
     # branch (H = 10 harmonics of w t / 2) found by branch switching is a Newmark attractor
-    from qvsym.bifurcations import switch_to_period_doubled
+    from qvsym.hb.switching import switch_to_period_doubled
 
     period_one = qvsym.frc("quarter-vehicle", omega=(8.0, 60.0), harmonics=5, direction=-1)
     pd = min((b for b in period_one.bifurcations if b.kind == "period-doubling"), key=lambda b: b.omega)

@@ -17,10 +17,10 @@ MODEL = "quarter-vehicle"
 
 
 def run(quick: bool):
-    from ..codegen import harmonic_module_source
-    from ..eom import derive_equations
-    from ..harmonic import harmonic_system
-    from ..model import load_model
+    from qvsym.codegen.writer import harmonic_module_source
+    from qvsym.hb.system import harmonic_system
+    from qvsym.model.catalog import load_model
+    from qvsym.model.eom import derive_equations
 
     model = load_model(MODEL)
     eom = derive_equations(model)

@@ -31,9 +31,9 @@ def _time(fn):
 
 
 def run(quick: bool):
-    from ..basins import basins_of_attraction
-    from ..bifurcation import bifurcation_diagram
-    from ..classify import classify
+    from qvsym.dynamics.basins import basins_of_attraction
+    from qvsym.dynamics.classify import classify
+    from qvsym.dynamics.diagram import bifurcation_diagram
 
     rows = []
     model = "quarter-vehicle"

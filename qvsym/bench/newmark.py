@@ -82,7 +82,7 @@ def c_baseline(B=1000, periods=300, S=128):
 
 
 def _throughput(model, B, periods, S, backend):
-    from ..newmark import integrate
+    from qvsym.time.newmark import integrate
 
     omega = np.linspace(2.0, 30.0, B)
     t0 = time.perf_counter()
@@ -93,8 +93,7 @@ def _throughput(model, B, periods, S, backend):
 
 def run(quick=False):
     import qvsym
-
-    from .. import newmark_kernel
+    from qvsym.time import kernel as newmark_kernel
 
     model = qvsym.load_model("quarter-vehicle")
     tm = qvsym.time_domain(model)

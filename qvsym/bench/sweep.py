@@ -23,7 +23,7 @@ GROUP = "sweep"
 
 
 def _spec(n_omega, n_me, chunk_size, periods, steps_per_period):
-    from ..sweep import Axis, SweepSpec
+    from qvsym.sweep.engine import Axis, SweepSpec
 
     return SweepSpec(model="quarter-vehicle", x=Axis("omega", 5.0, 40.0, n_omega), y=Axis("me", 2.0, 12.0, n_me),
                      quantity="amplitude", periods=periods, steps_per_period=steps_per_period, chunk_size=chunk_size)
@@ -31,7 +31,7 @@ def _spec(n_omega, n_me, chunk_size, periods, steps_per_period):
 
 def _warm(seconds):
     """Compile the kernels in a worker, then hold it so the other worker gets a warm-up too."""
-    from ..sweep import compute_chunk
+    from qvsym.sweep.engine import compute_chunk
 
     compute_chunk(_spec(2, 1, 2, 2, 32), 0)
     time.sleep(seconds)
@@ -50,9 +50,9 @@ def _burn(seconds):
 
 def _engine():
     """"numba" if the Newmark kernel of quarter-vehicle is available in this process, else "numpy"."""
-    from .. import newmark_kernel
-    from ..harmonic import time_domain
-    from ..model import load_model
+    from qvsym.codegen.loader import time_domain
+    from qvsym.model.catalog import load_model
+    from qvsym.time import kernel as newmark_kernel
 
     model = load_model("quarter-vehicle")
     kernel, _ = newmark_kernel.get_kernel(model, time_domain(model))
@@ -66,7 +66,7 @@ def _timed(fn):
 
 
 def run(quick: bool):
-    from ..sweep import compute_chunk, run_sweep
+    from qvsym.sweep.engine import compute_chunk, run_sweep
 
     rows = []
     engine = _engine()

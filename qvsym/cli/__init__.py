@@ -14,7 +14,7 @@ import argparse
 import importlib
 import sys
 
-from ..errors import QvsymError
+from qvsym.errors import QvsymError
 
 COMMANDS = ["generate", "frc", "simulate", "classify", "bifurcation", "study", "verify",
             "map", "reproduce", "bench"]

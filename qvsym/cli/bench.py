@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from ..errors import InputError
+from qvsym.errors import InputError
+
 from .common import add_outputs, check_output, write_json
 
 HELP = "run the benchmarks (ratios against baselines measured in the same run)"
 
 
 def add_arguments(p):
-    from ..bench import GROUPS
+    from qvsym.bench import GROUPS
 
     p.add_argument("--only", action="append", choices=GROUPS, metavar="GROUP",
                    help=f"run only these groups ({', '.join(GROUPS)}); repeatable")
@@ -27,7 +28,7 @@ def format_rows(rows):
 
 
 def run(args):
-    from ..bench import run_groups
+    from qvsym.bench import run_groups
 
     check_output(args.json, args.force)
     rows = run_groups(args.only, quick=args.quick)

@@ -6,9 +6,18 @@ import sys
 
 import numpy as np
 
-from ..errors import InputError
-from .common import (add_model, add_outputs, check_output, model_from_args, parse_range, parse_value,
-                     progress_enabled, write_json)
+from qvsym.errors import InputError
+
+from .common import (
+    add_model,
+    add_outputs,
+    check_output,
+    model_from_args,
+    parse_range,
+    parse_value,
+    progress_enabled,
+    write_json,
+)
 
 HELP = "bifurcation diagram: stroboscopic Poincare points against omega or any model parameter"
 DESCRIPTION = (HELP + ". Batched Newmark; each value starts from the previous final state (hysteresis) "
@@ -42,7 +51,8 @@ def add_arguments(p):
 
 
 def run(args):
-    from ..bifurcation import bifurcation_diagram
+    from qvsym.dynamics.diagram import bifurcation_diagram
+
     from .classify import parse_vector
 
     lo, hi, count = parse_range(args.range, "--range", count=True)
@@ -80,7 +90,7 @@ def run(args):
         raise InputError("--fresh starts every value from --x0/--v0, so --direction has no meaning with --store, "
                          "--scheduler or --workers; drop it")
     if engine:
-        from ..bifurcation import sweep_diagram
+        from qvsym.sweep.diagram import sweep_diagram
 
         d = sweep_diagram(model, args.param, lo, hi, count, omega=omega, x0=parse_vector(args.x0, "--x0"),
                           v0=parse_vector(args.v0, "--v0"), transient=args.transient, samples=args.samples,
@@ -99,7 +109,7 @@ def run(args):
         import matplotlib
 
         matplotlib.use("Agg")
-        from ..figures import save_figure
+        from qvsym.plotting.style import save_figure
 
         ax = d.plot(dof=dof)
         save_figure(ax.figure, args.plot)

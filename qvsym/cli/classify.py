@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import InputError
-from .common import add_model, add_outputs, check_output, model_from_args, parse_value, write_json
+from qvsym.errors import InputError
+
+from .common import (
+    add_model,
+    add_outputs,
+    check_output,
+    model_from_args,
+    parse_value,
+    write_json,
+)
 
 HELP = "classify the steady motion at one exciter frequency (period-N, quasi-periodic, chaotic, unbounded)"
 DESCRIPTION = (HELP + ". Integrates the motion and its variational equations (RK4), then decides from "
@@ -42,7 +50,7 @@ def parse_vector(text, what):
 
 
 def run(args):
-    from ..classify import classify
+    from qvsym.dynamics.classify import classify
 
     omega = parse_value(args.omega, "--omega")
     if omega <= 0:
@@ -77,7 +85,7 @@ def _plot(c, model, path):
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..figures import save_figure
+    from qvsym.plotting.style import save_figure
 
     fig = c.plot()
     save_figure(fig, path)

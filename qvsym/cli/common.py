@@ -7,8 +7,8 @@ import math
 import os
 import sys
 
-from ..errors import InputError
-from ..model import load_model
+from qvsym.errors import InputError
+from qvsym.model.catalog import load_model
 
 __all__ = ["add_model", "add_outputs", "model_from_args", "parse_range", "parse_value",
            "write_json", "progress_enabled"]
@@ -90,7 +90,7 @@ def check_output(path, force=False):
 
 def write_json(path, data):
     """Write ``data`` as JSON atomically (sorted keys, so runs are byte-identical)."""
-    from ..atomic import write_text_atomic
+    from qvsym.atomic import write_text_atomic
 
     text = json.dumps(data, sort_keys=True, indent=1, default=_default) + "\n"
     write_text_atomic(path, text)

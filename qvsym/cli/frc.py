@@ -4,8 +4,17 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import ConvergenceError, InputError
-from .common import add_model, add_outputs, check_output, model_from_args, parse_range, progress_enabled, write_json
+from qvsym.errors import ConvergenceError, InputError
+
+from .common import (
+    add_model,
+    add_outputs,
+    check_output,
+    model_from_args,
+    parse_range,
+    progress_enabled,
+    write_json,
+)
 
 HELP = "amplitude-frequency response curve (IHBM arclength continuation, stability, bifurcations)"
 DESCRIPTION = (HELP + ". Writes omega, harmonics (points x (H+1) amplitudes of --dof), max_abs, stable, "
@@ -39,7 +48,7 @@ def _dof(text):
 
 
 def run(args):
-    from ..continuation import frc
+    from qvsym.hb.continuation import frc
 
     lo, hi = parse_range(args.omega, "--omega", positive=True)
     if args.harmonics < 1:
@@ -71,7 +80,7 @@ def run(args):
     if args.period_doubled:
         if args.subharmonic != 1 or args.no_stability:
             raise InputError("--period-doubled needs a v = 1 curve with stability (no --subharmonic, no --no-stability)")
-        from ..bifurcations import switch_to_period_doubled
+        from qvsym.hb.switching import switch_to_period_doubled
 
         for b in curve.bifurcations:
             if b.kind == "period-doubling":
@@ -100,7 +109,7 @@ def _plot(curve, path, branches=()):
     ax = curve.plot()
     for i, c in enumerate(branches):
         c.plot(ax=ax, color=f"C{i + 1}")
-    from ..figures import save_figure
+    from qvsym.plotting.style import save_figure
 
     save_figure(ax.figure, path)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 import time
 
-from ..errors import InputError
+from qvsym.errors import InputError
+
 from .common import model_from_args
 
 HELP = "generate the closed-form IHBM and time-domain modules of a model (or --check them)"
@@ -25,8 +26,8 @@ def add_arguments(p):
 
 
 def run(args):
-    from ..codegen import COMMITTED, check_committed, generate
-    from ..model import load_model
+    from qvsym.codegen.writer import COMMITTED, check_committed, generate
+    from qvsym.model.catalog import load_model
 
     if args.check:
         stale, extra = check_committed(args.out)

@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import InputError
-from .common import add_model, add_outputs, check_output, model_from_args, parse_range, parse_value, \
-    progress_enabled, write_json
+from qvsym.errors import InputError
+
+from .common import (
+    add_model,
+    add_outputs,
+    check_output,
+    model_from_args,
+    parse_range,
+    parse_value,
+    progress_enabled,
+    write_json,
+)
 
 HELP = "map motion type, Lyapunov exponent or amplitude over omega and/or parameters (chunked, resumable)"
 DESCRIPTION = (
@@ -44,7 +53,7 @@ def add_arguments(p):
 
 def parse_axis(text, what):
     """'w=LO:HI:N' or 'me=LO:HI:N' -> Axis."""
-    from ..sweep import Axis
+    from qvsym.sweep.engine import Axis
 
     if text is None:
         return None
@@ -62,7 +71,7 @@ def _vector(text, what):
 
 
 def run(args):
-    from ..sweep import SweepSpec, run_sweep
+    from qvsym.sweep.engine import SweepSpec, run_sweep
 
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
@@ -102,7 +111,7 @@ def run(args):
 def _summary(result):
     import numpy as np
 
-    from ..motion_map import motion_label
+    from qvsym.sweep.quantities import motion_label
 
     spec = result.spec
     grid = " x ".join(str(a.n) for a in spec.axes)

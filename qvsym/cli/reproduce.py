@@ -17,7 +17,7 @@ def add_arguments(p):
 
 
 def run(args):
-    from ..report import reproduce
+    from qvsym.studies.reproduce import reproduce
 
     t0 = time.perf_counter()
     rep = reproduce(args.out, quick=args.quick, progress=not args.quiet, sections=args.section)

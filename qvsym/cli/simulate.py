@@ -6,8 +6,16 @@ import sys
 
 import numpy as np
 
-from ..errors import InputError
-from .common import add_model, add_outputs, check_output, model_from_args, parse_value, write_json
+from qvsym.errors import InputError
+
+from .common import (
+    add_model,
+    add_outputs,
+    check_output,
+    model_from_args,
+    parse_value,
+    write_json,
+)
 
 HELP = "Newmark-beta time integration (Poincare samples, steady-state harmonics, motion type)"
 DESCRIPTION = (HELP + ". --omega takes one value, a comma list, or LO:HI:N (a batch). Writes poincare "
@@ -60,9 +68,9 @@ def _vector(text, what, n):
 
 
 def motion_of(poincare, max_period=16, rtol=1e-4):
-    """'period-N' from the Poincare samples (2n, K) by the return test of qvsym.poincare,
+    """'period-N' from the Poincare samples (2n, K) by the return test of qvsym.dynamics.poincare,
     'not periodic' when no period up to ``max_period`` returns, 'unbounded' if NaN."""
-    from ..poincare import detect_period
+    from qvsym.dynamics.poincare import detect_period
 
     if not np.all(np.isfinite(poincare)):
         return "unbounded", None
@@ -77,7 +85,7 @@ def motion_of(poincare, max_period=16, rtol=1e-4):
 
 
 def run(args):
-    from ..newmark import simulate
+    from qvsym.time.newmark import simulate
 
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
@@ -151,8 +159,8 @@ def _plot(sim, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..figures import save_figure
-    from ..newmark import coordinate_unit
+    from qvsym.plotting.style import save_figure
+    from qvsym.time.newmark import coordinate_unit
 
     b = 0
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), gridspec_kw={"width_ratios": [2, 1]})

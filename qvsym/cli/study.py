@@ -4,8 +4,17 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import InputError
-from .common import add_model, add_outputs, check_output, model_from_args, parse_range, parse_value, write_json
+from qvsym.errors import InputError
+
+from .common import (
+    add_model,
+    add_outputs,
+    check_output,
+    model_from_args,
+    parse_range,
+    parse_value,
+    write_json,
+)
 
 HELP = "family of amplitude-frequency curves (or bifurcation diagrams) for several values of a parameter"
 
@@ -40,7 +49,7 @@ def parse_vary(text):
 def run(args):
     import numpy as np
 
-    from ..study import bifurcation_family, frc_family
+    from qvsym.studies.family import bifurcation_family, frc_family
 
     model = model_from_args(args)
     name, values = parse_vary(args.vary)
@@ -72,7 +81,7 @@ def run(args):
     if args.json:
         write_json(args.json, study.to_json(dof) if args.kind == "frc" else study.to_json())
     if args.plot:
-        from ..figures import save_figure
+        from qvsym.plotting.style import save_figure
 
         ax = study.plot(dof=dof)
         save_figure(ax.figure, args.plot)

@@ -2,8 +2,16 @@
 
 from __future__ import annotations
 
-from ..errors import InputError
-from .common import add_model, add_outputs, check_output, model_from_args, parse_range, write_json
+from qvsym.errors import InputError
+
+from .common import (
+    add_model,
+    add_outputs,
+    check_output,
+    model_from_args,
+    parse_range,
+    write_json,
+)
 
 HELP = "verify an IHBM frequency-response curve by Newmark integration on every stable branch"
 DESCRIPTION = (HELP + ". Starts Newmark from the harmonic-balance state at t = 0 of points on each stable "
@@ -28,7 +36,7 @@ def add_arguments(p):
 
 
 def run(args):
-    from ..verify import verify
+    from qvsym.studies.verify import verify
 
     lo, hi = parse_range(args.omega, "--omega", positive=True)
     for name, value, low in (("--harmonics", args.harmonics, 1), ("--subharmonic", args.subharmonic, 1),
@@ -52,7 +60,7 @@ def run(args):
         import matplotlib
 
         matplotlib.use("Agg")
-        from ..figures import save_figure
+        from qvsym.plotting.style import save_figure
 
         ax = result.plot()
         save_figure(ax.figure, args.plot)

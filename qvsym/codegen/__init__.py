@@ -1,0 +1,9 @@
+"""Stage 2, code generation: the exact Fourier-Galerkin projection and the generated modules.
+
+:mod:`~qvsym.codegen.projection` projects the equations of motion onto the harmonic basis in
+closed form; :mod:`~qvsym.codegen.writer` prints residuals, Jacobians and time-domain
+functions as numpy source; :mod:`~qvsym.codegen.loader` finds, checks and loads generated
+modules (committed ones in ``generated/``, a user's in the cache) without SymPy.
+
+Imports: :mod:`qvsym.model` and the base modules.
+"""

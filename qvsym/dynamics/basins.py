@@ -1,0 +1,184 @@
+"""Basins of attraction: which coexisting attractor each initial condition of a grid reaches.
+
+A grid of initial displacements and velocities of one coordinate (the others start from
+``base``) is integrated in one batched Newmark run (:func:`qvsym.newmark.integrate`). After
+the transient, each trajectory's Poincare samples are tested for a period (relative tolerance
+``rtol``); periodic trajectories are grouped into attractors whose Poincare points coincide
+(the same orbit reached at any of its phases), non-periodic ones form one "non-periodic"
+class, diverged ones another. The map is drawn with one colour per attractor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qvsym.dynamics.poincare import detect_period
+from qvsym.errors import InputError
+
+__all__ = ["Attractor", "BasinMap", "basins_of_attraction", "DIVERGED", "NON_PERIODIC"]
+
+DIVERGED = -1
+NON_PERIODIC = -2
+
+
+@dataclass(frozen=True)
+class Attractor:
+    """One periodic attractor: ``period`` (forcing periods), ``points`` (2n, period) Poincare
+    points, ``count`` initial conditions reaching it, ``max_abs`` max |q_dof| over its points."""
+
+    label: int
+    period: int
+    points: np.ndarray
+    count: int
+    max_abs: float
+
+
+@dataclass(frozen=True)
+class BasinMap:
+    """Basin map: ``labels`` (Nv, Nx) int, the attractor index per initial condition
+    (``DIVERGED`` = -1, ``NON_PERIODIC`` = -2), on the grid ``x0`` (Nx,) m by ``v0`` (Nv,) m/s
+    of coordinate ``dof``; ``attractors`` (list of :class:`Attractor`); ``omega`` rad/s."""
+
+    model: str
+    omega: float
+    dof: int
+    x0: np.ndarray
+    v0: np.ndarray
+    labels: np.ndarray
+    attractors: list
+    coordinates: tuple = ("x",)
+    extra: dict = field(default_factory=dict)
+
+    def fractions(self):
+        """Share of the grid per label (dict label -> fraction)."""
+        lab, cnt = np.unique(self.labels, return_counts=True)
+        return {int(k): float(c) / self.labels.size for k, c in zip(lab, cnt)}
+
+    def to_json(self):
+        return {
+            "model": self.model, "omega": self.omega, "dof": self.dof,
+            "x0": self.x0.tolist(), "v0": self.v0.tolist(), "labels": self.labels.tolist(),
+            "attractors": [{"label": a.label, "period": a.period, "points": a.points.T.tolist(),
+                            "count": a.count, "max_abs": a.max_abs} for a in self.attractors],
+        }
+
+    def plot(self, ax=None):
+        """Colour map of the basins with the attractors' Poincare points on top."""
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+        from matplotlib.colors import ListedColormap
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 5))
+        nat = len(self.attractors)
+        colours = ["0.15", "0.85"] + [plt.cm.tab10(i % 10) for i in range(nat)]
+        img = self.labels + 2  # -2 -> 0, -1 -> 1, k -> k + 2
+        ax.imshow(img, origin="lower", aspect="auto", interpolation="nearest",
+                  extent=(self.x0[0], self.x0[-1], self.v0[0], self.v0[-1]),
+                  cmap=ListedColormap(colours), vmin=-0.5, vmax=nat + 1.5)
+        n = len(self.coordinates)
+        handles = []
+        for a in self.attractors:
+            h, = ax.plot(a.points[self.dof], a.points[self.dof + n], "o", ms=5, mec="k",
+                         color=colours[a.label + 2], label=f"attractor {a.label}: period-{a.period}, "
+                         f"max|{self.coordinates[self.dof]}| = {a.max_abs:.3g} m")
+            handles.append(h)
+        name = self.coordinates[self.dof]
+        ax.set_xlabel(f"initial {name} (m)")
+        ax.set_ylabel(f"initial {name}' (m/s)")
+        ax.set_title(f"{self.model}: basins of attraction at w = {self.omega:g} rad/s", fontsize="small")
+        if handles:
+            ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small")
+        return ax
+
+
+def basins_of_attraction(model, omega, x_range, v_range, grid=(100, 100), dof=0, base=None,
+                         params=None, transient=150, samples=32, steps_per_period=128, max_period=8,
+                         rtol=1e-3, bound=None, backend="auto"):
+    """Basins of attraction over a grid of initial conditions of coordinate ``dof``.
+
+    Parameters
+    ----------
+    model : Model or preset name
+    omega : float
+        Exciter frequency, rad/s.
+    x_range, v_range : (lo, hi)
+        Initial displacement (m) and velocity (m/s) ranges of coordinate ``dof``.
+    grid : (Nx, Nv)
+        Grid points along x and v.
+    base : array (2n,), optional
+        State [q, q'] of the other coordinates (default rest).
+    params : dict, optional
+        Parameter overrides.
+    transient, samples, steps_per_period : int
+        Newmark periods discarded, Poincare samples kept, steps per period.
+    max_period, rtol : int, float
+        Period test of each trajectory (tolerance relative to the attractor size).
+
+    Returns
+    -------
+    BasinMap
+    """
+    from qvsym.model.catalog import load_model
+    from qvsym.time.newmark import integrate
+
+    model = load_model(model)
+    if params:
+        model = model.with_params(**params)
+    n = model.n_dof
+    if not 0 <= int(dof) < n:
+        raise InputError(f"dof {dof}: the model has {n} coordinates")
+    dof = int(dof)
+    Nx, Nv = (int(g) for g in grid)
+    if Nx < 1 or Nv < 1:
+        raise InputError("grid sizes must be positive")
+    (xl, xh), (vl, vh) = x_range, v_range
+    xs, vs = np.linspace(float(xl), float(xh), Nx), np.linspace(float(vl), float(vh), Nv)
+    X, V = np.meshgrid(xs, vs)  # (Nv, Nx)
+    B = X.size
+    y0 = np.zeros(2 * n) if base is None else np.asarray(base, dtype=float)
+    q0 = np.repeat(y0[:n, None], B, axis=1)
+    v0 = np.repeat(y0[n:, None], B, axis=1)
+    q0[dof], v0[dof] = X.ravel(), V.ravel()
+    samples = max(2 * int(max_period), int(samples))
+    sim = integrate(model, float(omega), x0=q0, v0=v0, params=None,
+                    periods=int(transient) + samples - 1, transient=int(transient) - 1,
+                    steps_per_period=int(steps_per_period), bound=bound, backend=backend)
+    P = sim.poincare[:, -samples:, :]  # (2n, K, B)
+    labels = np.full(B, NON_PERIODIC, dtype=int)
+    labels[np.asarray(sim.diverged)] = DIVERGED
+    finite = np.all(np.isfinite(P), axis=(0, 1)) & ~np.asarray(sim.diverged)
+    labels[~finite] = DIVERGED
+    scale = np.max(np.abs(P[:, :, finite]), axis=(1, 2)) if finite.any() else np.ones(2 * n)
+    scale = np.where(scale > 0, scale, 1.0)
+    period = np.zeros(B, dtype=int)
+    for b in np.nonzero(finite)[0]:
+        period[b] = detect_period(P[:, :, b], max_period, rtol, scale).period or 0
+    last = P[:, -1, :] / scale[:, None]
+    attractors = []
+    todo = np.nonzero(period > 0)[0]
+    while todo.size:
+        b = todo[0]
+        p = period[b]
+        pts = P[:, -p:, b] / scale[:, None]  # (2n, p)
+        d = np.min(np.max(np.abs(last[:, todo, None] - pts[:, None, :]), axis=0), axis=1)
+        member = todo[(period[todo] == p) & (d <= 50 * rtol)]
+        k = len(attractors)
+        labels[member] = k
+        attractors.append(Attractor(label=k, period=int(p), points=P[:, -p:, b].copy(), count=int(member.size),
+                                    max_abs=float(np.max(np.abs(P[dof, -p:, b])))))
+        todo = np.setdiff1d(todo, member, assume_unique=True)
+    order = sorted(range(len(attractors)), key=lambda i: -attractors[i].count)
+    remap = {old: new for new, old in enumerate(order)}
+    labels = np.array([remap.get(int(lab), int(lab)) for lab in labels])
+    attractors = [Attractor(label=remap[a.label], period=a.period, points=a.points, count=a.count,
+                            max_abs=a.max_abs) for a in (attractors[i] for i in order)]
+    return BasinMap(model=model.name, omega=float(omega), dof=dof, x0=xs, v0=vs,
+                    labels=labels.reshape(Nv, Nx), attractors=attractors,
+                    coordinates=tuple(model.coordinates),
+                    extra={"transient": int(transient), "samples": samples,
+                           "steps_per_period": int(steps_per_period)})

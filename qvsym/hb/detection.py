@@ -1,0 +1,187 @@
+"""Detection and exact location of bifurcations along a continued branch, and branch
+switching at a period-doubling point onto the v = 2 branch.
+
+Test functions, evaluated at every point of the branch (t: unit tangent in scaled
+unknowns, mu: Floquet multipliers):
+
+==================== ============================================== =====================
+kind                 test function                                  zero at
+==================== ============================================== =====================
+fold                 t_lam (the tangent's lam component)            d lam / ds = 0
+branch-point         det [dR/dQ, dR/dlam; t^T]                      a singular bordered
+                                                                    Jacobian (rank drop)
+period-doubling      Re prod (1 + mu_i) / (1 + |mu_i|)              a multiplier at -1
+neimark-sacker       Re prod_(i<j) (mu_i mu_j - 1) / (1 + |.|)      mu_i mu_j = 1, kept
+                                                                    when a complex pair
+                                                                    lies on the unit circle
+peak of a_k          Qck dQck/ds + Qsk dQsk/ds (k = 1, 2, 3)        d a_k / ds = 0
+==================== ============================================== =====================
+
+A sign change between two consecutive points is located by Brent's method on the
+arclength sigma of the step, every trial point being corrected onto the branch (on the
+hyperplane t_i . (y - y_i) = sigma), so the location is exact to the Newton tolerance,
+not read off the step grid.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+from qvsym.hb.branch import BranchPoint, correct, scale_of, tangent
+from qvsym.hb.curve import Bifurcation, Peak, max_abs
+from qvsym.hb.stability import floquet_multipliers
+
+__all__ = ["test_functions", "locate_all", "PEAK_HARMONICS"]
+
+# peaks of the amplitudes of harmonics 1..PEAK_HARMONICS of theta are located (k >= 2:
+# super-harmonic resonances of v = 1 branches)
+PEAK_HARMONICS = 3
+_TESTS = ("fold", "branch-point", "period-doubling", "neimark-sacker") + \
+    tuple(f"peak{k}" for k in range(1, PEAK_HARMONICS + 1))
+
+
+def test_functions(point, problem, dof=0):
+    """Values of the test functions at a branch point, dict kind -> float."""
+    system = problem.system
+    layout = system.layout
+    N = system.size
+    t, scale = point.t, point.scale
+    dQ = t[:N] * scale[:N]
+    out = {"fold": float(t[-1])}
+    for k in range(1, min(layout.harmonics, PEAK_HARMONICS) + 1):
+        ic, is_ = layout.index(dof, k, "c"), layout.index(dof, k, "s")
+        out[f"peak{k}"] = float(point.Q[ic] * dQ[ic] + point.Q[is_] * dQ[is_])
+    A = np.vstack([np.column_stack([point.J, point.Jl]) * scale, t])
+    sign, logdet = np.linalg.slogdet(A)
+    out["branch-point"] = float(sign)  # sign only: located by bisection-safe Brent on a continuous det below
+    if point.mu is not None and np.all(np.isfinite(point.mu)):
+        mu = np.asarray(point.mu)
+        # each factor divided by a positive number: same sign, no overflow
+        out["period-doubling"] = float(np.real(np.prod((1.0 + mu) / (1.0 + np.abs(mu)))))
+        m = len(mu)
+        prod = 1.0 + 0j
+        for i in range(m):
+            for j in range(i + 1, m):
+                pij = mu[i] * mu[j]
+                prod *= (pij - 1.0) / (1.0 + abs(pij))
+        out["neimark-sacker"] = float(prod.real)
+    return out
+
+
+def _branch_det(point):
+    A = np.vstack([np.column_stack([point.J, point.Jl]) * point.scale, point.t])
+    sign, logdet = np.linalg.slogdet(A)
+    return sign, logdet
+
+
+def _point_at(problem, base, sigma, settings, with_mu):
+    """The branch point at arclength sigma from ``base`` along its tangent."""
+    N = problem.system.size
+    y0 = np.concatenate([base.Q, [base.lam]])
+    out = correct(problem, y0 + sigma * base.t * base.scale, y0, base.t, sigma, base.scale, settings)
+    if out is None:
+        return None
+    y, R, J, Jl, it = out
+    scale = scale_of(y[:N], base.scale[-1], 1e-300)
+    border = base.t * base.scale / scale
+    t = tangent(J, Jl, scale, border / np.linalg.norm(border))
+    p = BranchPoint(y[:N], y[-1], J, Jl, t, scale, it, sigma)
+    if with_mu:
+        w, par = problem.omega_params(p.lam)
+        p.mu = floquet_multipliers(problem.system, p.Q, w, par, J_Q=J)[0]
+    return p
+
+
+def _value(kind, p, problem, dof, ref_logdet=0.0):
+    if kind == "branch-point":
+        sign, logdet = _branch_det(p)
+        return sign * np.exp(np.clip(logdet - ref_logdet, -700, 700))
+    return test_functions(p, problem, dof)[kind]
+
+
+def _locate(kind, problem, a, b, dof, settings):
+    """Point where the test function ``kind`` vanishes between branch points a and b."""
+    with_mu = a.mu is not None  # multipliers at the located point too
+    ref = _branch_det(a)[1] if kind == "branch-point" else 0.0
+    cache = {}
+
+    def g(sigma):
+        if sigma <= 0.0:
+            return _value(kind, a, problem, dof, ref)
+        p = _point_at(problem, a, sigma, settings, with_mu)
+        if p is None:
+            raise _Failed
+        cache[sigma] = p
+        return _value(kind, p, problem, dof, ref)
+
+    ds = b.ds
+    try:
+        ga, gb = g(0.0), g(ds)
+        if not ga * gb < 0:
+            return None
+        sigma = brentq(g, 0.0, ds, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=100)
+    except (_Failed, ValueError, RuntimeError):
+        return None
+    p = cache.get(sigma) or _point_at(problem, a, sigma, settings, with_mu)
+    return p
+
+
+class _Failed(Exception):
+    pass
+
+
+
+def _accept(kind, p):
+    """Reject spurious zeros of the multiplier test functions."""
+    if kind not in ("period-doubling", "neimark-sacker"):
+        return True
+    mu = np.asarray(p.mu)
+    if kind == "period-doubling":
+        return bool(np.min(np.abs(mu + 1.0)) < 1e-4)
+    on_circle = (np.abs(np.abs(mu) - 1.0) < 1e-4) & (np.abs(mu.imag) > 1e-6)
+    # A conservative system (zero damping: |prod mu| = 1 by Liouville) keeps its complex
+    # pairs on the unit circle all along the branch; mu_i mu_j - 1 then vanishes identically
+    # and its sign flips are round-off, not Neimark-Sacker points.
+    if abs(np.sum(np.log(np.abs(mu)))) < 1e-8:
+        return False
+    return bool(np.count_nonzero(on_circle) >= 2)
+
+
+def locate_all(problem, points, dof, settings):
+    """Locate every bifurcation and amplitude peak along ``points``.
+
+    Returns
+    -------
+    list of Bifurcation and Peak, in order along the branch
+    """
+    system = problem.system
+    layout = system.layout
+    found = []
+    # peaks of harmonics that are round-off (symmetric models: even harmonics ~1e-19) are noise
+    floor = 1e-12 * max(float(np.max(np.abs(p.Q))) for p in points)
+    for i in range(len(points) - 1):
+        a, b = points[i], points[i + 1]
+        for kind in _TESTS:
+            if kind not in a.tests or kind not in b.tests:
+                continue
+            if kind.startswith("peak"):
+                if not (a.tests[kind] > 0 > b.tests[kind]):
+                    continue
+            elif not a.tests[kind] * b.tests[kind] < 0:
+                continue
+            p = _locate(kind, problem, a, b, dof, settings)
+            if p is None or not _accept(kind, p):
+                continue
+            w, _ = problem.omega_params(p.lam)
+            if kind.startswith("peak"):
+                k = int(kind[4:])
+                amp = float(layout.amplitudes(p.Q, dof)[k])
+                if amp <= floor:
+                    continue
+                found.append(Peak(w, float(p.lam), k, amp, max_abs(layout, p.Q, dof), i, p.Q))
+            else:
+                found.append(Bifurcation(kind, w, max_abs(layout, p.Q, dof), i, p.Q, float(p.lam), p.mu))
+    return found
+
+

@@ -1,0 +1,297 @@
+"""Stability of harmonic-balance solutions: Floquet multipliers by Hill's method, and an
+independent monodromy-matrix check by time integration of the variational equations.
+
+Hill's method. A perturbation e^(s t) p(theta) of the periodic solution q(theta),
+theta = w t / v, with p expanded on the same 2H + 1 basis functions, satisfies the
+quadratic eigenproblem::
+
+    (Lambda2 s^2 + Lambda1 s + J_Q) p = 0,
+    Lambda2 = blockdiag(M),  Lambda1 = D + 2 (w / v) blockdiag(M) nabla,
+
+where J_Q = dR/dQ is the harmonic-balance Jacobian, D the Galerkin projection of df/dq'
+(``HarmonicSystem.velocity_jacobian``) and nabla the d/dtheta matrix on the coefficients.
+Of its 2N eigenvalues s, 2n are Floquet exponents (the others are copies shifted by
+i k w / v, inaccurate because of the truncation); they are picked by the
+eigenvector-symmetry criterion (the copies have eigenvectors whose harmonic content is
+centred on k != 0), and the multipliers are exp(s T), T = 2 pi v / w.
+
+Monodromy. The state [q, q'] and its fundamental matrix are integrated over one period
+T with scipy's DOP853 from the harmonic-balance orbit (optionally refined by shooting
+into the exact periodic orbit); the eigenvalues of the fundamental matrix at T are the
+multipliers.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+__all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "is_stable",
+           "liouville_log_product", "floquet_multipliers", "STABILITY_TOLERANCE"]
+
+# |mu| above 1 + this is unstable (multipliers of a converged HB solution carry round-off).
+STABILITY_TOLERANCE = 1e-9
+# two Hill candidates whose multipliers agree to this (relative) are one Floquet family
+DUPLICATE_TOLERANCE = 1e-4
+# Hill multipliers are trusted when sum log|mu| matches Liouville's formula to this
+LIOUVILLE_TOLERANCE = 1e-3
+
+
+@functools.lru_cache(maxsize=64)
+def _derivative_matrix(harmonics, n):
+    """d/dtheta on the coefficient vector Q (N, N) (layout of DESIGN.md section 4)."""
+    d = np.zeros((2 * harmonics + 1, 2 * harmonics + 1))
+    for k in range(1, harmonics + 1):
+        d[2 * k - 1, 2 * k] = k   # new cos-coefficient = k * sin-coefficient
+        d[2 * k, 2 * k - 1] = -k  # new sin-coefficient = -k * cos-coefficient
+    return np.kron(d, np.eye(n))
+
+
+def hill_matrices(system, Q, omega, params=None, J_Q=None):
+    """The matrices (Lambda2, Lambda1, J_Q) of Hill's quadratic eigenproblem, each (N, N).
+
+    Parameters
+    ----------
+    system : HarmonicSystem
+    Q : ndarray, shape (N,)
+        Harmonic coefficients of a solution (units of the coordinates).
+    omega : float
+        Excitation frequency w (rad/s).
+    params : ndarray, shape (P,), optional
+        Parameter values overriding the system's.
+    J_Q : ndarray, shape (N, N), optional
+        dR/dQ at (Q, omega) if already computed.
+    """
+    layout = system.layout
+    H, n, v = layout.harmonics, layout.n_dof, layout.subharmonic
+    Q = np.asarray(Q, dtype=float)
+    if J_Q is None:
+        J_Q = system.jacobian(Q, omega, params)[0]
+    D = np.asarray(system.velocity_jacobian(Q, omega, params), dtype=float)
+    M = np.atleast_2d(np.asarray(system.mass(params), dtype=float))
+    L2 = np.kron(np.eye(2 * H + 1), M)
+    L1 = D + 2.0 * (float(omega) / v) * np.kron(_derivative_matrix(H, 1), M)
+    return L2, L1, np.asarray(J_Q, dtype=float)
+
+
+def _centroids(vectors, harmonics, n):
+    """Harmonic centroid of each eigenvector in the complex-exponential basis, (2N,).
+
+    Coefficient of e^(+i k theta): (c - i s) / 2, of e^(-i k theta): (c + i s) / 2."""
+    p = vectors.reshape(2 * harmonics + 1, n, -1)
+    c, s = p[1::2], p[2::2]  # (H, n, 2N)
+    plus = np.sum(np.abs(c - 1j * s) ** 2, axis=1) / 4  # (H, 2N)
+    minus = np.sum(np.abs(c + 1j * s) ** 2, axis=1) / 4
+    k = np.arange(1, harmonics + 1)[:, None]
+    total = np.sum(np.abs(p[0]) ** 2, axis=0) + plus.sum(axis=0) + minus.sum(axis=0)
+    return np.sum(k * (plus - minus), axis=0) / np.maximum(total, 1e-300)
+
+
+def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
+    """Floquet exponents s (1/s) of a harmonic-balance solution by Hill's method.
+
+    Parameters
+    ----------
+    system, Q, omega, params, J_Q
+        As :func:`hill_matrices`.
+    select : {"symmetry", "imaginary"}
+        Which 2n of the 2N eigenvalues are kept: those whose eigenvectors are centred on
+        the harmonic k = 0 (default; after Lazarus & Thomas 2010, ties broken by |Im s|),
+        or those with the smallest |Im s|. Shifted copies of an exponent
+        already kept are skipped in both cases.
+
+    Returns
+    -------
+    ndarray, shape (2n,), complex
+    """
+    L2, L1, J = hill_matrices(system, Q, omega, params, J_Q)
+    N = J.shape[0]
+    n = system.layout.n_dof
+    H = system.layout.harmonics
+    L2inv = np.kron(np.eye(2 * H + 1), np.linalg.inv(L2[:n, :n]))
+    A = np.zeros((2 * N, 2 * N))
+    A[:N, N:] = np.eye(N)
+    A[N:, :N] = -L2inv @ J
+    A[N:, N:] = -L2inv @ L1
+    if select == "imaginary":
+        s = np.linalg.eigvals(A)
+        order = np.argsort(np.abs(s.imag), kind="stable")
+    elif select == "symmetry":
+        s, vec = np.linalg.eig(A)
+        # centroid of the eigenvector (a shifted copy s + i k w / v is centred on k away
+        # from the true one); ties broken by a small |Im s| v / w term, which rejects the
+        # low-H artefact of a DC-centred pair far off the principal strip without hurting
+        # modes much faster than the excitation (|Im s| >> w, centroid 0)
+        score = np.abs(_centroids(vec[:N], system.layout.harmonics, n)) + \
+            0.01 * np.abs(s.imag) * system.layout.subharmonic / float(omega)
+        order = np.argsort(score, kind="stable")
+    else:
+        from qvsym.errors import InputError
+
+        raise InputError(f"unknown eigenvalue selection {select!r}: use 'symmetry' or 'imaginary'")
+    # Greedy pick in that order, skipping a candidate whose multiplier exp(s T) repeats one
+    # already taken (to DUPLICATE_TOLERANCE): shifted copies s + i k w / v of one family give
+    # the same multiplier. At real negative multipliers the two best candidates are
+    # a + i w / 2v and its conjugate, one family: without this the multiplier comes out
+    # twice. A truly double multiplier is refilled from the skipped candidates at the end,
+    # so the error is bounded by the tolerance.
+    T = 2.0 * np.pi * system.layout.subharmonic / float(omega)
+    chosen, kept_mu, skipped = [], [], []
+    for j in order:
+        c = s[j]
+        mu = np.exp(min(c.real * T, 300.0)) * np.exp(1j * c.imag * T)
+        if any(abs(mu - m) <= DUPLICATE_TOLERANCE * max(abs(m), 1e-300) for m in kept_mu):
+            skipped.append(c)
+            continue
+        chosen.append(c)
+        kept_mu.append(mu)
+        if len(chosen) == 2 * n:
+            break
+    chosen += skipped[:2 * n - len(chosen)]
+    chosen = np.array(chosen)
+    return chosen[np.argsort(-chosen.real, kind="stable")]
+
+
+def hill_multipliers(system, Q, omega, params=None, J_Q=None, select="symmetry"):
+    """Floquet multipliers exp(s T), T = 2 pi v / w, by Hill's method; shape (2n,) complex,
+    sorted by decreasing modulus."""
+    s = hill_exponents(system, Q, omega, params, J_Q, select)
+    sT = s * 2.0 * np.pi * system.layout.subharmonic / float(omega)
+    mu = np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)  # |mu| <= e^300: no overflow
+    return mu[np.argsort(-np.abs(mu), kind="stable")]
+
+
+def is_stable(multipliers, tolerance=STABILITY_TOLERANCE):
+    """True when every multiplier lies inside the unit circle (up to ``tolerance``)."""
+    return bool(np.max(np.abs(multipliers)) <= 1.0 + tolerance)
+
+
+def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False, max_refine=8):
+    """Floquet multipliers from the monodromy matrix of the time-domain equations.
+
+    Integrates M q'' + f(q, q', t, w) = 0 and its variational equations over one period
+    T = 2 pi v / w with scipy DOP853, starting on the harmonic-balance orbit at t = 0.
+
+    Parameters
+    ----------
+    system : HarmonicSystem
+    Q : ndarray, shape (N,)
+    omega : float
+        rad/s.
+    params : ndarray, shape (P,), optional
+    rtol, atol : float
+        DOP853 tolerances (atol defaults to 1e-3 rtol times the state scale).
+    refine : bool
+        First correct the initial state by shooting (Newton on x(T) - x(0) with the
+        monodromy matrix), so that the multipliers are those of the exact periodic orbit
+        rather than of the truncated harmonic-balance one. Steps that do not reduce
+        |x(T) - x(0)| are refused, so a poor start keeps the harmonic-balance orbit.
+
+    Returns
+    -------
+    multipliers : ndarray, shape (2n,), complex, by decreasing modulus
+    Phi : ndarray, shape (2n, 2n)
+        The monodromy matrix.
+    x0 : ndarray, shape (2n,)
+        The initial state [q(0), q'(0)] used (refined if requested).
+    """
+    from scipy.integrate import solve_ivp
+
+    layout = system.layout
+    n, v = layout.n_dof, layout.subharmonic
+    omega = float(omega)
+    p = system._p(params)
+    time = system.time
+    Minv = np.linalg.inv(np.atleast_2d(time.mass(p)))
+    T = 2.0 * np.pi * v / omega
+    q0 = layout.synthesize(Q, np.array([0.0]))[:, 0]
+    qd0 = layout.synthesize(Q, np.array([0.0]), derivative=1)[:, 0] * omega / v
+    x0 = np.concatenate([q0, qd0])
+    scale = max(np.max(np.abs(x0)), 1e-300)
+    if atol is None:
+        atol = 1e-3 * rtol * scale
+
+    def rhs(t, y):
+        q, qd = y[:n], y[n:2 * n]
+        f, K, C = time.force_and_tangents(q, qd, t, omega, p)
+        Phi = y[2 * n:].reshape(2 * n, 2 * n)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -Minv @ np.asarray(K)
+        A[n:, n:] = -Minv @ np.asarray(C)
+        return np.concatenate([qd, -Minv @ np.asarray(f), (A @ Phi).ravel()])
+
+    def flow(x):
+        y0 = np.concatenate([x, np.eye(2 * n).ravel()])
+        sol = solve_ivp(rhs, (0.0, T), y0, method="DOP853", rtol=rtol, atol=atol)
+        if not sol.success:
+            from qvsym.errors import ConvergenceError
+
+            raise ConvergenceError(f"monodromy integration failed at w = {omega:g} rad/s: {sol.message}")
+        yT = sol.y[:, -1]
+        return yT[:2 * n], yT[2 * n:].reshape(2 * n, 2 * n)
+
+    xT, Phi = flow(x0)
+    if refine:
+        from qvsym.errors import ConvergenceError
+
+        for _ in range(max_refine):
+            r = xT - x0
+            if np.linalg.norm(r) <= 1e-13 * scale:
+                break
+            try:
+                x1 = x0 - np.linalg.solve(Phi - np.eye(2 * n), r)
+                xT1, Phi1 = flow(x1)
+            except (np.linalg.LinAlgError, ConvergenceError):
+                break
+            if not np.linalg.norm(xT1 - x1) < np.linalg.norm(r):
+                break  # shooting is not converging (a poor start): keep the last orbit
+            x0, xT, Phi = x1, xT1, Phi1
+    mu = np.linalg.eigvals(Phi)
+    return mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0
+
+
+def liouville_log_product(system, Q, omega, params=None):
+    """log of the product of all Floquet multipliers by Liouville's formula:
+    log det Phi(T) = -int_0^T tr(M^-1 df/dq'(t)) dt = -T tr(M^-1 D_00), with D_00 the
+    constant-constant block of ``velocity_jacobian`` (the period mean of df/dq'), exact
+    in closed form. Returns a float.
+    """
+    layout = system.layout
+    n = layout.n_dof
+    D = np.asarray(system.velocity_jacobian(Q, omega, params), dtype=float)
+    Minv = np.linalg.inv(np.atleast_2d(np.asarray(system.mass(params), dtype=float)))
+    T = 2 * np.pi * layout.subharmonic / float(omega)
+    return -float(np.trace(Minv @ D[:n, :n])) * T
+
+
+def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
+    """Floquet multipliers by Hill's method, checked against Liouville's formula.
+
+    When the selected Hill multipliers do not multiply to exp(-int tr(M^-1 C) dt) (to
+    LIOUVILLE_TOLERANCE in the log), the selection is not trustworthy (low H, strongly
+    nonlinear orbits): the smallest-|Im s| selection is tried, then the monodromy matrix
+    of the harmonic-balance orbit (DOP853).
+
+    Returns
+    -------
+    multipliers : ndarray, shape (2n,), complex
+    method : str
+        "hill", "hill-imaginary" or "monodromy".
+    """
+    target = liouville_log_product(system, Q, omega, params)
+    scale = max(1.0, abs(target))
+    for select in ("symmetry", "imaginary"):
+        mu = hill_multipliers(system, Q, omega, params, J_Q, select)
+        with np.errstate(divide="ignore"):
+            got = float(np.sum(np.log(np.abs(mu))))
+        if np.isfinite(got) and abs(got - target) <= LIOUVILLE_TOLERANCE * scale:
+            return mu, ("hill" if select == "symmetry" else "hill-imaginary")
+        if not np.isfinite(got) and np.isfinite(target) and target < -600:
+            return mu, "hill"  # all multipliers underflow together: tiny, stable
+    try:
+        mu, _, _ = monodromy(system, Q, omega, params, rtol=1e-10)
+    except Exception:  # the orbit cannot be integrated: keep Hill's answer
+        return hill_multipliers(system, Q, omega, params, J_Q), "hill"
+    return mu, "monodromy"

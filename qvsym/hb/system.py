@@ -1,0 +1,141 @@
+"""The harmonic-balance system R(Q, w; p) = 0 of a model, bound to its parameter values.
+
+``harmonic_system(model, harmonics, subharmonic=1, method="closed-form")`` loads the
+model's generated closed-form module (generating it on first use for a user model) or
+builds the AFT equivalent. No SymPy is imported when a fresh generated module exists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from qvsym.codegen.loader import load_module
+from qvsym.errors import GenerationError, InputError
+from qvsym.hb.aft import AFTModule
+from qvsym.hb.layout import Layout
+
+__all__ = ["HarmonicSystem", "harmonic_system"]
+
+
+@dataclass(frozen=True)
+class HarmonicSystem:
+    """R(Q, w) = 0 for one model at fixed parameter values.
+
+    Attributes
+    ----------
+    model : Model
+    harmonics, subharmonic : int
+        H and v of the ansatz q(theta), theta = w t / v.
+    method : str
+        ``"closed-form"`` (generated exact module) or ``"aft"``.
+    module : module or AFTModule
+        Provides residual, jacobian, residual_jacobian, jacobian_params, velocity_jacobian.
+    time : module
+        The model's generated time-domain functions (mass, force, tangents).
+    layout : Layout
+        Maps (DOF, harmonic, cos/sin) to the index of Q.
+    params : ndarray, shape (P,)
+        Parameter values in the order ``model.parameter_names``.
+
+    All methods take Q of shape (N, *B) and omega (rad/s) scalar or of shape (*B); an
+    optional ``params`` of shape (P,) or (P, *B) overrides the bound values.
+    """
+
+    model: object
+    harmonics: int
+    subharmonic: int
+    method: str
+    module: object = field(repr=False)
+    time: object = field(repr=False)
+    layout: Layout = field(repr=False)
+    params: np.ndarray = field(repr=False)
+
+    @property
+    def size(self) -> int:
+        """N = n (2H + 1), the number of unknowns."""
+        return self.layout.size
+
+    def _p(self, params):
+        return self.params if params is None else np.asarray(params, dtype=float)
+
+    def residual(self, Q, omega, params=None):
+        """R, shape (N, *B)."""
+        return self.module.residual(Q, omega, self._p(params))
+
+    def jacobian(self, Q, omega, params=None):
+        """(dR/dQ of shape (N, N, *B), dR/dw of shape (N, *B))."""
+        return self.module.jacobian(Q, omega, self._p(params))
+
+    def residual_jacobian(self, Q, omega, params=None):
+        """(R, dR/dQ, dR/dw) in one evaluation."""
+        return self.module.residual_jacobian(Q, omega, self._p(params))
+
+    def jacobian_params(self, Q, omega, params=None):
+        """dR/dp, shape (N, P, *B), columns in ``model.parameter_names`` order."""
+        return self.module.jacobian_params(Q, omega, self._p(params))
+
+    def velocity_jacobian(self, Q, omega, params=None):
+        """Projection of df/dq' times the basis, shape (N, N, *B) (Hill's method)."""
+        return self.module.velocity_jacobian(Q, omega, self._p(params))
+
+    def mass(self, params=None):
+        """Mass matrix, shape (n, n)."""
+        return self.time.mass(self._p(params))
+
+    def with_params(self, **values) -> "HarmonicSystem":
+        """The same system with some parameter values replaced (no regeneration)."""
+        model = self.model.with_params(**values)
+        return replace(self, model=model, params=np.array(model.parameter_vector()))
+
+    def time_signal(self, Q, omega, samples=256, dof=None):
+        """q(t) over one period 2 pi v / w at ``samples`` points: (t, q) with q of shape
+        (n, samples, *B), or (samples, *B) for one ``dof``."""
+        theta = 2 * np.pi * np.arange(samples) / samples
+        q = self.layout.synthesize(Q, theta)
+        t = theta * self.subharmonic / np.asarray(omega, dtype=float)[..., None] if np.ndim(omega) else \
+            theta * self.subharmonic / float(omega)
+        if dof is not None:
+            q = q[self.layout.dof(dof)]
+        return t, q
+
+
+def _check_harmonics(harmonics, subharmonic):
+    if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
+        raise InputError(f"harmonics must be an integer of at least 1, got {harmonics!r}")
+    if isinstance(subharmonic, bool) or not isinstance(subharmonic, (int, np.integer)) or subharmonic < 1:
+        raise InputError(f"subharmonic order must be an integer of at least 1, got {subharmonic!r}")
+    if harmonics > 64:
+        raise InputError(f"harmonics = {harmonics} is above the supported 64; use fewer harmonics")
+
+
+def harmonic_system(model, harmonics, subharmonic=1, method="closed-form", samples=None) -> HarmonicSystem:
+    """The harmonic-balance system of ``model`` with H = ``harmonics``, v = ``subharmonic``.
+
+    ``method`` is ``"closed-form"`` (exact generated module; refuses non-polynomial terms
+    with a message that points to AFT) or ``"aft"`` (FFT-based, any term; ``samples``
+    phases per period, exact for polynomials by default).
+    """
+    from qvsym.model.catalog import load_model
+
+    model = load_model(model)
+    _check_harmonics(harmonics, subharmonic)
+    time = load_module(model)
+    if method in ("closed-form", "closed_form", "closed"):
+        method = "closed-form"
+        if getattr(time, "STATE_DEGREE", 0) is None:
+            raise GenerationError(
+                f"model {model.name!r} has non-polynomial terms with no closed-form projection; use method='aft'"
+            )
+        module = load_module(model, harmonics, subharmonic)
+    elif method == "aft":
+        module = AFTModule(time, harmonics, subharmonic, samples)
+    else:
+        raise InputError(f"unknown method {method!r}: use 'closed-form' or 'aft'")
+    params = np.array(model.parameter_vector(), dtype=float)
+    M = np.atleast_2d(time.mass(params))
+    if not np.all(np.isfinite(M)) or np.linalg.eigvalsh((M + M.T) / 2).min() <= 0:
+        raise InputError(f"the mass matrix {M.tolist()} is not positive definite: masses must be positive")
+    return HarmonicSystem(model, int(harmonics), int(subharmonic), method, module, time,
+                          Layout(tuple(model.coordinates), int(harmonics), int(subharmonic)), params)

@@ -1,0 +1,9 @@
+"""Stage 1, the model: declaration, safe parsing, presets, equations of motion.
+
+A :class:`~qvsym.model.core.Model` holds coordinates, parameter values, energies, a Rayleigh
+dissipation function and periodic forces as text. :mod:`~qvsym.model.parse` turns that text
+into SymPy without ``eval``; :mod:`~qvsym.model.eom` derives ``M q'' + f(q, q', t) = 0`` by
+Lagrange's equations. Only :mod:`parse`, :mod:`eom` and :mod:`nondimensional` import SymPy.
+
+Imports: :mod:`qvsym.errors`, :mod:`qvsym.atomic` only.
+"""

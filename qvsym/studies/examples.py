@@ -1,0 +1,75 @@
+"""Worked examples: parameter sets where the toolkit shows a phenomenon, with what was found there.
+
+These are data for the report, the notebooks and the tests, kept apart from the algorithms.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qvsym.dynamics.diagram import bifurcation_diagram
+from qvsym.model.catalog import load_model
+
+__all__ = ["NEIMARK_SACKER_EXAMPLE", "CHAOS_EXAMPLE", "chaos_example_diagram"]
+
+
+# A parameter set of quarter-car-2dof with Neimark-Sacker bifurcations of the period-1
+# branch near the wheel-hop resonance (softer shock absorber, cs 600 -> 200 N s/m, and a
+# smaller exciter, me 5.5 -> 2 kg m). Between the two NS points (rad/s) the period-1
+# orbit is unstable through a complex pair (|mu| > 1, arg mu = +-0.18 pi at the points):
+# the quasi-periodic window. Checked by tests/test_bifurcations.py (Hill and monodromy,
+# H = 3, 5, 7 agree to 1e-6 rad/s). Both NS points are supercritical: DOP853 runs of 3000
+# periods show a small invariant circle on the Poincare section that grows from the
+# points inward (spread of zs 5e-4 m at 75.6, 2.3e-3 m at 75.8, 7.8e-3 m at 76.0 rad/s;
+# 3e-4 m at 77.7), while just outside (75.0, 78.5) the orbit is period 1.
+NEIMARK_SACKER_EXAMPLE = {
+    "model": "quarter-car-2dof",
+    "params": {"cs": 200.0, "me": 2.0},
+    "omega": (60.0, 90.0),
+    "harmonics": 5,
+    "neimark_sacker": (75.468651, 77.765143),
+    "quasi_periodic_omega": 75.8,
+}
+
+
+#: A quarter-vehicle parameter set with a route to chaos in omega (found by brute-force sweeps
+#: with this module and :func:`qvsym.dynamics.classify`). Damping ratio lowered to 0.02 (c1 = 102 N s/m)
+#: and a strong exciter (me = 250 kg m: at w = 1.42 w_n the force amplitude is 250 w^2 = 25 kN,
+#: about 7 times the car's weight share, so the spring works deep in its cubic range, x ~ 0.2 m).
+#: Starting from rest at w = 1.30 w_n (period 2) and carrying the state upwards in steps of
+#: at most 0.005 w_n (0.0002 w_n from 1.41 w_n; coarser steps jump to coexisting orbits):
+#: period 2 -> 4 near 1.327 w_n, 4 -> 8 near 1.4152 w_n, 8 -> 16 near 1.4208 w_n (a
+#: period-doubling cascade, Feigenbaum-like), a narrow chaotic band and a boundary crisis back
+#: to a periodic orbit. The band sits at w / w_n = 1.4217..1.4230 with Newmark S = 512 and at
+#: 1.4225..1.4230 with RK4 S = 256 (the band is 1e-3 w_n wide, so the integrators' period
+#: errors move it visibly); across it the largest exponent grows from 0.06 to 0.13 1/s.
+#: ``chaotic_state`` is a Poincare point [x, x'] on the chaotic attractor at ``chaotic_omega``
+#: (w / w_n = 1.4229, RK4 S = 256): classify gives lambda = (0.131 +- 0.008, -0.410) 1/s
+#: (sum -c1/m), 4 bands, K = 0.97 on every 4th Poincare sample (2000 periods).
+CHAOS_EXAMPLE = {
+    "model": "quarter-vehicle",
+    "params": {"c1": 102.0, "me": 250.0},
+    "omega_n": 7.002935,
+    "start": {"omega": 1.30 * 7.002935, "x0": 0.0, "v0": 0.0},
+    "omega": (1.30 * 7.002935, 1.425 * 7.002935),
+    "route": "period-doubling cascade 2 -> 4 -> 8 -> 16 -> chaos, then a boundary crisis",
+    "period_doubling": {"2->4": 1.327, "4->8": 1.4152, "8->16": 1.4208},
+    "chaotic_band": {"newmark_S512": (1.4217, 1.4230), "rk4_S256": (1.4225, 1.4230)},
+    "chaotic_omega": 9.96448,
+    "chaotic_state": (0.17419395, 3.88987371),
+    "lyapunov": (0.1306, -0.4101),
+}
+
+
+def chaos_example_diagram(steps_per_period=512, transient=300, samples=64, coarse=23, fine=0.0002):
+    """The :data:`CHAOS_EXAMPLE` diagram: from rest at 1.30 w_n up to 1.424 w_n.
+
+    ``coarse`` values from 1.30 to 1.41 w_n, then steps of ``fine`` w_n (the cascade needs
+    small steps: coarse ones jump to coexisting orbits). About 15 s at S = 512.
+    Returns a :class:`BifurcationDiagram` in omega (rad/s); plot it with ``scale=omega_n``.
+    """
+    ex = CHAOS_EXAMPLE
+    model = load_model(ex["model"]).with_params(**ex["params"])
+    r = np.concatenate([np.linspace(1.30, 1.41, int(coarse))[:-1], np.arange(1.41, 1.4240, float(fine))])
+    return bifurcation_diagram(model, "omega", r * ex["omega_n"], steps_per_period=steps_per_period,
+                               transient=transient, samples=samples)

@@ -1,0 +1,181 @@
+"""The package's structure stays as docs/architecture.md draws it.
+
+These tests read the source with ``ast`` (nothing is imported): stage packages import only
+stages below them, no module imports another's private names, there are no import circles,
+library code never switches the matplotlib backend, and long functions say why they are long.
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "qvsym"
+
+#: Floors from the bottom up: a module may import its own floor and the floors below it.
+#: ``plotting`` stands apart: any floor may call it (lazily, inside a plot method), and it
+#: imports only the base modules.
+FLOORS = ["base", "model", "codegen", "hb", "time", "dynamics", "sweep", "studies", "front"]
+FLOOR_OF = {"errors": "base", "atomic": "base", "results": "base", "": "base", "__main__": "front",
+            "model": "model", "codegen": "codegen", "hb": "hb", "time": "time", "dynamics": "dynamics",
+            "sweep": "sweep", "studies": "studies", "cli": "front", "bench": "front", "plotting": "plotting",
+            "generated": "codegen"}
+
+#: functions longer than this many lines need a ``# long: <reason>`` comment on or above their def
+MAX_FUNCTION_LINES = 100
+
+
+def _modules():
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE.parent).with_suffix("")
+        parts = list(rel.parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        name = ".".join(parts)
+        out[name] = (path, ast.parse(path.read_text(), filename=str(path)), path.name == "__init__.py")
+    return out
+
+
+MODULES = _modules()
+
+
+def _resolve(module, node, is_package):
+    if node.level == 0:
+        return node.module or ""
+    base = module.split(".")
+    if not is_package:
+        base = base[:-1]
+    base = base[:len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _imports(module):
+    """(imported qvsym module, names, line) for every import statement, lazy ones included."""
+    path, tree, is_package = MODULES[module]
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            target = _resolve(module, node, is_package)
+            if target == "qvsym" or target.startswith("qvsym."):
+                names = [a.name for a in node.names]
+                # ``from qvsym.hb import curve`` imports the module qvsym.hb.curve
+                subs = [f"{target}.{n}" for n in names if f"{target}.{n}" in MODULES]
+                for s in subs:
+                    found.append((s, [], node.lineno))
+                rest = [n for n in names if f"{target}.{n}" not in MODULES]
+                if rest or not subs:
+                    found.append((target, rest, node.lineno))
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name == "qvsym" or a.name.startswith("qvsym."):
+                    found.append((a.name, [], node.lineno))
+    return found
+
+
+def _floor(module):
+    parts = module.split(".")
+    key = parts[1] if len(parts) > 1 else ""
+    return FLOOR_OF.get(key)
+
+
+def test_every_module_has_a_floor():
+    missing = [m for m in MODULES if _floor(m) is None]
+    assert not missing, f"modules outside the declared floors (add them to FLOOR_OF and docs/architecture.md): {missing}"
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if not m.startswith("qvsym.generated")))
+def test_imports_point_down(module):
+    mine = _floor(module)
+    bad = []
+    for target, _, line in _imports(module):
+        theirs = _floor(target)
+        if target == "qvsym" or theirs == "base" or theirs == mine:
+            continue
+        if mine == "plotting":
+            bad.append(f"line {line}: plotting imports {target} (plotting may import only the base modules)")
+        elif theirs == "plotting":
+            continue
+        elif FLOORS.index(theirs) > FLOORS.index(mine):
+            bad.append(f"line {line}: {mine} imports {target}, a higher floor ({theirs})")
+    assert not bad, f"{module}: " + "; ".join(bad)
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if not m.startswith("qvsym.generated")))
+def test_no_private_names_across_modules(module):
+    bad = [f"line {line}: {n} from {target}" for target, names, line in _imports(module)
+           for n in names if n.startswith("_") and not n.startswith("__") and target != module]
+    assert not bad, f"{module} imports private names of other modules: {bad}"
+
+
+def test_no_import_circles():
+    graph = {m: {t for t, _, _ in _imports(m) if t in MODULES and t != m and t != "qvsym"} for m in MODULES}
+    state, stack, circles = {}, [], []
+
+    def visit(m):
+        state[m] = "open"
+        stack.append(m)
+        for t in sorted(graph[m]):
+            if state.get(t) == "open":
+                circles.append(stack[stack.index(t):] + [t])
+            elif t not in state:
+                visit(t)
+        stack.pop()
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+    assert not circles, "import circles: " + "; ".join(" -> ".join(c) for c in circles)
+
+
+def test_the_graph_walker_sees_imports():
+    """The checks above would pass vacuously if the walker found nothing."""
+    targets = {t for t, _, _ in _imports("qvsym.hb.continuation")}
+    assert "qvsym.hb.branch" in targets and "qvsym.hb.detection" in targets
+    assert _floor("qvsym.hb.continuation") == "hb" and _floor("qvsym.cli.frc") == "front"
+
+
+def test_library_never_switches_the_matplotlib_backend():
+    bad = []
+    for module, (path, tree, _) in MODULES.items():
+        if module.startswith(("qvsym.cli", "qvsym.generated")) or module == "qvsym.__main__":
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "use" \
+                    and isinstance(node.func.value, ast.Name) and node.func.value.id == "matplotlib":
+                bad.append(f"{module}:{node.lineno}")
+    assert not bad, f"matplotlib.use(...) in library code: {bad}"
+
+
+def test_solver_modules_do_not_import_matplotlib_at_module_level():
+    bad = []
+    for module, (path, tree, _) in MODULES.items():
+        if _floor(module) in ("plotting", "front", "studies"):
+            continue
+        for node in tree.body:
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module or ""]
+            if any(n.split(".")[0] == "matplotlib" for n in names):
+                bad.append(f"{module}:{node.lineno}")
+    assert not bad, f"module-level matplotlib imports outside plotting/: {bad}"
+
+
+def test_long_functions_say_why():
+    bad = []
+    for module, (path, tree, _) in MODULES.items():
+        if module.startswith("qvsym.generated"):
+            continue
+        lines = path.read_text().splitlines()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                context = " ".join(lines[max(0, first - 3):node.lineno])
+                if length > MAX_FUNCTION_LINES and "# long:" not in context:
+                    bad.append(f"{module}.{node.name} ({length} lines)")
+    assert not bad, (f"functions over {MAX_FUNCTION_LINES} lines without a '# long: <reason>' comment "
+                     f"on or above the def: {bad}")
