@@ -13,8 +13,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "qvsym"
 
 #: Floors from the bottom up: a module may import its own floor and the floors below it.
-#: ``plotting`` stands apart: any floor may call it (lazily, inside a plot method), and it
-#: imports only the base modules.
+#: ``plotting`` stands apart: it may import any floor (for labels and constants), and the
+#: floors call it only lazily, inside a plot method, so no solver imports matplotlib.
 FLOORS = ["base", "model", "codegen", "hb", "time", "dynamics", "sweep", "studies", "front"]
 FLOOR_OF = {"errors": "base", "atomic": "base", "results": "base", "": "base", "__main__": "front",
             "model": "model", "codegen": "codegen", "hb": "hb", "time": "time", "dynamics": "dynamics",
@@ -92,9 +92,7 @@ def test_imports_point_down(module):
         theirs = _floor(target)
         if target == "qvsym" or theirs == "base" or theirs == mine:
             continue
-        if mine == "plotting":
-            bad.append(f"line {line}: plotting imports {target} (plotting may import only the base modules)")
-        elif theirs == "plotting":
+        if mine == "plotting" or theirs == "plotting":
             continue
         elif FLOORS.index(theirs) > FLOORS.index(mine):
             bad.append(f"line {line}: {mine} imports {target}, a higher floor ({theirs})")
@@ -106,6 +104,15 @@ def test_no_private_names_across_modules(module):
     bad = [f"line {line}: {n} from {target}" for target, names, line in _imports(module)
            for n in names if n.startswith("_") and not n.startswith("__") and target != module]
     assert not bad, f"{module} imports private names of other modules: {bad}"
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if _floor(m) not in ("plotting", "front")))
+def test_plotting_is_imported_only_inside_functions(module):
+    tree = MODULES[module][1]
+    top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
+    bad = [n.lineno for n in top if "plotting" in ((n.module or "") if isinstance(n, ast.ImportFrom)
+                                                   else " ".join(a.name for a in n.names))]
+    assert not bad, f"{module} imports qvsym.plotting at module level (lines {bad}); import it inside plot()"
 
 
 def test_no_import_circles():

@@ -44,7 +44,7 @@ def test_sdof_model_has_no_neimark_sacker():
 @pytest.fixture(scope="module")
 def lower_branch():
     # quarter-vehicle at its defaults, traced down from 60 rad/s (the low, non-resonant
-    # branch that a sweep from rest follows; DESIGN.md section 1 saw period 2 near 2.1-2.35 w_n)
+    # branch that a sweep from rest follows; docs/design.md section 1 saw period 2 near 2.1-2.35 w_n)
     return qvsym.frc("quarter-vehicle", omega=(8.0, 60.0), harmonics=5, direction=-1)
 
 

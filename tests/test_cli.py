@@ -39,7 +39,7 @@ def test_frc_json_fields(tmp_path, capsys):
     assert n > 10 and len(data["harmonics"]) == n and len(data["harmonics"][0]) == 4
     assert len(data["max_abs"]) == n and len(data["stable"]) == n and len(data["multipliers"]) == n
     folds = [b for b in data["bifurcations"] if b["type"] == "fold"]
-    # pyHarm tutorial case (duffing defaults): the folds of REFERENCES.md, H = 3 here
+    # pyHarm tutorial case (duffing defaults): the folds of docs/references.md, H = 3 here
     assert len(folds) == 2 and abs(max(b["omega"] for b in folds) - 1.863) < 0.01
 
 

@@ -5,6 +5,7 @@ import pytest
 
 import qvsym
 from qvsym.errors import ConvergenceError, InputError
+from qvsym.results import COMPLETE, FAILED, STOPPED
 
 
 def test_linear_oscillator_is_the_exact_frf():
@@ -14,7 +15,7 @@ def test_linear_oscillator_is_the_exact_frf():
     w = curve.omega
     exact = F / np.sqrt((k - m * w**2) ** 2 + (c * w) ** 2)
     amps = curve.amplitudes()
-    assert curve.status == "complete" and w[0] == 0.2 and w[-1] == 3.0
+    assert curve.status == COMPLETE and curve.success and w[0] == 0.2 and w[-1] == 3.0
     assert np.max(np.abs(amps[1] - exact) / exact) < 1e-10
     assert np.max(np.abs(amps[[0, 2, 3]])) < 1e-12
     assert np.all(curve.stable)
@@ -50,7 +51,7 @@ def test_duffing_single_harmonic_relation_and_analytic_folds():
 
 
 def test_pyharm_tutorial_case_h7():
-    # REFERENCES.md: pyHarm Tuto_001, H = 7, w 0.01 .. 2.5
+    # docs/references.md: pyHarm Tuto_001, H = 7, w 0.01 .. 2.5
     curve = qvsym.frc("duffing", omega=(0.01, 2.5), harmonics=7)
     peak = curve.peak(1)
     assert peak.amplitude == pytest.approx(1.781521, abs=1e-5)
@@ -73,7 +74,7 @@ def test_pyharm_tutorial_case_h1():
 
 
 def test_harmonicbalance_readme_case():
-    # REFERENCES.md: m = 1, c = 0.2, k = 1, k3 = 2, F = 3, H = 5, w 1 .. 5 (a strongly
+    # docs/references.md: m = 1, c = 0.2, k = 1, k3 = 2, F = 3, H = 5, w 1 .. 5 (a strongly
     # nonlinear start: Newton from the linear solution fails, the forcing homotopy is used)
     model = qvsym.load_model("duffing").with_params(c=0.2, k3=2.0, F=3.0)
     curve = qvsym.frc(model, omega=(1.0, 5.0), harmonics=5)
@@ -167,22 +168,23 @@ def test_bad_harmonics_and_unforced_model():
 def test_failure_keeps_the_partial_curve(tmp_path, monkeypatch):
     # max_points stops cleanly; a Newton failure raises with the computed part kept
     curve = qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, max_points=10)
-    assert len(curve) == 10 and curve.status.startswith("stopped")
+    assert len(curve) == 10 and curve.status == STOPPED and curve.message.startswith("stopped")
     import qvsym.hb.continuation as cont
 
-    real, calls = cont._newton, []
+    real, calls = cont.correct, []
 
     def failing(*args, **kw):  # the corrector stops converging after 30 steps
         calls.append(1)
         return real(*args, **kw) if len(calls) <= 30 else None
 
-    monkeypatch.setattr(cont, "_newton", failing)
+    monkeypatch.setattr(cont, "correct", failing)
     with pytest.raises(ConvergenceError) as info:
         cont.frc("duffing", omega=(0.5, 2.5), harmonics=3, checkpoint=str(tmp_path / "p.npz"))
     partial = info.value.partial
     assert partial is not None and 20 <= len(partial) <= 30
     assert "did not converge" in str(info.value) and f"{partial.omega[-1]:.6g}" in str(info.value)
-    assert qvsym.Curve.load(tmp_path / "p.npz").status == str(info.value)
+    saved = qvsym.Curve.load(tmp_path / "p.npz")
+    assert saved.message == str(info.value) and saved.status == FAILED and not saved.success
 
 
 def test_cli_frc_writes_design_fields(tmp_path, capsys):
@@ -198,7 +200,7 @@ def test_cli_frc_writes_design_fields(tmp_path, capsys):
     assert folds == pytest.approx([1.616438, 1.862976], abs=1e-5)
     assert np.shape(data["harmonics"]) == (len(data["omega"]), 8)
     assert len(data["max_abs"]) == len(data["stable"]) == len(data["multipliers"]) == len(data["omega"])
-    assert data["status"] == "complete" and png.stat().st_size > 1000
+    assert data["status"] == COMPLETE and data["message"] == "complete" and png.stat().st_size > 1000
     for argv in (["--omega", "2:1"], ["--omega", "0:1"], ["--omega", "1:1"], ["--omega", "1:2", "-H", "0"],
                  ["--omega", "1:2", "--set", "F=0"]):
         assert main(["frc", "duffing"] + argv) == 2
@@ -212,17 +214,17 @@ def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
     import qvsym.hb.continuation as cont
     from qvsym.cli import main
 
-    real, calls = cont._newton, []
+    real, calls = cont.correct, []
 
     def failing(*args, **kw):
         calls.append(1)
         return real(*args, **kw) if len(calls) <= 30 else None
 
-    monkeypatch.setattr(cont, "_newton", failing)
+    monkeypatch.setattr(cont, "correct", failing)
     out = tmp_path / "p.json"
     assert main(["frc", "duffing", "-H", "3", "--omega", "0.5:2.5", "--json", str(out), "--quiet"]) == 1
     data = json.loads(out.read_text())
-    assert "did not converge" in data["status"] and len(data["omega"]) >= 20
+    assert "did not converge" in data["message"] and data["success"] is False and len(data["omega"]) >= 20
     assert "partial results saved" in capsys.readouterr().err
 
 
@@ -254,7 +256,7 @@ def test_parameter_continuation_in_the_exciter_amplitude():
     # low branch, which at me = 1.5 is the end of the frequency curve traced down from 30
     model = qvsym.load_model("quarter-vehicle")
     path = qvsym.hb.continuation.continue_parameter(model, "me", (0.5, 1.5), 9.0, harmonics=3)
-    assert path.values[-1] == 1.5 and path.status == "complete" and np.all(path.omega == 9.0)
+    assert path.values[-1] == 1.5 and path.status == COMPLETE and path.success and np.all(path.omega == 9.0)
     low = qvsym.frc(model.with_params(me=1.5), omega=(9.0, 30.0), harmonics=3, direction=-1)
     assert low.omega[-1] == 9.0
     assert np.max(np.abs(path.Q[:, -1] - low.Q[:, -1])) < 1e-9 * np.max(np.abs(low.Q[:, -1]))

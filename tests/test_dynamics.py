@@ -172,7 +172,7 @@ def test_quarter_vehicle_period_one_and_two():
     assert (one.motion, one.period) == ("period-1", 1)
     assert abs(one.zero_one_K) < 0.1
     assert np.sum(one.lyapunov) == pytest.approx(-250 / 365, abs=1e-6)
-    two = classify(model, 15.0)  # w / w_n = 2.14: period doubled (DESIGN.md section 1)
+    two = classify(model, 15.0)  # w / w_n = 2.14: period doubled (docs/design.md section 1)
     assert (two.motion, two.period) == ("period-2", 2)
     orders = [p["order"] for p in two.evidence["spectrum_peaks"][:3]]
     assert 0.5 in [round(o, 6) for o in orders]

@@ -5,6 +5,7 @@ import pytest
 
 import qvsym
 from qvsym.errors import InputError
+from qvsym.results import COMPLETE
 from qvsym.time.newmark import MIN_STEPS_PER_HARMONIC, step_warning
 
 DUFFING = qvsym.load_model("duffing")
@@ -13,7 +14,7 @@ DUFFING = qvsym.load_model("duffing")
 def test_zero_damping_frc_satisfies_the_undamped_relation_and_sits_on_the_unit_circle():
     m = DUFFING.with_params(c=0.0)
     c = qvsym.frc(m, omega=(0.6, 2.5), harmonics=1)
-    assert c.status == "complete"
+    assert c.status == COMPLETE and c.success
     Q = c.Q
     A = np.hypot(Q[1], Q[2])
     # single-harmonic undamped Duffing: (k - m w^2 + 3/4 k3 A^2) A = +-F
@@ -32,7 +33,7 @@ def test_zero_damping_start_on_a_harmonic_resonance_is_refused_clearly():
 
 def test_negative_linear_stiffness_gives_the_unstable_branch_about_the_saddle():
     c = qvsym.frc(DUFFING.with_params(k=-1.0, c=0.2, F=0.3), omega=(0.5, 2.5), harmonics=3)
-    assert c.status == "complete" and not c.stable.any()
+    assert c.status == COMPLETE and c.success and not c.stable.any()
     assert np.all(np.abs(c.multipliers[:, 0]) > 1.0)
 
 
@@ -127,9 +128,9 @@ def test_continuation_through_the_cusp_where_the_two_folds_merge():
     for me in (1.0, 0.95, 0.9, 0.85):
         c = qvsym.frc(base.with_params(me=me), omega=(5.0, 12.0), harmonics=3)
         folds = sorted(b.omega for b in c.bifurcations if b.kind == "fold")
-        assert c.status == "complete" and len(folds) == 2
+        assert c.status == COMPLETE and c.success and len(folds) == 2
         gaps.append(folds[1] - folds[0])
     assert all(a > b for a, b in zip(gaps, gaps[1:])) and gaps[-1] < 0.01
     below = qvsym.frc(base.with_params(me=0.8), omega=(5.0, 12.0), harmonics=3)
-    assert below.status == "complete" and not [b for b in below.bifurcations if b.kind == "fold"]
+    assert below.status == COMPLETE and below.success and not [b for b in below.bifurcations if b.kind == "fold"]
     assert below.stable.all()

@@ -75,7 +75,7 @@ def test_solve_only_path_never_imports_sympy():
     code = ("import sys, qvsym\n"
             "qvsym.frc('quarter-vehicle', omega=(0.5, 25.0), harmonics=5)\n"
             "qvsym.simulate('quarter-vehicle', 9.0, periods=20, steps_per_period=64)\n"
-            "qvsym.dynamics.classify('quarter-vehicle', 5.0, periods=100, transient=50)\n"
+            "qvsym.classify('quarter-vehicle', 5.0, periods=100, transient=50)\n"
             "from qvsym.studies.verify import verify\n"
             "print(sorted(m for m in sys.modules if m == 'sympy' or m.startswith('sympy.')))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO / "tests",

@@ -40,7 +40,7 @@ def test_twin_well_duffing_motion_and_exponent_over_forcing():
 
 
 def test_quarter_vehicle_period_two_window():
-    # DESIGN.md section 1: period-2 motion near w / w_n = 2.1-2.35 (w_n = 7.0 rad/s) at the
+    # docs/design.md section 1: period-2 motion near w / w_n = 2.1-2.35 (w_n = 7.0 rad/s) at the
     # default damping, period-1 below and above
     spec = SweepSpec(model=qvsym.load_model("quarter-vehicle"), x=Axis("omega", 10.0, 20.0, 3),
                      quantity="motion", periods=150, transient=50, steps_per_period=64, chunk_size=3)
@@ -131,7 +131,7 @@ def test_poincare_sweep_is_a_fresh_start_bifurcation_diagram(tmp_path):
     assert P.shape == (3, 2, 61)
     x = P[:, 0, :]
     spread = lambda row: (row.max() - row.min()) / np.abs(row).max()  # noqa: E731
-    # period-1, period-2 (two alternating points, DESIGN.md's window), period-1
+    # period-1, period-2 (two alternating points, the window of docs/design.md section 1.4), period-1
     assert spread(x[0]) < 1e-6 and spread(x[2]) < 1e-6
     assert spread(x[1]) > 1e-2
     np.testing.assert_allclose(x[1, 2::2], x[1, 0:-2:2], rtol=1e-6)

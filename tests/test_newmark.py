@@ -1,4 +1,4 @@
-"""Newmark-beta integration (qvsym.time.newmark) against exact solutions, REFERENCES.md and DOP853."""
+"""Newmark-beta integration (qvsym.time.newmark) against exact solutions, docs/references.md and DOP853."""
 
 import numpy as np
 import pytest
@@ -55,7 +55,7 @@ def test_period_elongation_matches_references(beta, ratios):
         Wb = np.arccos((x[j + 1] + x[j - 1]) / (2 * x[j]))
         ratio = (2 * np.pi / S) / Wb
         assert abs(ratio - want) < 1e-5, (S, ratio, want)
-        # and the closed form of REFERENCES.md: cos(Wb) = 1 - W^2 / (2 (1 + beta W^2))
+        # and the closed form of docs/references.md: cos(Wb) = 1 - W^2 / (2 (1 + beta W^2))
         W = 2 * np.pi / S
         assert abs(ratio - W / np.arccos(1 - W**2 / (2 * (1 + beta * W**2)))) < 1e-9
         # no amplitude decay at gamma = 1/2

@@ -1,4 +1,4 @@
-"""The nondimensional form: DESIGN.md's groups, and responses that scale exactly."""
+"""The nondimensional form: the groups of docs/design.md section 1.5, and responses that scale exactly."""
 
 import numpy as np
 import pytest
@@ -26,7 +26,7 @@ def test_quarter_vehicle_nondimensional_equation_has_the_design_groups():
                 x**3: p["k3"] * L**2 / p["k1"]}
     for term, coeff in expected.items():
         assert float(lhs.coeff(term).subs({x: 0, v: 0, a: 0})) == pytest.approx(coeff, rel=1e-12)
-    # DESIGN.md section 1: zeta 0.049, eta 0.041, alpha2 0.5, alpha3 1.0, f 0.30
+    # docs/design.md section 1: zeta 0.049, eta 0.041, alpha2 0.5, alpha3 1.0, f 0.30
     assert (round(zeta, 3), round(p["c2"] * L / p["m"], 3), round(p["k2"] * L / p["k1"], 2),
             round(p["k3"] * L**2 / p["k1"], 1), round(p["me"] / (p["m"] * L), 2)) == (0.049, 0.041, 0.5, 1.0, 0.3)
 

@@ -46,7 +46,7 @@ def test_local_cluster_gives_the_local_map_bit_for_bit(cluster, quantity, tmp_pa
 
 
 def test_unreachable_scheduler_is_one_clear_error(monkeypatch):
-    from qvsym import sweep_backends
+    from qvsym.sweep import backends as sweep_backends
     from qvsym.errors import InputError
 
     monkeypatch.setattr(sweep_backends, "CONNECT_TIMEOUT", 2)

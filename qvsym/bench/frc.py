@@ -5,7 +5,7 @@ primary resonance (H = 5, me = 1.5 kg m, w 0.2 .. 30). Each reports wall time, p
 Newton iterations, with the same curve by AFT as the in-run baseline. When pyharm-os
 (``pyHarm``) is importable, it traces the tutorial curve in the same run: once with a step
 giving a similar number of points, once with the step it needs for the peak and folds to
-be within about 1e-5 of REFERENCES.md (qvsym locates them exactly); the ratio is
+be within about 1e-5 of docs/references.md (qvsym locates them exactly); the ratio is
 pyHarm time / qvsym time.
 """
 

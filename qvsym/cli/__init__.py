@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from qvsym.errors import QvsymError
@@ -46,6 +47,10 @@ def build_parser():
 
 
 def main(argv=None) -> int:
+    if "matplotlib" not in sys.modules:
+        # the command line only writes figure files: a non-interactive backend, chosen
+        # before matplotlib is first imported (an explicit MPLBACKEND wins)
+        os.environ.setdefault("MPLBACKEND", "Agg")
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 
 from qvsym.errors import InputError
@@ -76,11 +74,16 @@ def run(args):
     if not 0 <= dof < len(model.coordinates):
         raise InputError(f"--dof {args.dof}: the model has {len(model.coordinates)} coordinates")
     values = np.linspace(lo, hi, count)
-    show = progress_enabled(args)
+    bar = None
+    if progress_enabled(args):
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=count, desc="bifurcation diagram", unit="value", leave=False)
 
     def progress(done, total):
-        if show:
-            print(f"\r{done}/{total} values", end="", file=sys.stderr, flush=True)
+        if bar is not None:
+            bar.total = total
+            bar.update(done - bar.n)
 
     engine = args.store or args.scheduler or args.workers
     if engine and not args.fresh:
@@ -95,20 +98,17 @@ def run(args):
         d = sweep_diagram(model, args.param, lo, hi, count, omega=omega, x0=parse_vector(args.x0, "--x0"),
                           v0=parse_vector(args.v0, "--v0"), transient=args.transient, samples=args.samples,
                           steps_per_period=args.steps_per_period, store=args.store, scheduler=args.scheduler,
-                          workers=args.workers, progress=show)
+                          workers=args.workers, progress=progress_enabled(args))
     else:
         d = bifurcation_diagram(model, args.param, values, direction=args.direction, omega=omega,
                                 carry=not args.fresh, x0=parse_vector(args.x0, "--x0"),
                                 v0=parse_vector(args.v0, "--v0"), transient=args.transient,
                                 samples=args.samples, steps_per_period=args.steps_per_period, progress=progress)
-    if show:
-        print(file=sys.stderr)
+    if bar is not None:
+        bar.close()
     if args.json:
         write_json(args.json, d.to_json())
     if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
         from qvsym.plotting.style import save_figure
 
         ax = d.plot(dof=dof)

@@ -82,9 +82,6 @@ def run(args):
 
 
 def _plot(c, model, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
     from qvsym.plotting.style import save_figure
 
     fig = c.plot()

@@ -103,9 +103,6 @@ def run(args):
 
 
 def _plot(curve, path, branches=()):
-    import matplotlib
-
-    matplotlib.use("Agg")
     ax = curve.plot()
     for i, c in enumerate(branches):
         c.plot(ax=ax, color=f"C{i + 1}")

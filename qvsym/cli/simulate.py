@@ -154,25 +154,7 @@ def run(args):
 
 
 def _plot(sim, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from qvsym.plotting.signals import plot_simulation_overview
     from qvsym.plotting.style import save_figure
-    from qvsym.time.newmark import coordinate_unit
 
-    b = 0
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), gridspec_kw={"width_ratios": [2, 1]})
-    sim.plot(b=b, ax=axes[0])
-    keep = sim.t[:, b] >= sim.transient * sim.period[b]
-    axes[1].plot(sim.q[0, keep, b], sim.qd[0, keep, b], lw=0.6, color="C0", label="steady state")
-    axes[1].plot(sim.poincare[0, :, b], sim.poincare[sim.model.n_dof, :, b], ".", color="C3", ms=5,
-                 label="Poincare samples")
-    name = sim.model.coordinates[0]
-    unit = coordinate_unit(name)
-    axes[1].set_xlabel(f"{name} ({unit})")
-    axes[1].set_ylabel(f"d{name}/dt ({unit}/s)")
-    axes[1].set_title("phase portrait")
-    axes[1].legend(fontsize=7)
-    save_figure(fig, path)
+    save_figure(plot_simulation_overview(sim), path)

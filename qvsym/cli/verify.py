@@ -57,9 +57,6 @@ def run(args):
     if args.json:
         write_json(args.json, result.to_json())
     if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
         from qvsym.plotting.style import save_figure
 
         ax = result.plot()

@@ -31,7 +31,7 @@ from qvsym.errors import GenerationError
 
 __all__ = ["load_module", "module_is_fresh", "time_domain"]
 
-log = logging.getLogger("qvsym")
+log = logging.getLogger(__name__)
 _LOADED = {}
 
 

@@ -1,6 +1,6 @@
 """Closed-form Fourier-Galerkin projection of polynomial equations of motion.
 
-The harmonic ansatz (DESIGN.md section 4), with theta = w t / v,
+The harmonic ansatz (docs/design.md section 4), with theta = w t / v,
 
     q_i(theta) = Q0_i + sum_{k=1..H} (Qc_k,i cos k theta + Qs_k,i sin k theta),
 

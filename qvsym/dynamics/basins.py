@@ -16,6 +16,7 @@ import numpy as np
 
 from qvsym.dynamics.poincare import detect_period
 from qvsym.errors import InputError
+from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
 
 __all__ = ["Attractor", "BasinMap", "basins_of_attraction", "DIVERGED", "NON_PERIODIC"]
 
@@ -36,20 +37,35 @@ class Attractor:
 
 
 @dataclass(frozen=True)
-class BasinMap:
+class BasinMap(StatusMixin):
     """Basin map: ``labels`` (Nv, Nx) int, the attractor index per initial condition
     (``DIVERGED`` = -1, ``NON_PERIODIC`` = -2), on the grid ``x0`` (Nx,) m by ``v0`` (Nv,) m/s
-    of coordinate ``dof``; ``attractors`` (list of :class:`Attractor`); ``omega`` rad/s."""
+    of coordinate ``dof``; ``attractors`` (list of :class:`Attractor`); ``omega`` rad/s;
+    ``model`` the Model; ``status``, ``message``, ``success`` as in :mod:`qvsym.results`
+    (PARTIAL when some initial conditions diverged)."""
 
-    model: str
+    model: object
     omega: float
     dof: int
     x0: np.ndarray
     v0: np.ndarray
     labels: np.ndarray
     attractors: list
-    coordinates: tuple = ("x",)
     extra: dict = field(default_factory=dict)
+
+    @property
+    def status(self) -> int:
+        return PARTIAL if np.any(self.labels == DIVERGED) else COMPLETE
+
+    @property
+    def message(self) -> str:
+        count = int(np.count_nonzero(self.labels == DIVERGED))
+        return f"{count} of {self.labels.size} initial conditions diverged" if count else "complete"
+
+    @property
+    def coordinates(self) -> tuple:
+        """The model's coordinate names."""
+        return tuple(self.model.coordinates)
 
     def fractions(self):
         """Share of the grid per label (dict label -> fraction)."""
@@ -58,7 +74,7 @@ class BasinMap:
 
     def to_json(self):
         return {
-            "model": self.model, "omega": self.omega, "dof": self.dof,
+            "model": self.model.name, "omega": self.omega, "dof": self.dof, **status_fields(self),
             "x0": self.x0.tolist(), "v0": self.v0.tolist(), "labels": self.labels.tolist(),
             "attractors": [{"label": a.label, "period": a.period, "points": a.points.T.tolist(),
                             "count": a.count, "max_abs": a.max_abs} for a in self.attractors],
@@ -66,34 +82,9 @@ class BasinMap:
 
     def plot(self, ax=None):
         """Colour map of the basins with the attractors' Poincare points on top."""
-        import matplotlib
+        from qvsym.plotting.dynamics import plot_basins
 
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-        from matplotlib.colors import ListedColormap
-
-        if ax is None:
-            _, ax = plt.subplots(figsize=(6, 5))
-        nat = len(self.attractors)
-        colours = ["0.15", "0.85"] + [plt.cm.tab10(i % 10) for i in range(nat)]
-        img = self.labels + 2  # -2 -> 0, -1 -> 1, k -> k + 2
-        ax.imshow(img, origin="lower", aspect="auto", interpolation="nearest",
-                  extent=(self.x0[0], self.x0[-1], self.v0[0], self.v0[-1]),
-                  cmap=ListedColormap(colours), vmin=-0.5, vmax=nat + 1.5)
-        n = len(self.coordinates)
-        handles = []
-        for a in self.attractors:
-            h, = ax.plot(a.points[self.dof], a.points[self.dof + n], "o", ms=5, mec="k",
-                         color=colours[a.label + 2], label=f"attractor {a.label}: period-{a.period}, "
-                         f"max|{self.coordinates[self.dof]}| = {a.max_abs:.3g} m")
-            handles.append(h)
-        name = self.coordinates[self.dof]
-        ax.set_xlabel(f"initial {name} (m)")
-        ax.set_ylabel(f"initial {name}' (m/s)")
-        ax.set_title(f"{self.model}: basins of attraction at w = {self.omega:g} rad/s", fontsize="small")
-        if handles:
-            ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small")
-        return ax
+        return plot_basins(self, ax=ax)
 
 
 def basins_of_attraction(model, omega, x_range, v_range, grid=(100, 100), dof=0, base=None,
@@ -177,8 +168,7 @@ def basins_of_attraction(model, omega, x_range, v_range, grid=(100, 100), dof=0,
     labels = np.array([remap.get(int(lab), int(lab)) for lab in labels])
     attractors = [Attractor(label=remap[a.label], period=a.period, points=a.points, count=a.count,
                             max_abs=a.max_abs) for a in (attractors[i] for i in order)]
-    return BasinMap(model=model.name, omega=float(omega), dof=dof, x0=xs, v0=vs,
+    return BasinMap(model=model, omega=float(omega), dof=dof, x0=xs, v0=vs,
                     labels=labels.reshape(Nv, Nx), attractors=attractors,
-                    coordinates=tuple(model.coordinates),
                     extra={"transient": int(transient), "samples": samples,
                            "steps_per_period": int(steps_per_period)})

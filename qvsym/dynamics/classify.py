@@ -46,6 +46,7 @@ from qvsym.dynamics.poincare import closed_curve_test, detect_period
 from qvsym.dynamics.spectrum import amplitude_spectrum, spectrum_peaks
 from qvsym.dynamics.zero_one import zero_one_test
 from qvsym.errors import InputError
+from qvsym.results import COMPLETE, StatusMixin, status_fields, to_jsonable
 
 __all__ = ["Classification", "classify", "MOTIONS"]
 
@@ -53,7 +54,7 @@ MOTIONS = ("period-N", "quasi-periodic", "chaotic", "unbounded")
 
 
 @dataclass(frozen=True)
-class Classification:
+class Classification(StatusMixin):
     """Result of :func:`classify`.
 
     Attributes
@@ -74,6 +75,9 @@ class Classification:
         Poincare samples [q, q'] of the measuring window (first ensemble member).
     omega : float
         Exciter frequency, rad/s.
+    model : Model
+    status, message, success :
+        The result convention of :mod:`qvsym.results` (COMPLETE when the motion was classified).
     """
 
     motion: str
@@ -83,80 +87,48 @@ class Classification:
     evidence: dict
     poincare: np.ndarray
     omega: float
-    model: str = ""
-    coordinates: tuple = ("x",)
+    model: object = None
     time: np.ndarray | None = None
     states: np.ndarray | None = None
     spectrum: object = None
     extra: dict = field(default_factory=dict)
+    status: int = COMPLETE
+    message: str = "complete"
+
+    @property
+    def coordinates(self) -> tuple:
+        """The model's coordinate names."""
+        return tuple(self.model.coordinates)
 
     def plot(self, dof=0, periods=20, fig=None):
         """Time history (last ``periods`` periods), phase portrait with the Poincare points,
         and amplitude spectrum (against multiples of the exciter frequency) of coordinate
         ``dof``. Returns the matplotlib Figure."""
-        import matplotlib
+        from qvsym.plotting.dynamics import plot_classification
 
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-
-        from qvsym.dynamics.poincare import plot_phase_portrait
-        from qvsym.dynamics.spectrum import plot_spectrum, plot_time_history
-
-        if fig is None:
-            fig = plt.figure(figsize=(12, 3.8))
-        axs = fig.subplots(1, 3)
-        n = len(self.coordinates)
-        name = self.coordinates[dof]
-        title = f"{self.model}, w = {self.omega:g} rad/s: {self.motion}"
-        if self.states is None or self.states.shape[1] == 0:
-            axs[0].set_title(title)
-            return fig
-        k = min(self.states.shape[1], int(periods) * (self.states.shape[1] // max(1, self.poincare.shape[1])))
-        plot_time_history(self.time[-k:], self.states[dof, -k:], ax=axs[0], label=name)
-        plot_phase_portrait(self.states[dof, -k:], self.states[dof + n, -k:],
-                            self.poincare[[dof, dof + n]], ax=axs[1], coordinate=name)
-        plot_spectrum(self.spectrum, ax=axs[2])
-        lam = self.lyapunov[0] if self.lyapunov.size else float("nan")
-        axs[1].set_title(f"{title}\nlambda_1 = {lam:.3g} 1/s, K = {self.zero_one_K:.2f}", fontsize="small")
-        fig.tight_layout()
-        return fig
+        return plot_classification(self, dof=dof, periods=periods, fig=fig)
 
     def to_json(self):
-        """The DESIGN.md fields (motion, period, lyapunov, zero_one_K) plus the evidence."""
+        """The documented ``classify --json`` fields (motion, period, lyapunov, zero_one_K) plus the evidence."""
         return {
-            "model": self.model,
+            "model": self.model.name,
+            **status_fields(self),
             "omega": self.omega,
             "motion": self.motion,
             "period": self.period,
             "lyapunov": [float(v) for v in self.lyapunov],
             "zero_one_K": None if not np.isfinite(self.zero_one_K) else float(self.zero_one_K),
-            "evidence": _jsonable(self.evidence),
+            "evidence": to_jsonable(self.evidence),
             "poincare": np.asarray(self.poincare).T.tolist(),
         }
 
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [_jsonable(v) for v in obj.tolist()]
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def _unbounded(model, omega, transient, notes, poincare=None, n=1):
     return Classification(motion="unbounded", period=None, lyapunov=np.array([]), zero_one_K=float("nan"),
                           evidence={"transient": transient, "notes": notes},
                           poincare=np.zeros((2 * n, 0)) if poincare is None else poincare,
-                          omega=float(omega), model=model.name)
+                          omega=float(omega), model=model, message="the motion is unbounded")
 
 
 def _banded_zero_one(model, omega, y, t, P, max_period, kw, spread=0.25, samples=200):
@@ -181,6 +153,7 @@ def _banded_zero_one(model, omega, y, t, P, max_period, kw, spread=0.25, samples
     return p, zero_one_test(ext.poincare[0, p - 1::p, 0], tolerance=1e-7).K
 
 
+# long: the classifier is rewritten with its evidence checks split out (settling, period, exponents)
 def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods=500,
              steps_per_period=128, max_period=16, rtol=1e-5, max_transient=None, ensemble=4,
              lambda_tol=0.01, bound=None, backend="auto", seed=0):
@@ -408,6 +381,6 @@ def classify(model, omega, x0=None, v0=None, params=None, transient=200, periods
         "notes": notes,
     }
     return Classification(motion=motion, period=period, lyapunov=lam, zero_one_K=K, evidence=evidence,
-                          poincare=P, omega=omega, model=model.name, coordinates=tuple(model.coordinates),
+                          poincare=P, omega=omega, model=model, message=f"classified as {motion}",
                           time=t_start + np.arange(1, x.size + 1) * (T / record), states=run.dense[:, :, 0],
                           spectrum=sp)

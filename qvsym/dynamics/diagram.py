@@ -27,17 +27,18 @@ import numpy as np
 
 from qvsym.dynamics.poincare import attractor_scale, detect_period
 from qvsym.errors import InputError
+from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
 
 __all__ = ["BifurcationDiagram", "bifurcation_diagram", "blocks_agree"]
 
 
 @dataclass(frozen=True)
-class BifurcationDiagram:
+class BifurcationDiagram(StatusMixin):
     """Poincare points against a swept parameter.
 
     Attributes
     ----------
-    model : str
+    model : Model
     parameter : str
         "omega" or the name of the swept model parameter.
     values : ndarray (M,)
@@ -56,10 +57,11 @@ class BifurcationDiagram:
     diverged : ndarray (M,) bool
     omega : float or None
         Fixed exciter frequency (rad/s) when the parameter is not omega.
-    coordinates : tuple of str
+    status, message, success :
+        As in :mod:`qvsym.results`: PARTIAL when some values diverged.
     """
 
-    model: str
+    model: object
     parameter: str
     values: np.ndarray
     poincare: list
@@ -69,13 +71,27 @@ class BifurcationDiagram:
     settled: np.ndarray
     diverged: np.ndarray
     omega: float | None = None
-    coordinates: tuple = ("x",)
     extra: dict = field(default_factory=dict)
 
+    @property
+    def status(self) -> int:
+        return PARTIAL if np.any(self.diverged) else COMPLETE
+
+    @property
+    def message(self) -> str:
+        count = int(np.count_nonzero(self.diverged))
+        return f"{count} of {len(self.diverged)} values diverged" if count else "complete"
+
+    @property
+    def coordinates(self) -> tuple:
+        """The model's coordinate names."""
+        return tuple(self.model.coordinates)
+
     def to_json(self):
-        """DESIGN.md fields: values, poincare (list of sample lists per value), direction."""
+        """The documented ``bifurcation --json`` fields: values, poincare (list of sample lists per value), direction."""
         return {
-            "model": self.model,
+            "model": self.model.name,
+            **status_fields(self),
             "parameter": self.parameter,
             "omega": self.omega,
             "values": [float(v) for v in self.values],
@@ -95,34 +111,9 @@ class BifurcationDiagram:
         Forward and backward sweeps get two colours; ``scale`` divides the parameter axis (e.g.
         w_n for w / w_n). Returns the matplotlib Axes.
         """
-        import matplotlib
+        from qvsym.plotting.dynamics import plot_bifurcation_diagram
 
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-
-        if ax is None:
-            _, ax = plt.subplots(figsize=(7, 4.5))
-        n = len(self.coordinates)
-        j = dof + (n if velocity else 0)
-        s = 1.0 if scale is None else float(scale)
-        for name, colour, mark in (("forward", "C0", "."), ("backward", "C3", "x")):
-            idx = np.nonzero(self.sweep == name)[0]
-            if idx.size == 0:
-                continue
-            xs = np.concatenate([np.full(len(self.poincare[i]), self.values[i] / s) for i in idx])
-            ys = np.concatenate([np.asarray(self.poincare[i])[:, j] for i in idx])
-            ax.plot(xs, ys, mark, ms=1.2 if mark == "." else 2.0, color=colour, label=f"{name} sweep",
-                    alpha=0.7, linestyle="none")
-        coord = self.coordinates[dof] + ("'" if velocity else "")
-        if self.parameter == "omega":
-            label = "w / w_n (-)" if scale is not None else "exciter frequency w (rad/s)"
-        else:
-            label = f"{self.parameter}" + (f" ({unit})" if unit else "")
-        ax.set_xlabel(label)
-        ax.set_ylabel(f"{coord}(kT) ({'m/s' if velocity else 'm'})")
-        ax.set_title(f"{self.model}: bifurcation diagram (Poincare section)")
-        ax.legend(loc="best", fontsize="small", markerscale=4)
-        return ax
+        return plot_bifurcation_diagram(self, ax=ax, dof=dof, velocity=velocity, scale=scale, unit=unit)
 
 
 def blocks_agree(first, second, rtol=1e-4, max_period=16, box_tol=0.1):
@@ -159,6 +150,7 @@ def _sweep_values(values):
     return v
 
 
+# long: split with the classifier rework, which gives diagrams the same settling and period decisions
 def bifurcation_diagram(model, param, values, direction="forward", omega=None, carry=True,
                         x0=None, v0=None, transient=200, samples=64, steps_per_period=128,
                         extend=3, rtol=1e-4, max_period=16, bound=None, backend="auto",
@@ -309,9 +301,9 @@ def bifurcation_diagram(model, param, values, direction="forward", omega=None, c
     sweep = np.concatenate([np.full(M, lane[0]) for lane in lanes])
     points = [out_points[l, i].T for l in range(L) for i in range(M)]
     return BifurcationDiagram(
-        model=model.name, parameter=param, values=values_out, poincare=points, direction=direction,
+        model=model, parameter=param, values=values_out, poincare=points, direction=direction,
         sweep=sweep, period=out_period.ravel(), settled=out_settled.ravel(), diverged=out_div.ravel(),
-        omega=omega, coordinates=tuple(model.coordinates),
+        omega=omega,
         extra={"transient": transient, "samples": samples, "steps_per_period": int(steps_per_period),
                "carry": bool(carry)},
     )

@@ -15,7 +15,7 @@ state variable): a periodic orbit has all exponents negative, quasi-periodic mot
 2-torus has a largest exponent of zero, chaos a positive one.
 
 Invariant used as a check: sum of the exponents = time average of tr J = -<tr(M^-1 C)>
-(Liouville); for quarter-vehicle this is -c1/m on a bounded orbit (DESIGN.md section 1).
+(Liouville); for quarter-vehicle this is -c1/m on a bounded orbit (docs/design.md section 1).
 
 The model path uses numba when it is installed (the generated scalar kernel
 ``force_and_tangents_into`` is numba-compilable for polynomial models), else a batched numpy
@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qvsym.errors import InputError
+from qvsym.time.kernel import available as numba_available
 
 __all__ = ["LyapunovSpectrum", "qr_lyapunov", "lyapunov_spectrum", "VariationalRun",
            "integrate_variational", "DEFAULT_BOUND", "initial_state", "perturbed_copies"]
@@ -221,10 +222,9 @@ def _numba_runner(time_module):
     if key in _NUMBA_RUNNERS:
         return _NUMBA_RUNNERS[key]
     runner = None
-    try:
+    numba = None
+    if numba_available()[0]:  # honours QVSYM_NO_NUMBA
         import numba
-    except ImportError:  # pragma: no cover - numba is optional
-        numba = None
     if numba is not None and getattr(time_module, "STATE_DEGREE", None) is not None:
         try:
             runner = _build_numba_runner(numba, numba.njit(time_module.force_and_tangents_into),
@@ -235,6 +235,7 @@ def _numba_runner(time_module):
     return runner
 
 
+# long: one numba closure over the model's compiled kernel; split with the classifier rework
 def _build_numba_runner(numba, kernel, n):
     d = 2 * n
 
@@ -262,6 +263,7 @@ def _build_numba_runner(numba, kernel, n):
                         acc -= mk * Y[j, c] + mc * Y[n + j, c]
                     dY[n + i, c] = acc
 
+    # long: RK4 steps, tangent QR and the Poincare record in one compiled loop
     @numba.njit(cache=False)
     def run(y0, t0, dt, spp, periods, renorm, w, P, Minv, tangent, bound, record):
         B = y0.shape[1]

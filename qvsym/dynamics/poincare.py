@@ -13,7 +13,7 @@ import numpy as np
 from qvsym.errors import InputError
 
 __all__ = ["PeriodTest", "CurveTest", "stroboscopic", "detect_period", "closed_curve_test",
-           "attractor_scale", "plot_phase_portrait"]
+           "attractor_scale"]
 
 
 def _points(points):
@@ -175,23 +175,3 @@ def closed_curve_test(points, max_gap=np.pi / 3, max_roughness=0.05):
     return CurveTest(bool(gap <= max_gap and rough <= max_roughness), gap, rough, ratio)
 
 
-def plot_phase_portrait(q, qd, poincare=None, ax=None, coordinate="x", units=("m", "m/s")):
-    """Phase portrait q' against q, with the Poincare points on top.
-
-    q, qd : arrays (S,) of one coordinate and its velocity; poincare : (2, K) or None.
-    Returns the matplotlib Axes.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(5, 4))
-    ax.plot(q, qd, "-", lw=0.5, color="0.5", label="trajectory")
-    if poincare is not None:
-        ax.plot(poincare[0], poincare[1], ".", ms=3, color="C3", label="Poincare section")
-    ax.set_xlabel(f"{coordinate} ({units[0]})")
-    ax.set_ylabel(f"{coordinate}' ({units[1]})")
-    ax.legend(loc="best", fontsize="small")
-    return ax

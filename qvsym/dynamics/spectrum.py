@@ -15,7 +15,7 @@ import numpy as np
 
 from qvsym.errors import InputError
 
-__all__ = ["Spectrum", "amplitude_spectrum", "spectrum_peaks", "plot_time_history", "plot_spectrum"]
+__all__ = ["Spectrum", "amplitude_spectrum", "spectrum_peaks"]
 
 _WINDOWS = ("none", "hann", "hamming", "blackman", "flattop")
 
@@ -117,34 +117,3 @@ def spectrum_peaks(spectrum, count=5, threshold=1e-3):
              "amplitude": float(a[i])} for i in idx]
 
 
-def plot_time_history(t, x, ax=None, label="x", unit="m"):
-    """Time history x(t); returns the matplotlib Axes."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6, 3))
-    ax.plot(t, x, "-", lw=0.8)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"{label} ({unit})")
-    return ax
-
-
-def plot_spectrum(spectrum, ax=None, unit="m", axis="order", log=True):
-    """Amplitude spectrum against exciter order (``axis="order"``) or Hz (``axis="hz"``)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6, 3))
-    xs = spectrum.order if axis == "order" else spectrum.frequency
-    ax.plot(xs, spectrum.amplitude, "-", lw=0.8)
-    if log:
-        ax.set_yscale("log")
-    ax.set_xlabel("multiple of the exciter frequency (-)" if axis == "order" else "frequency (Hz)")
-    ax.set_ylabel(f"amplitude ({unit})")
-    return ax

@@ -24,8 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
-import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,8 +43,9 @@ from qvsym.hb.curve import Curve, Peak, max_abs
 from qvsym.hb.stability import STABILITY_TOLERANCE, floquet_multipliers
 from qvsym.hb.system import harmonic_system
 from qvsym.model.catalog import load_model
+from qvsym.results import COMPLETE, FAILED, STOPPED
 
-__all__ = ["frc", "continue_parameter", "continue_branch", "solve_at", "point_at", "free_periodic",
+__all__ = ["frc", "continue_parameter", "continue_branch", "TraceOptions", "solve_at", "point_at", "free_periodic",
            "warn_truncation", "TRUNCATION_WARNING"]
 
 
@@ -106,7 +106,8 @@ def _homotopy_start(problem, lam):
     R0 = problem.evaluate(np.zeros(N), lam)[0]
     homotopy = _ForcingHomotopy(problem, lam, R0)
     try:
-        c = continue_branch(homotopy, (0.0, 1.0), None, 1e-4, 1.0, 0, 2000, False, locate=False, max_step=0.1)
+        c = continue_branch(homotopy, (0.0, 1.0), start_lam=1e-4, max_points=2000, stability=False, locate=False,
+                            max_step=0.1)
     except ConvergenceError:
         return None
     if not abs(c.values[-1] - 1.0) < 1e-12:
@@ -116,155 +117,269 @@ def _homotopy_start(problem, lam):
                    fixed_lam=lam)
 
 
-def continue_branch(problem, lam_range, start=None, start_lam=None, direction=1.0, dof=0,
-                    max_points=5000, stability=True, progress=False, checkpoint=None,
-                    max_step=None, first_tangent=None, locate=True):
-    """Trace the branch of ``problem`` over lam in ``lam_range`` (lo, hi).
+@dataclass(frozen=True)
+class TraceOptions:
+    """What to trace and what to compute along a branch (all keyword arguments of
+    :func:`continue_branch`).
 
-    Parameters
+    Attributes
     ----------
-    problem : Problem
-    lam_range : (float, float)
-        Bounds of the continuation variable; the branch stops exactly at them.
     start : ndarray (N,), optional
         Initial guess of Q at ``start_lam`` (default: the linear solution at the bound).
     start_lam : float, optional
         Value of lam where the branch starts (default: lo for direction > 0, else hi).
     direction : float
         +1 to start towards larger lam, -1 towards smaller.
+    dof : int or str
+        DOF whose amplitude is used for peaks and reported sizes.
+    max_points : int
+        Largest number of points; the branch stops there with status STOPPED.
+    stability : bool
+        Floquet multipliers (Hill's method) at every point.
+    progress : bool
+        A progress bar (tqdm) on stderr.
+    checkpoint : str, optional
+        Path where the curve is saved every 200 points and at the end.
+    max_step : float, optional
+        Largest arclength step in scaled unknowns (default ``ContinuationSettings.ds_max``).
     first_tangent : ndarray (N + 1,), optional
         Unscaled initial direction (Q, lam) (branch switching); overrides ``direction``.
+    locate : bool
+        Locate bifurcations and peaks exactly after tracing.
+    """
+
+    start: np.ndarray | None = None
+    start_lam: float | None = None
+    direction: float = 1.0
+    dof: int = 0
+    max_points: int = 5000
+    stability: bool = True
+    progress: bool = False
+    checkpoint: str | None = None
+    max_step: float | None = None
+    first_tangent: np.ndarray | None = None
+    locate: bool = True
+
+
+#: the curve is saved to the checkpoint every this many points
+CHECKPOINT_EVERY = 200
+
+
+@dataclass
+class _Trace:
+    """The state of one trace: its points, counters and the way it ended."""
+
+    problem: Problem
+    lo: float
+    hi: float
+    options: TraceOptions
+    settings: ContinuationSettings
+    points: list = field(default_factory=list)
+    newton: int = 0
+    fallbacks: int = 0
+    q_floor: float = 1e-300
+    status: int = COMPLETE
+    message: str = "complete"
+
+    @property
+    def lam_scale(self):
+        return self.hi - self.lo
+
+    def finish(self, p):
+        """Multipliers and test functions of a new point."""
+        if self.options.stability:
+            w, par = self.problem.omega_params(p.lam)
+            p.mu, how = floquet_multipliers(self.problem.system, p.Q, w, par, J_Q=p.J)
+            self.fallbacks += how != "hill"
+        p.tests = detection.test_functions(p, self.problem, self.options.dof)
+
+    def point(self, y, J, Jl, border, newton, ds, lam=None):
+        """A BranchPoint at y = (Q, lam) with its tangent oriented along ``border`` (unscaled)."""
+        N = self.problem.system.size
+        scale = scale_of(y[:N], self.lam_scale, self.q_floor)
+        b = border / scale
+        t = tangent(J, Jl, scale, b / np.linalg.norm(b))
+        return BranchPoint(y[:N].copy() if lam is None else y[:N], y[-1] if lam is None else lam, J, Jl, t, scale,
+                           newton, ds)
+
+
+def continue_branch(problem, lam_range, **options):
+    """Trace the branch of ``problem`` over lam in ``lam_range`` (lo, hi).
+
+    Pseudo-arclength continuation: predictor along the tangent, Newton corrector on the
+    hyperplane normal to it, step size from the Newton iteration count; the branch stops
+    exactly at the bounds. Keyword arguments are the fields of :class:`TraceOptions`.
 
     Returns
     -------
     Curve
-    """
-    system = problem.system
-    lo, hi = float(lam_range[0]), float(lam_range[1])
-    settings = ContinuationSettings()
-    lam_scale = hi - lo
-    if max_step is not None:
-        settings.ds_max = float(max_step)
-    if start_lam is None:
-        start_lam = lo if direction > 0 else hi
-    N = system.size
-    q_floor = 1e-300
+        ``status`` COMPLETE, or STOPPED at ``max_points``.
 
-    y, R, J, Jl, it = _solve_start(problem, start, float(start_lam), settings, q_floor)
-    total_newton = it
-    scale = scale_of(y[:N], lam_scale, q_floor)
-    q_floor = 1e-8 * scale[0]  # relative steps, but never below 1e-8 of the starting size
-    if first_tangent is not None:
-        border = np.asarray(first_tangent, dtype=float) / scale
+    Raises
+    ------
+    ConvergenceError
+        The corrector failed after step reduction; ``partial`` holds the traced part.
+    """
+    opts = TraceOptions(**options)
+    settings = ContinuationSettings()
+    if opts.max_step is not None:
+        settings.ds_max = float(opts.max_step)
+    trace = _Trace(problem, float(lam_range[0]), float(lam_range[1]), opts, settings)
+    _start(trace)
+    ds = settings.ds0
+    with _progress_bar(trace) as bar:
+        while True:
+            if len(trace.points) >= opts.max_points:
+                trace.status = STOPPED
+                trace.message = (f"stopped after max_points = {opts.max_points} points at "
+                                 f"{_name(problem)} = {trace.points[-1].lam:.6g}")
+                break
+            new, ds = _advance(trace, ds)
+            if new is None:
+                break
+            leaving = new.lam > trace.hi or new.lam < trace.lo
+            if leaving:
+                new = _land_on_bound(trace, new)
+                if new is None:
+                    break
+            trace.finish(new)
+            trace.points.append(new)
+            ds = _adapt(ds, new.newton, settings)
+            bar.update(new.lam)
+            if opts.checkpoint is not None and len(trace.points) % CHECKPOINT_EVERY == 0:
+                _build(trace, [], in_progress=True).save(opts.checkpoint)
+            if leaving:
+                break
+    found = detection.locate_all(problem, trace.points, opts.dof, settings) if opts.locate else []
+    curve = _build(trace, found)
+    if opts.checkpoint is not None:
+        curve.save(opts.checkpoint)
+    if trace.status == FAILED:
+        raise ConvergenceError(trace.message, partial=curve)
+    return curve
+
+
+def _start(trace):
+    """The first point: Newton at the starting value, tangent along ``direction``."""
+    problem, opts = trace.problem, trace.options
+    N = problem.system.size
+    start_lam = opts.start_lam
+    if start_lam is None:
+        start_lam = trace.lo if opts.direction > 0 else trace.hi
+    y, R, J, Jl, it = _solve_start(problem, opts.start, float(start_lam), trace.settings, trace.q_floor)
+    trace.newton = it
+    scale = scale_of(y[:N], trace.lam_scale, trace.q_floor)
+    trace.q_floor = 1e-8 * scale[0]  # relative steps, but never below 1e-8 of the starting size
+    if opts.first_tangent is not None:
+        border = np.asarray(opts.first_tangent, dtype=float) / scale
     else:
         border = np.zeros(N + 1)
-        border[-1] = math.copysign(1.0, direction)
+        border[-1] = math.copysign(1.0, opts.direction)
     t = tangent(J, Jl, scale, border / np.linalg.norm(border))
-    points = [BranchPoint(y[:N].copy(), y[-1], J, Jl, t, scale, it, 0.0)]
-    ds = settings.ds0
-    status = "complete"
-    failure = None
-    omega_of = problem.omega_params
+    first = BranchPoint(y[:N].copy(), y[-1], J, Jl, t, scale, it, 0.0)
+    trace.finish(first)
+    trace.points.append(first)
 
-    fallbacks = [0]
 
-    def finish_point(p):
-        if stability:
-            w, par = omega_of(p.lam)
-            p.mu, how = floquet_multipliers(system, p.Q, w, par, J_Q=p.J)
-            fallbacks[0] += how != "hill"
-        p.tests = detection.test_functions(p, problem, dof)
+def _advance(trace, ds):
+    """Predict and correct one step from the last point, halving ``ds`` on failure or on a
+    sharp turn. Returns (new point or None, the step used)."""
+    settings, cur = trace.settings, trace.points[-1]
+    y_cur = np.concatenate([cur.Q, [cur.lam]])
+    while ds >= settings.ds_min:
+        out = correct(trace.problem, y_cur + ds * cur.t * cur.scale, y_cur, cur.t, ds, cur.scale, settings)
+        if out is None:
+            trace.newton += settings.max_newton
+        else:
+            y_new, R, J, Jl, it = out
+            trace.newton += it
+            try:
+                new = trace.point(y_new, J, Jl, cur.t * cur.scale, it, ds)
+            except np.linalg.LinAlgError:
+                new = None
+            if new is not None:
+                t_old = cur.t * cur.scale / new.scale
+                if t_old @ new.t / np.linalg.norm(t_old) >= settings.min_cos:
+                    return new, ds
+        ds *= 0.5
+    _fail(trace, cur)
+    return None, ds
 
-    finish_point(points[0])
-    last_progress = -1
-    while True:
-        if len(points) >= max_points:
-            status = f"stopped after max_points = {max_points} points at {_name(problem)} = {points[-1].lam:.6g}"
-            break
-        cur = points[-1]
-        y_cur = np.concatenate([cur.Q, [cur.lam]])
-        accepted = None
-        while ds >= settings.ds_min:
-            pred = y_cur + ds * cur.t * cur.scale
-            out = correct(problem, pred, y_cur, cur.t, ds, cur.scale, settings)
-            if out is not None:
-                y_new, R, J, Jl, it = out
-                total_newton += it
-                scale_new = scale_of(y_new[:N], lam_scale, q_floor)
-                border = cur.t * cur.scale / scale_new
-                try:
-                    t_new = tangent(J, Jl, scale_new, border / np.linalg.norm(border))
-                except np.linalg.LinAlgError:
-                    t_new = None
-                if t_new is not None:
-                    t_old = cur.t * cur.scale / scale_new
-                    cosang = t_old @ t_new / np.linalg.norm(t_old)
-                    if cosang >= settings.min_cos:
-                        accepted = BranchPoint(y_new[:N], y_new[-1], J, Jl, t_new, scale_new, it, ds)
-                        break
-            else:
-                total_newton += settings.max_newton
-            ds *= 0.5
-        if accepted is None:
-            size, size0 = max_abs(system.layout, cur.Q, dof), max_abs(system.layout, points[0].Q, dof)
-            why = "the branch may end or turn sharply here"
-            if size > 1e4 * size0:
-                why = (f"the amplitude grew {size / size0:.3g} times along the branch: an undamped resonance "
-                       "or a branch without bound (check the damping of every mode)")
-            failure = (f"Newton did not converge after step reduction at {_name(problem)} = {cur.lam:.6g} "
-                       f"(max |{system.layout.coordinates[system.layout.dof(dof)]}| = {size:.4g}); {why}")
-            break
-        new = accepted
-        leaving = new.lam > hi or new.lam < lo
-        if leaving:
-            bound = hi if new.lam > hi else lo
-            f = (bound - cur.lam) / (new.lam - cur.lam)
-            guess = np.concatenate([cur.Q + f * (new.Q - cur.Q), [bound]])
-            out = correct(problem, guess, guess, None, 0.0, new.scale, settings, fixed_lam=bound)
-            if out is None:
-                status = f"complete (the last point is {_name(problem)} = {cur.lam:.6g}, not exactly the bound)"
-                break
-            y_end, R, J, Jl, it = out
-            total_newton += it
-            scale_end = scale_of(y_end[:N], lam_scale, q_floor)
-            border = cur.t * cur.scale / scale_end
-            t_end = tangent(J, Jl, scale_end, border / np.linalg.norm(border))
-            ds_end = cur.t @ ((y_end - y_cur) / cur.scale)
-            new = BranchPoint(y_end[:N], bound, J, Jl, t_end, scale_end, it, ds_end)
-        finish_point(new)
-        points.append(new)
-        if ds < settings.ds_max:
-            if new.newton <= settings.target_newton - 1:
-                ds = min(ds * 1.6, settings.ds_max)
-            elif new.newton == settings.target_newton:
-                ds = min(ds * 1.2, settings.ds_max)
-        if new.newton >= settings.target_newton + 3:
-            ds *= 0.5
-        if progress:
-            pct = int(100 * (new.lam - lo) / (hi - lo))
-            if pct // 5 != last_progress:
-                last_progress = pct // 5
-                print(f"\r{_name(problem)} = {new.lam:.5g} ({len(points)} points)", end="", file=sys.stderr)
-        if checkpoint is not None and len(points) % 200 == 0:
-            _build(problem, points, [], "running", dof, total_newton, fallbacks[0]).save(checkpoint)
-        if leaving:
-            break
-    if progress:
-        print(file=sys.stderr)
-    found = detection.locate_all(problem, points, dof, settings) if locate else []
-    curve = _build(problem, points, found, status if failure is None else failure, dof, total_newton, fallbacks[0])
-    if checkpoint is not None:
-        curve.save(checkpoint)
-    if failure is not None:
-        raise ConvergenceError(failure, partial=curve)
-    return curve
+
+def _fail(trace, cur):
+    """Record why the corrector gave up at ``cur``."""
+    system, dof = trace.problem.system, trace.options.dof
+    size, size0 = max_abs(system.layout, cur.Q, dof), max_abs(system.layout, trace.points[0].Q, dof)
+    why = "the branch may end or turn sharply here"
+    if size > 1e4 * size0:
+        why = (f"the amplitude grew {size / size0:.3g} times along the branch: an undamped resonance "
+               "or a branch without bound (check the damping of every mode)")
+    trace.status = FAILED
+    trace.message = (f"Newton did not converge after step reduction at {_name(trace.problem)} = {cur.lam:.6g} "
+                     f"(max |{system.layout.coordinates[system.layout.dof(dof)]}| = {size:.4g}); {why}")
+
+
+def _land_on_bound(trace, new):
+    """The point exactly at the bound that ``new`` overshot (None when Newton fails there)."""
+    cur = trace.points[-1]
+    bound = trace.hi if new.lam > trace.hi else trace.lo
+    f = (bound - cur.lam) / (new.lam - cur.lam)
+    guess = np.concatenate([cur.Q + f * (new.Q - cur.Q), [bound]])
+    out = correct(trace.problem, guess, guess, None, 0.0, new.scale, trace.settings, fixed_lam=bound)
+    if out is None:
+        trace.message = f"complete (the last point is {_name(trace.problem)} = {cur.lam:.6g}, not exactly the bound)"
+        return None
+    y_end, R, J, Jl, it = out
+    trace.newton += it
+    y_cur = np.concatenate([cur.Q, [cur.lam]])
+    ds_end = cur.t @ ((y_end - y_cur) / cur.scale)
+    return trace.point(y_end, J, Jl, cur.t * cur.scale, it, ds_end, lam=bound)
+
+
+def _adapt(ds, newton, settings):
+    """Next step size from the Newton iterations of the last step."""
+    if ds < settings.ds_max:
+        if newton <= settings.target_newton - 1:
+            ds = min(ds * 1.6, settings.ds_max)
+        elif newton == settings.target_newton:
+            ds = min(ds * 1.2, settings.ds_max)
+    if newton >= settings.target_newton + 3:
+        ds *= 0.5
+    return ds
+
+
+class _progress_bar:
+    """A tqdm bar over the range of lam (nothing when progress is off)."""
+
+    def __init__(self, trace):
+        self.trace, self.bar = trace, None
+        if trace.options.progress:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=100, desc=f"continuation in {_name(trace.problem)}", unit="%", leave=False,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
+
+    def __enter__(self):
+        return self
+
+    def update(self, lam):
+        if self.bar is not None:
+            done = int(100 * abs(lam - self.trace.points[0].lam) / max(self.trace.lam_scale, 1e-300))
+            self.bar.n = min(100, done)
+            self.bar.set_postfix_str(f"{_name(self.trace.problem)} = {lam:.5g}, {len(self.trace.points)} points")
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _name(problem):
     return "w" if problem.parameter is None else problem.parameter
 
 
-def _build(problem, points, bifurcations, status, dof, newton, fallbacks=0):
+def _build(trace, bifurcations, in_progress=False):
+    """The Curve of a trace (``in_progress``: a checkpoint written while tracing)."""
+    problem, points = trace.problem, trace.points
     system = problem.system
     n = system.layout.n_dof
     lam = np.array([p.lam for p in points])
@@ -276,11 +391,15 @@ def _build(problem, points, bifurcations, status, dof, newton, fallbacks=0):
     mu = np.array([p.mu if p.mu is not None else np.full(2 * n, np.nan + 0j) for p in points])
     stable = np.array([bool(np.all(np.abs(m) <= 1 + STABILITY_TOLERANCE)) if p.mu is not None else False
                        for m, p in zip(mu, points)])
-    bifs = [b for b in bifurcations if not isinstance(b, Peak)]
-    peaks = [b for b in bifurcations if isinstance(b, Peak)]
-    return Curve(system.model, system.harmonics, system.subharmonic, omega, problem.parameter, lam, Q, stable,
-                 mu, bifs, system.layout, status, system.method, system.layout.dof(dof), int(newton), peaks,
-                 int(fallbacks))
+    status, message = trace.status, trace.message
+    if in_progress:
+        status, message = STOPPED, f"in progress: checkpoint after {len(points)} points"
+    return Curve(model=system.model, harmonics=system.harmonics, subharmonic=system.subharmonic, omega=omega,
+                 parameter=problem.parameter, values=lam, Q=Q, stable=stable, multipliers=mu,
+                 bifurcations=[b for b in bifurcations if not isinstance(b, Peak)], layout=system.layout,
+                 status=status, message=message, method=system.method, dof=system.layout.dof(trace.options.dof),
+                 newton_iterations=int(trace.newton), peaks=[b for b in bifurcations if isinstance(b, Peak)],
+                 stability_fallbacks=int(trace.fallbacks))
 
 
 def _check_range(rng, what, positive=True):
@@ -455,8 +574,9 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
         start, start_lam = start[0], float(start[1])
         if not lo <= start_lam <= hi:
             raise InputError(f"start frequency {start_lam:g} is outside the omega range ({lo:g}, {hi:g})")
-    curve = continue_branch(Problem(system), (lo, hi), start, start_lam, direction, dof, max_points,
-                            stability, progress, checkpoint, max_step)
+    curve = continue_branch(Problem(system), (lo, hi), start=start, start_lam=start_lam, direction=direction, dof=dof,
+                            max_points=max_points, stability=stability, progress=progress, checkpoint=checkpoint,
+                            max_step=max_step)
     warn_truncation(curve)
     return curve
 
@@ -472,7 +592,7 @@ def warn_truncation(curve):
         return None
     text = (f"H = {curve.harmonics} may be too small: the harmonics above H are estimated at up to {ratio:.1e} of the "
             f"response on this curve; raise the harmonics (for example to {2 * curve.harmonics + 1})")
-    logging.getLogger("qvsym").warning("qvsym: %s", text)
+    logging.getLogger(__name__).warning("qvsym: %s", text)
     return text
 
 
@@ -500,5 +620,6 @@ def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, m
     start_lam = None
     if isinstance(start, tuple) and len(start) == 2 and np.ndim(start[1]) == 0:
         start, start_lam = start[0], float(start[1])
-    return continue_branch(problem, (lo, hi), start, start_lam, direction, dof, max_points, stability,
-                           progress, checkpoint, max_step)
+    return continue_branch(problem, (lo, hi), start=start, start_lam=start_lam, direction=direction, dof=dof,
+                           max_points=max_points, stability=stability, progress=progress, checkpoint=checkpoint,
+                           max_step=max_step)

@@ -9,6 +9,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qvsym.hb.layout import Layout
+from qvsym.results import (
+    COMPLETE,
+    FAILED,
+    MESSAGES,
+    STOPPED,
+    StatusMixin,
+    dumps,
+    status_fields,
+)
 
 __all__ = ["Curve", "Bifurcation", "Peak", "BIFURCATION_KINDS"]
 
@@ -82,7 +91,7 @@ class Peak:
 
 
 @dataclass(frozen=True, eq=False)
-class Curve:
+class Curve(StatusMixin):
     """A branch of periodic solutions.
 
     Attributes
@@ -98,15 +107,18 @@ class Curve:
     values : ndarray, shape (M,)
         The continuation variable at each point (= omega when ``parameter`` is None).
     Q : ndarray, shape (N, M)
-        Harmonic coefficients, N = n (2H + 1), layout of DESIGN.md section 4.
+        Harmonic coefficients, N = n (2H + 1), layout of docs/design.md section 4.
     stable : ndarray, shape (M,), bool
         Asymptotic stability (all Floquet multipliers inside the unit circle).
     multipliers : ndarray, shape (M, 2n), complex
         Floquet multipliers by Hill's method, by decreasing modulus (nan if not computed).
     bifurcations : list of Bifurcation
     layout : Layout
-    status : str
-        ``"complete"`` or why the continuation stopped.
+    status : int
+        :data:`qvsym.results.COMPLETE` (0), ``STOPPED`` (1, at ``max_points``) or ``FAILED``
+        (-1, the corrector gave up: the curve is the part traced before).
+    message : str
+        What happened, in one line (why the continuation stopped).
     method : str
         ``"closed-form"`` or ``"aft"``.
     dof : int
@@ -132,12 +144,13 @@ class Curve:
     multipliers: np.ndarray = field(repr=False)
     bifurcations: list = field(default_factory=list)
     layout: Layout = field(default=None, repr=False)
-    status: str = "complete"
+    status: int = COMPLETE
     method: str = "closed-form"
     dof: int = 0
     newton_iterations: int = 0
     peaks: list = field(default_factory=list)
     stability_fallbacks: int = 0
+    message: str = "complete"
 
     def __post_init__(self):
         if self.layout is None:
@@ -201,12 +214,16 @@ class Curve:
                 worst = max(worst, float(np.max(est[ok] / top[ok])))
         return worst
 
+    def max_abs_of(self, Q, dof=None, samples=256):
+        """max over one period of |q_dof(t)| for coefficients Q (N,) or (N, M) of this layout."""
+        return max_abs(self.layout, Q, self.dof if dof is None else dof, samples)
+
     def max_abs(self, dof=None, samples=256):
         """max over one period of |q_dof(t)| at every point, shape (M,)."""
         return max_abs(self.layout, self.Q, self.dof if dof is None else dof, samples)
 
     def to_json(self, dof=None):
-        """The DESIGN.md section 5 ``frc`` fields (plus what is needed to reload)."""
+        """The documented ``frc --json`` fields (docs/design.md section 12) (plus what is needed to reload)."""
         dof = self.dof if dof is None else dof
         mult = np.asarray(self.multipliers)
         return {
@@ -223,11 +240,11 @@ class Curve:
             "stable": [bool(s) for s in self.stable],
             "multipliers": [[[float(m.real), float(m.imag)] if np.isfinite(m) else None for m in row]
                             for row in mult],  # None where not computed (stability=False)
-            "bifurcations": [dict(b.as_dict(), amplitude=float(_max_abs_point(self.layout, b.Q, dof)))
+            "bifurcations": [dict(b.as_dict(), amplitude=float(self.max_abs_of(b.Q, dof)))
                              for b in self.bifurcations],
             "peaks": [{"harmonic": int(p.harmonic), "omega": float(p.omega), "value": float(p.value),
                        "amplitude": float(p.amplitude), "max_abs": float(p.max_abs)} for p in self.peaks],
-            "status": self.status,
+            **status_fields(self),
             "method": self.method,
             "newton_iterations": int(self.newton_iterations),
             "stability_fallbacks": int(self.stability_fallbacks),
@@ -238,7 +255,8 @@ class Curve:
         from qvsym.model.toml_format import model_to_toml
 
         return {"model_toml": model_to_toml(self.model), "harmonics": self.harmonics,
-                "subharmonic": self.subharmonic, "parameter": self.parameter, "status": self.status,
+                "subharmonic": self.subharmonic, "parameter": self.parameter, "status": int(self.status),
+                "message": self.message,
                 "method": self.method, "dof": self.dof, "newton_iterations": int(self.newton_iterations),
                 "stability_fallbacks": int(self.stability_fallbacks),
                 "bifurcations": [b.as_dict() for b in self.bifurcations],
@@ -259,7 +277,7 @@ class Curve:
             data = dict(self.to_json(), _meta=meta, Q=np.asarray(self.Q).tolist(),
                         bifurcation_Q=bQ.tolist(),
                         bifurcation_multipliers=[[[m.real, m.imag] for m in row] for row in bmu])
-            write_text_atomic(path, json.dumps(data, sort_keys=True, default=float) + "\n")
+            write_text_atomic(path, dumps(data, indent=None))
             return path
         import io
 
@@ -304,69 +322,31 @@ class Curve:
                 for i, b in enumerate(meta["bifurcations"])]
         peaks = [Peak(p["omega"], p["value"], p["harmonic"], p["amplitude"], p["max_abs"], p["index"],
                       np.array(p["Q"], dtype=float)) for p in meta.get("peaks", [])]
-        return cls(model, meta["harmonics"], meta["subharmonic"], omega, meta["parameter"], values, Q,
-                   stable, mult, bifs, None, meta["status"], meta["method"], meta["dof"],
-                   meta["newton_iterations"], peaks, meta.get("stability_fallbacks", 0))
+        status, message = _status_of(meta)
+        return cls(model=model, harmonics=meta["harmonics"], subharmonic=meta["subharmonic"], omega=omega,
+                   parameter=meta["parameter"], values=values, Q=Q, stable=stable, multipliers=mult,
+                   bifurcations=bifs, status=status, message=message, method=meta["method"], dof=meta["dof"],
+                   newton_iterations=meta["newton_iterations"], peaks=peaks,
+                   stability_fallbacks=meta.get("stability_fallbacks", 0))
 
     # -- figure ------------------------------------------------------------------------
     def plot(self, ax=None, dof=None, harmonic=None, **line):
         """Draw the branch: max |q| (or the amplitude of ``harmonic``) of ``dof`` versus the
         continuation variable; stable parts solid, unstable dashed, bifurcations marked.
         Returns the matplotlib Axes."""
-        import matplotlib
+        from qvsym.plotting.curve import plot_curve
 
-        fresh = ax is None
-        if fresh:
-            matplotlib.use("Agg", force=False)
-            import matplotlib.pyplot as plt
+        return plot_curve(self, ax=ax, dof=dof, harmonic=harmonic, **line)
 
-            _, ax = plt.subplots(figsize=(7, 4.5))
-        tag = f", v = {self.subharmonic}" if self.subharmonic > 1 else ""
-        dof = self.dof if dof is None else dof
-        i = self.layout.dof(dof)
-        name = self.layout.coordinates[i]
-        if harmonic is None:
-            y = self.max_abs(dof)
-            ylabel = f"max |{name}(t)|"
-        else:
-            y = self.amplitudes(dof)[int(harmonic)]
-            ylabel = f"|{name}| harmonic {harmonic}"
-        x = np.asarray(self.values)
-        color = line.pop("color", "C0")
-        stable = np.asarray(self.stable, dtype=bool)
-        first = {True: True, False: True}
-        start = 0
-        for j in range(1, len(x) + 1):
-            if j == len(x) or stable[j] != stable[start]:
-                seg = slice(start, min(j + 1, len(x)))
-                s = bool(stable[start])
-                ax.plot(x[seg], y[seg], "-" if s else "--", color=color,
-                        label=(("stable" if s else "unstable") + tag) if first[s] else None, **line)
-                first[s] = False
-                start = j
-        markers = {"fold": ("o", "k"), "period-doubling": ("s", "C3"), "neimark-sacker": ("D", "C2"),
-                   "branch-point": ("^", "C1")}
-        shown = {t.get_label() for t in ax.get_lines()}
-        for b in self.bifurcations:
-            m, c = markers.get(b.kind, ("x", "k"))
-            if harmonic is None:
-                yb = _max_abs_point(self.layout, b.Q, dof)
-            else:
-                yb = self.layout.amplitudes(b.Q, dof)[int(harmonic)]
-            ax.plot([b.value], [yb], m, color=c, mfc="none", ms=7,
-                    label=b.kind if b.kind not in shown else None)
-            shown.add(b.kind)
-        unit = dict(getattr(self.model, "units", ()) or ())
-        if self.parameter is None:
-            ax.set_xlabel("excitation frequency ω (rad/s)")
-        else:
-            ax.set_xlabel(f"{self.parameter} ({unit.get(self.parameter, '-')})")
-        ax.set_ylabel(f"{ylabel} ({'rad' if name in ('th', 'theta', 'phi') else 'm'})")
-        if fresh:
-            ax.set_title(f"{self.model.name}, H = {self.harmonics}{tag}")
-        ax.legend(loc="best", fontsize="small")
-        ax.grid(True, alpha=0.3)
-        return ax
+
+def _status_of(meta):
+    """(status code, message) from saved metadata; files of qvsym 0.1 stored the message only."""
+    status = meta["status"]
+    if isinstance(status, str):
+        code = COMPLETE if status.startswith("complete") else STOPPED if status.startswith(("stopped", "running")) \
+            else FAILED
+        return code, status
+    return int(status), meta.get("message", MESSAGES.get(int(status), ""))
 
 
 def max_abs(layout, Q, dof=0, samples=256):
@@ -394,9 +374,6 @@ def max_abs(layout, Q, dof=0, samples=256):
     out = np.maximum(best, np.where(np.isfinite(refined), refined, 0.0))
     return float(out[0]) if one else out
 
-
-def _max_abs_point(layout, Q, dof, samples=256):
-    return max_abs(layout, Q, dof, samples)
 
 
 def _mult_or_nan(mu, n):

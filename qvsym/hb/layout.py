@@ -1,4 +1,4 @@
-"""Index map of the harmonic unknowns (DESIGN.md section 4), without SymPy.
+"""Index map of the harmonic unknowns (docs/design.md section 4), without SymPy.
 
 Q = [Q0 (n), Qc1 (n), Qs1 (n), ..., QcH (n), QsH (n)], length n (2H + 1).
 """

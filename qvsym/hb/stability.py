@@ -40,7 +40,7 @@ LIOUVILLE_TOLERANCE = 1e-3
 
 @functools.lru_cache(maxsize=64)
 def _derivative_matrix(harmonics, n):
-    """d/dtheta on the coefficient vector Q (N, N) (layout of DESIGN.md section 4)."""
+    """d/dtheta on the coefficient vector Q (N, N) (layout of docs/design.md section 4)."""
     d = np.zeros((2 * harmonics + 1, 2 * harmonics + 1))
     for k in range(1, harmonics + 1):
         d[2 * k - 1, 2 * k] = k   # new cos-coefficient = k * sin-coefficient
@@ -64,7 +64,7 @@ def hill_matrices(system, Q, omega, params=None, J_Q=None):
         dR/dQ at (Q, omega) if already computed.
     """
     layout = system.layout
-    H, n, v = layout.harmonics, layout.n_dof, layout.subharmonic
+    H, v = layout.harmonics, layout.subharmonic
     Q = np.asarray(Q, dtype=float)
     if J_Q is None:
         J_Q = system.jacobian(Q, omega, params)[0]

@@ -113,8 +113,8 @@ def switch_to_period_doubled(curve, bifurcation, omega=None, harmonics=None, dir
     # trace away from the bifurcation only: the other side is the same orbit shifted by
     # one forcing period (theta -> theta + pi), not a new branch
     try:
-        half = continue_branch(problem, (lo, hi), y[:-1], float(y[-1]), 1.0, curve.dof, max_points, stability,
-                               first_tangent=phi)
+        half = continue_branch(problem, (lo, hi), start=y[:-1], start_lam=float(y[-1]), dof=curve.dof,
+                              max_points=max_points, stability=stability, first_tangent=phi)
     except ConvergenceError as exc:
         half = exc.partial
     mu0 = floquet_multipliers(system, Q2, w0, J_Q=np.asarray(J))[0] if stability else \

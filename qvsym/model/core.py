@@ -29,6 +29,8 @@ from qvsym.errors import ModelError
 __all__ = ["Model", "RESERVED"]
 
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+#: coordinate names taken as angles (rad) in labels; any other coordinate is a length (m)
+ANGLE_COORDINATES = ("th", "theta", "phi", "psi", "alpha")
 RESERVED = frozenset({"t", "w", "pi", "E", "I", "oo", "nan", "zoo", "numpy", "math", "functools"})
 
 
@@ -128,6 +130,26 @@ class Model:
     @property
     def velocities(self) -> tuple:
         return tuple(q + "_dot" for q in self.coordinates)
+
+    def dof_index(self, dof) -> int:
+        """Index of a coordinate given by name or number (InputError naming the coordinates)."""
+        from qvsym.errors import InputError
+
+        if isinstance(dof, str):
+            if dof not in self.coordinates:
+                raise InputError(f"unknown coordinate {dof!r}; the model has {', '.join(self.coordinates)}")
+            return self.coordinates.index(dof)
+        if isinstance(dof, bool) or not isinstance(dof, (int,)) and not hasattr(dof, "__index__"):
+            raise InputError(f"dof must be a coordinate name or index, got {dof!r}")
+        if not 0 <= int(dof) < self.n_dof:
+            raise InputError(f"dof {dof} is out of range 0..{self.n_dof - 1}")
+        return int(dof)
+
+    @staticmethod
+    def coordinate_unit(name) -> str:
+        """SI unit of a generalized coordinate, for labels: rad for angles (th, theta, phi,
+        psi, alpha), else m."""
+        return "rad" if name in ANGLE_COORDINATES else "m"
 
     @property
     def module_stem(self) -> str:

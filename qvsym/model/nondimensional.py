@@ -7,7 +7,7 @@ model in xi(tau) whose energies and forces are
     T' = T(q' = L w_ref xi') / E0,   V' = V(q = L xi) / E0,   D' = D(...) / (E0 w_ref),
     Q'_i = L Q_i(q = L xi, q' = L w_ref xi', t = tau / w_ref, w = W w_ref) / E0.
 
-For the quarter vehicle with L, m_ref = m and w_ref = sqrt(k1/m) this is DESIGN.md's form
+For the quarter vehicle with L, m_ref = m and w_ref = sqrt(k1/m) this is the form of docs/design.md section 1.5
 xi'' + 2 zeta xi' + eta xi'^2 + xi + alpha2 xi^2 + alpha3 xi^3 = f W^2 cos(W tau), with
 zeta = c1 / (2 m w_n), eta = c2 L / m, alpha2 = k2 L / k1, alpha3 = k3 L^2 / k1, f = me / (m L).
 The returned model keeps the dimensional parameters and adds L_ref, w_ref and m_ref, so every

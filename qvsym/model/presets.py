@@ -1,4 +1,4 @@
-"""Preset models (DESIGN.md sections 1-2). Each preset is a function returning a Model;
+"""Preset models (docs/design.md sections 1-2). Each preset is a function returning a Model;
 its docstring gives the equation, the meaning and units of every parameter, and where the
 default values come from. ``PRESETS`` maps the preset names to these functions. Tests use
 them as shared fixtures.
@@ -30,7 +30,7 @@ def quarter_vehicle() -> Model:
     me   5.5     kg m       exciter unbalance 2 m0 e (the paper varies it); force me w^2
     ==== ======= ========== ==================================================================
 
-    The paper's model section is lost; this is the reconstruction of DESIGN.md section 1
+    The paper's model section is lost; this is the reconstruction of docs/design.md section 1
     (polynomial spring and damper forces as in Sheng & Wu 2011).
     """
     return Model(
@@ -54,9 +54,9 @@ def duffing() -> Model:
         m x'' + c x' + k x + k3 x^3 = F cos(w t)
 
     Parameters m (kg, default 1), c (N s/m, 0.3), k (N/m, 1), k3 (N/m^3, 1), F (N, 1).
-    The defaults are the pyHarm tutorial Tuto_001 case (REFERENCES.md), a standard HB
+    The defaults are the pyHarm tutorial Tuto_001 case (docs/references.md), a standard HB
     benchmark. k < 0 gives the twin-well oscillator (k = -1, c = 0.2, k3 = 1, F = 0.3 is
-    the chaotic reference case of REFERENCES.md).
+    the chaotic reference case of docs/references.md).
     """
     return Model(
         name="duffing",
@@ -85,12 +85,12 @@ def quarter_car_2dof() -> Model:
     ===== ======= ========= =============================================================
     ms    365     kg        quarter of a 1460 kg car (as quarter-vehicle)
     mu    40      kg        wheel, hub and brake
-    ks    19.96e3 N/m       suspension spring (DESIGN.md section 1)
+    ks    19.96e3 N/m       suspension spring (docs/design.md section 1)
     ks2   1.8e5   N/m^2     quadratic suspension stiffness
     ks3   7.2e6   N/m^3     cubic hardening of the suspension
     cs    600     N s/m     linear shock-absorber damping
     cs2   300     N s^2/m^2 quadratic shock-absorber damping
-    kt    175.5e3 N/m       tire stiffness (DESIGN.md section 1)
+    kt    175.5e3 N/m       tire stiffness (docs/design.md section 1)
     ct    50      N s/m     tire damping
     me    5.5     kg m      exciter unbalance (as quarter-vehicle)
     ===== ======= ========= =============================================================
@@ -131,11 +131,11 @@ def half_car_4dof() -> Model:
     Ib        1230    kg m^2    pitch inertia of that half body (typical mid-size car)
     mf, mr    40      kg        front and rear wheel masses
     a, b      1.2/1.4 m         centre of mass to front / rear axle
-    ksf, ksr  19.96e3 N/m       suspension springs (DESIGN.md section 1)
+    ksf, ksr  19.96e3 N/m       suspension springs (docs/design.md section 1)
     ks3       7.2e6   N/m^3     cubic hardening of both suspensions (as quarter-vehicle)
     csf, csr  1000    N s/m     linear shock-absorber damping
     cs2       300     N s^2/m^2 quadratic shock-absorber damping (as quarter-vehicle)
-    ktf, ktr  175.5e3 N/m       tire stiffness (DESIGN.md section 1)
+    ktf, ktr  175.5e3 N/m       tire stiffness (docs/design.md section 1)
     ctf, ctr  50      N s/m     tire damping (as quarter-car-2dof); without it the mode in
                                 which body and wheels move together on the tires (no
                                 suspension deflection, ~20.8 rad/s) would be undamped

@@ -1,6 +1,6 @@
 """Model files: TOML text to a :class:`~qvsym.model.core.Model` and back.
 
-The format is described in ``docs/design.md`` (section "Model files"). Reading checks the
+The format is described in docs/design.md section 11. Reading checks the
 table layout and types here, without SymPy; the symbolic checks of the expressions
 (:func:`qvsym.model.parse.check_model`) run on request and import SymPy.
 """
@@ -22,7 +22,7 @@ _ENERGY_KEYS = {"kinetic", "potential", "dissipation"}
 
 
 def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> Model:
-    """Build a model from TOML text (format in DESIGN.md section 5).
+    """Build a model from TOML text (format in docs/design.md section 11).
 
     With ``check`` (default) the expressions are also checked symbolically
     (:func:`qvsym.expressions.check_model`), which imports SymPy.

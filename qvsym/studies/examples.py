@@ -33,7 +33,7 @@ NEIMARK_SACKER_EXAMPLE = {
 
 
 #: A quarter-vehicle parameter set with a route to chaos in omega (found by brute-force sweeps
-#: with this module and :func:`qvsym.dynamics.classify`). Damping ratio lowered to 0.02 (c1 = 102 N s/m)
+#: with this module and :func:`qvsym.classify`). Damping ratio lowered to 0.02 (c1 = 102 N s/m)
 #: and a strong exciter (me = 250 kg m: at w = 1.42 w_n the force amplitude is 250 w^2 = 25 kN,
 #: about 7 times the car's weight share, so the spring works deep in its cubic range, x ~ 0.2 m).
 #: Starting from rest at w = 1.30 w_n (period 2) and carrying the state upwards in steps of

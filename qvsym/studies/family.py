@@ -10,12 +10,13 @@ import numpy as np
 
 from qvsym.errors import ConvergenceError, InputError
 from qvsym.model.catalog import load_model
+from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
 
 __all__ = ["Study", "frc_family", "bifurcation_family"]
 
 
 @dataclass(frozen=True, eq=False)
-class Study:
+class Study(StatusMixin):
     """A family of results, one per value of ``parameter``.
 
     Attributes
@@ -40,42 +41,27 @@ class Study:
     items: list = field(repr=False)
     messages: list = field(default_factory=list)
 
+    @property
+    def status(self) -> int:
+        """PARTIAL when some members stopped early (see ``messages``), else COMPLETE."""
+        return PARTIAL if self.messages else COMPLETE
+
+    @property
+    def message(self) -> str:
+        return "; ".join(self.messages) if self.messages else "complete"
+
     def to_json(self, dof=None):
         return {"parameter": self.parameter, "values": list(self.values), "kind": self.kind,
                 "model": self.model.name, "params": self.model.params, "messages": self.messages,
+                **status_fields(self),
                 "members": [it.to_json(dof) if self.kind == "frc" else it.to_json() for it in self.items]}
 
     def plot(self, ax=None, dof=None):
         """One figure: the curves (stable solid, unstable dashed, bifurcations marked), one
         colour per value; or stacked bifurcation diagrams."""
-        import matplotlib
+        from qvsym.plotting.studies import plot_family
 
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-
-        unit = dict(self.model.units).get(self.parameter, "")
-        if self.kind == "frc":
-            if ax is None:
-                _, ax = plt.subplots(figsize=(7.5, 4.8))
-            for k, (v, c) in enumerate(zip(self.values, self.items)):
-                c.plot(ax=ax, dof=dof, color=f"C{k % 10}")
-                ax.lines[-1].set_label(None)
-            handles = [matplotlib.lines.Line2D([], [], color=f"C{k % 10}", label=f"{self.parameter} = {v:g} {unit}")
-                       for k, v in enumerate(self.values)]
-            handles += [matplotlib.lines.Line2D([], [], color="k", ls="-", label="stable"),
-                        matplotlib.lines.Line2D([], [], color="k", ls="--", label="unstable"),
-                        matplotlib.lines.Line2D([], [], color="k", marker="o", mfc="none", ls="", label="fold (jump)")]
-            ax.legend(handles=handles, fontsize="small", loc="upper left")
-            ax.set_title(f"{self.model.name}: influence of {self.parameter}")
-            return ax
-        fig, axes = plt.subplots(len(self.items), 1, figsize=(7.5, 2.4 * len(self.items)), sharex=True,
-                                 squeeze=False)
-        for a, v, d in zip(axes[:, 0], self.values, self.items):
-            d.plot(ax=a)
-            a.set_title(f"{self.parameter} = {v:g} {unit}", fontsize="small")
-        fig.suptitle(f"{self.model.name}: bifurcation diagrams for several {self.parameter}")
-        fig.tight_layout()
-        return axes[0, 0]
+        return plot_family(self, ax=ax, dof=dof)
 
 
 def _values(model, parameter, values):

@@ -6,7 +6,7 @@ section that fails numerically is reported in the report and the run goes on; th
 status is then 1.
 
 Study parameters. The paper's model section is lost; the model is the reconstruction of
-DESIGN.md section 1. With its default exciter (me = 5.5 kg m) the force me w^2 grows
+docs/design.md section 1. With its default exciter (me = 5.5 kg m) the force me w^2 grows
 faster than linear damping can bound the hardening backbone (the upper branch of the
 single-harmonic relation ends only if c1 > sqrt(3/4 k3 me^2 / m) = 669 N s/m), so the
 primary resonance never turns back and shows no jump down in any finite range. The
@@ -174,7 +174,7 @@ def _json_default(obj):
 
 _INTRO = ("This report reruns the study of 'Nonlinear dynamic analysis of a quarter vehicle system with "
           "external periodic excitation' with qvsym. The paper's own model section is lost; the model used here "
-          "is qvsym's reconstruction (DESIGN.md section 1): m x'' + c1 x' + c2 x'^2 + k1 x + k2 x^2 + k3 x^3 = "
+          "is qvsym's reconstruction (docs/design.md section 1): m x'' + c1 x' + c2 x'^2 + k1 x + k2 x^2 + k3 x^3 = "
           "me w^2 cos(w t), x the combined tire and suspension deflection, the force that of a "
           "double-eccentric-shaft exciter. Periodic responses come from exact closed-form incremental harmonic "
           "balance (IHBM) with pseudo-arclength continuation and Hill stability; every periodic answer is "
@@ -194,7 +194,7 @@ def section_model(rep, ctx):
     m = ctx["model"]
     s.p("Equation (SI units; x in m, t in s, w in rad/s): m x'' + c1 x' + c2 x'^2 + k1 x + k2 x^2 + k3 x^3 "
         "= me w^2 cos(w t). The paper's model section is lost and this model is qvsym's reconstruction "
-        "(DESIGN.md section 1), not the paper's own equation.")
+        "(docs/design.md section 1), not the paper's own equation.")
     units = dict(m.units)
     s.table(["parameter", "default", "unit", "used in the frequency-response studies"],
             [(k, f"{v:g}", units.get(k, ""), f"{ctx['base'].params[k]:g}") for k, v in m.parameters])
@@ -206,7 +206,7 @@ def section_model(rep, ctx):
         f"{np.sqrt(0.75 * m.params['k3'] * 5.5**2 / m.params['m']):.0f} N s/m), so the resonance never turns "
         "back. The frequency-response studies use me = 1.5 kg m, where the hardening curve folds; the "
         "time-domain studies state their parameters where they appear.")
-    s.p("Liouville invariant (DESIGN.md): with damping c1 x' + c2 x'^2 depending on x' only, the Floquet "
+    s.p("Liouville invariant (docs/design.md section 10.1): with damping c1 x' + c2 x'^2 depending on x' only, the Floquet "
         "multipliers of any T-periodic orbit multiply to exp(-c1 T/m) < 1, so this single-DOF model has no "
         "Neimark-Sacker bifurcation and no quasi-periodic route; the quasi-periodic case below uses the "
         "2-DOF quarter car.")

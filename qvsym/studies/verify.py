@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qvsym.errors import ConvergenceError, InputError
+from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
 
 __all__ = ["Verification", "Refinement", "verify", "sample_points"]
 
@@ -57,7 +58,7 @@ class Refinement:
 
 
 @dataclass(frozen=True)
-class Verification:
+class Verification(StatusMixin):
     """Newmark against IHBM at K points of a frequency-response curve.
 
     Attributes
@@ -112,6 +113,23 @@ class Verification:
     notes: list = field(default_factory=list)
 
     @property
+    def model(self):
+        """The Model of the verified curve."""
+        return self.curve.model
+
+    @property
+    def status(self) -> int:
+        """PARTIAL when some Newmark runs diverged, else COMPLETE (agreement is :attr:`passed`)."""
+        return PARTIAL if np.any(self.diverged) else COMPLETE
+
+    @property
+    def message(self) -> str:
+        count = int(np.count_nonzero(self.diverged))
+        if count:
+            return f"{count} of {self.diverged.size} Newmark runs diverged"
+        return f"complete: {int(self.passed.sum())} of {self.passed.size} points agree"
+
+    @property
     def errors(self) -> np.ndarray:
         """Worst of the three relative errors per point, shape (K,)."""
         return np.maximum.reduce([self.harmonic_error, self.coefficient_error, self.max_abs_error])
@@ -151,6 +169,7 @@ class Verification:
         """Plain data (lists) for ``qvsym verify --json``."""
         out = {
             "model": self.curve.model.name,
+            **status_fields(self),
             "params": dict(self.curve.model.params),
             "harmonics_order": self.harmonics,
             "dof": self.curve.layout.coordinates[self.dof],
@@ -178,23 +197,9 @@ class Verification:
 
     def plot(self, ax=None):
         """The FRC (stable solid, unstable dashed, bifurcations) with the Newmark max |q| overlaid."""
-        import matplotlib
+        from qvsym.plotting.studies import plot_verification
 
-        if ax is None:
-            matplotlib.use("Agg", force=False)
-            import matplotlib.pyplot as plt
-
-            _, ax = plt.subplots(figsize=(7, 4.5))
-        self.curve.plot(ax=ax, dof=self.dof)
-        ok = self.passed
-        ax.plot(self.omega[ok], self.newmark_max_abs[ok], "x", color="C3", ms=8, mew=1.5,
-                label=f"Newmark, S = {self.steps_per_period} (agrees)")
-        if (~ok).any():
-            ax.plot(self.omega[~ok], self.newmark_max_abs[~ok], "+", color="k", ms=10, mew=1.5,
-                    label="Newmark (disagrees)")
-        ax.legend(loc="best", fontsize="small")
-        ax.set_title(f"{self.curve.model.name}: IHBM (H = {self.harmonics}) verified by Newmark")
-        return ax
+        return plot_verification(self, ax=ax)
 
 
 def stable_branches(curve):

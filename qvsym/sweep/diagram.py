@@ -46,9 +46,9 @@ def sweep_diagram(model, param, lo, hi, count, omega=None, x0=None, v0=None, tra
         settled[i] = ok
         period[i] = p if p > 0 else 0
     name = "omega" if spec.x.name == "omega" else spec.x.name
-    return BifurcationDiagram(model=model.name, parameter=name, values=values,
+    return BifurcationDiagram(model=model, parameter=name, values=values,
                               poincare=[P[i].T for i in range(len(values))], direction="forward",
                               sweep=np.array(["forward"] * len(values)), period=period, settled=settled,
-                              diverged=diverged, omega=omega, coordinates=tuple(model.coordinates),
+                              diverged=diverged, omega=omega,
                               extra={"engine": "sweep", "store": result.store, "computed": len(result.computed),
                                      "reused": len(result.reused)})

@@ -33,6 +33,7 @@ import numpy as np
 from qvsym.errors import InputError
 from qvsym.model.catalog import load_model
 from qvsym.model.core import Model
+from qvsym.results import COMPLETE, PARTIAL, StatusMixin
 
 __all__ = ["Axis", "SweepSpec", "SweepResult", "sweep", "run_sweep", "compute_chunk", "QUANTITIES",
            "SPEC_FORMAT"]
@@ -290,7 +291,7 @@ def compute_chunk(spec: SweepSpec, index: int) -> dict:
 
 
 @dataclass(frozen=True)
-class SweepResult:
+class SweepResult(StatusMixin):
     """A finished sweep.
 
     Attributes
@@ -306,6 +307,10 @@ class SweepResult:
         Chunks read from the store (finished by an earlier run).
     store : str or None
         The store folder.
+    messages : tuple of str
+        Notes of the run (chunks of the store that were invalid and recomputed).
+    status, message, success :
+        As in :mod:`qvsym.results`: PARTIAL when some points diverged (a "diverged" field).
     """
 
     spec: SweepSpec
@@ -314,6 +319,18 @@ class SweepResult:
     reused: tuple = ()
     store: str | None = None
     messages: tuple = field(default=())
+
+    @property
+    def status(self) -> int:
+        diverged = self.fields.get("diverged")
+        return PARTIAL if diverged is not None and np.any(diverged) else COMPLETE
+
+    @property
+    def message(self) -> str:
+        diverged = self.fields.get("diverged")
+        if self.status == PARTIAL:
+            return f"{int(np.count_nonzero(diverged))} of {self.spec.n_points} points diverged"
+        return "complete"
 
     @property
     def values(self) -> np.ndarray:
@@ -329,7 +346,7 @@ class SweepResult:
 
     def plot(self, path=None, ax=None):
         """Draw the map (or the 1-D curve); save to ``path`` if given. Returns the figure."""
-        from qvsym.sweep.quantities import plot_map
+        from qvsym.plotting.maps import plot_map
 
         return plot_map(self, path=path, ax=ax)
 

@@ -13,7 +13,7 @@ Quantities (``SweepSpec.quantity``), each computed for a whole chunk at once:
     then ``periods - transient`` measured. Fields: ``lyapunov``, ``diverged``.
 ``"motion"``
     The motion type as an integer code (:data:`MOTION_LABELS`): ``N >= 1`` period-N,
-    ``0`` quasi-periodic, ``-1`` chaotic, ``-2`` unbounded, from :func:`qvsym.dynamics.classify` at
+    ``0`` quasi-periodic, ``-1`` chaotic, ``-2`` unbounded, from :func:`qvsym.classify` at
     every point (Poincare period test, Lyapunov spectrum, 0-1 test; its transient grows
     automatically near bifurcations) with ``transient`` periods discarded and a measuring
     window of ``periods - transient`` periods (at least 100; ``steps_per_period`` a multiple
@@ -33,8 +33,10 @@ import math
 
 import numpy as np
 
+from qvsym.results import status_fields, to_jsonable
+
 __all__ = ["MOTION_LABELS", "MAIN_FIELD", "motion_label", "quantity_fields", "quantity_method",
-           "compute_quantity", "result_json", "plot_map", "axis_label"]
+           "compute_quantity", "result_json", "axis_label", "field_label"]
 
 UNBOUNDED, CHAOTIC, QUASI_PERIODIC = -2, -1, 0
 MOTION_LABELS = {UNBOUNDED: "unbounded", CHAOTIC: "chaotic", QUASI_PERIODIC: "quasi-periodic"}
@@ -176,7 +178,7 @@ def axis_label(spec, axis) -> str:
     return f"{axis.name} ({unit})" if unit else axis.name
 
 
-def _field_label(spec, name):
+def field_label(spec, name):
     if name in ("max_abs", "a1"):
         coord = spec.model.coordinates[spec.dof]
         unit = "rad" if coord.startswith(("th", "phi", "psi")) else "m"
@@ -186,13 +188,6 @@ def _field_label(spec, name):
         return "largest Lyapunov exponent (1/s)"
     return name
 
-
-def _jsonable(a):
-    a = np.asarray(a)
-    if a.dtype.kind == "f":
-        return [_jsonable(r) for r in a] if a.ndim > 1 else [None if not math.isfinite(v) else float(v)
-                                                            for v in a.tolist()]
-    return a.tolist()
 
 
 def result_json(result) -> dict:
@@ -205,10 +200,11 @@ def result_json(result) -> dict:
         "x": {"name": spec.x.name, "label": axis_label(spec, spec.x), "values": spec.x.values.tolist()},
         "y": None if spec.y is None else {"name": spec.y.name, "label": axis_label(spec, spec.y),
                                           "values": spec.y.values.tolist()},
-        "fields": {k: _jsonable(v) for k, v in result.fields.items()},
+        "fields": {k: to_jsonable(v) for k, v in result.fields.items()},
         "units": {k: v["unit"] for k, v in quantity_fields(spec.quantity).items()},
         "chunks": {"total": spec.n_chunks, "computed": len(result.computed), "reused": len(result.reused)},
         "store": result.store,
+        **status_fields(result),
         "spec": spec.to_json(),
     }
     if spec.quantity == "motion":
@@ -220,89 +216,3 @@ def result_json(result) -> dict:
     return data
 
 
-_MOTION_COLOURS = {UNBOUNDED: "#000000", CHAOTIC: "#d62728", QUASI_PERIODIC: "#ff7f0e"}
-_PERIOD_COLOURS = ["#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"]
-
-
-def _motion_colour(code):
-    return _MOTION_COLOURS.get(code) or _PERIOD_COLOURS[(code - 1) % len(_PERIOD_COLOURS)]
-
-
-def plot_map(result, path=None, ax=None):
-    """Draw a sweep: categorical motion map with legend, or a colour map with colorbar.
-
-    A 1-D sweep is drawn as a curve (amplitude, exponent) or a strip of coloured points
-    (motion). Returns the matplotlib figure; saves it to ``path`` if given.
-    """
-    import matplotlib
-
-    if path is not None and ax is None:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import BoundaryNorm, ListedColormap
-    from matplotlib.patches import Patch
-
-    spec = result.spec
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(7.0, 5.0), constrained_layout=True)
-    else:
-        fig = ax.figure
-    name = MAIN_FIELD[spec.quantity]
-    z = np.asarray(result.fields[name])
-    xv = spec.x.values
-    ax.set_xlabel(axis_label(spec, spec.x))
-    if spec.quantity == "poincare":
-        if spec.y is not None:
-            from qvsym.errors import InputError
-
-            raise InputError("a 2-D grid of Poincare samples has no figure: draw a 1-D sweep, or map --quantity motion")
-        coord = spec.model.coordinates[spec.dof]
-        K = z.shape[-1]
-        ax.plot(np.repeat(xv, K), z[:, spec.dof, :].ravel(), ",", color="k", alpha=0.6)
-        ax.set_ylabel(f"{coord}(kT) ({'rad' if coord.startswith(('th', 'phi', 'psi')) else 'm'})")
-        ax.set_title(f"{spec.model.name}: bifurcation diagram (Poincare samples, fresh start at each value)")
-    elif spec.quantity == "motion":
-        # legend order: period-1, period-2, ..., then quasi-periodic, chaotic, unbounded
-        codes = sorted(set(np.unique(z).tolist()), key=lambda c: (c < 1, abs(c)))
-        colours = [_motion_colour(c) for c in codes]
-        handles = [Patch(facecolor=_motion_colour(c), label=motion_label(c)) for c in codes]
-        if spec.y is None:
-            for c in codes:
-                sel = z == c
-                ax.scatter(xv[sel], np.zeros(sel.sum()), c=_motion_colour(c), s=30, marker="s")
-            ax.set_yticks([])
-        else:
-            index = np.zeros(z.shape, dtype=int)
-            for i, c in enumerate(codes):
-                index[z == c] = i
-            cmap = ListedColormap(colours)
-            norm = BoundaryNorm(np.arange(len(codes) + 1) - 0.5, len(codes))
-            ax.pcolormesh(xv, spec.y.values, index, cmap=cmap, norm=norm, shading="nearest")
-            ax.set_ylabel(axis_label(spec, spec.y))
-        ax.legend(handles=handles, title="motion", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        ax.set_title(f"{spec.model.name}: motion type")
-    else:
-        label = _field_label(spec, name)
-        if spec.y is None:
-            ax.plot(xv, z, "-o", ms=3)
-            ax.set_ylabel(label)
-            if spec.quantity == "lyapunov":
-                ax.axhline(0.0, color="0.5", lw=0.8)
-        else:
-            masked = np.ma.masked_invalid(z)
-            if spec.quantity == "lyapunov":  # diverging map centred on 0: chaos red, periodic blue
-                lim = float(np.nanmax(np.abs(z))) if np.isfinite(z).any() else 1.0
-                cmap = matplotlib.colormaps["RdBu_r"].with_extremes(bad="black")
-                mesh = ax.pcolormesh(xv, spec.y.values, masked, cmap=cmap, vmin=-lim, vmax=lim, shading="nearest")
-            else:
-                cmap = matplotlib.colormaps["viridis"].with_extremes(bad="black")
-                mesh = ax.pcolormesh(xv, spec.y.values, masked, cmap=cmap, shading="nearest")
-            fig.colorbar(mesh, ax=ax, label=label)
-            ax.set_ylabel(axis_label(spec, spec.y))
-        ax.set_title(f"{spec.model.name}: {label.split(' (')[0]}"
-                     + (" (black: unbounded)" if spec.y is not None and np.isnan(z).any() else ""))
-    if path is not None:
-        from qvsym.plotting.style import save_figure
-
-        save_figure(fig, path, close=False)
-    return fig

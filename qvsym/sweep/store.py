@@ -35,7 +35,7 @@ from qvsym.errors import InputError
 
 __all__ = ["SweepStore", "spec_digest", "first_difference", "payload_checksum"]
 
-log = logging.getLogger("qvsym")
+log = logging.getLogger(__name__)
 MANIFEST = "manifest.json"
 STORE_FORMAT = 1
 

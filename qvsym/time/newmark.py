@@ -32,11 +32,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qvsym.errors import ConvergenceError, InputError
+from qvsym.results import COMPLETE, FAILED, PARTIAL, StatusMixin
 from qvsym.time.plan import NewmarkPlan, empty_outputs
 
 __all__ = ["Simulation", "simulate", "integrate", "NewmarkPlan", "BACKENDS"]
 
-log = logging.getLogger("qvsym")
+log = logging.getLogger(__name__)
 
 BACKENDS = ("auto", "numba", "numpy")
 
@@ -50,7 +51,7 @@ _REASONS = {NONFINITE: "state became NaN or infinite", BOUND: "|q| exceeded the 
 
 
 @dataclass(frozen=True)
-class Simulation:
+class Simulation(StatusMixin):
     """Result of :func:`simulate`: B trajectories of an n-DOF model.
 
     Attributes
@@ -131,6 +132,19 @@ class Simulation:
     messages: list = field(default_factory=list)
 
     @property
+    def status(self) -> int:
+        """COMPLETE; PARTIAL when some trajectories diverged; FAILED when all did."""
+        count = int(np.count_nonzero(self.diverged))
+        return COMPLETE if count == 0 else FAILED if count == self.batch else PARTIAL
+
+    @property
+    def message(self) -> str:
+        count = int(np.count_nonzero(self.diverged))
+        if count == 0:
+            return "complete"
+        return f"{count} of {self.batch} trajectories diverged: " + "; ".join(self.messages[:3])
+
+    @property
     def batch(self) -> int:
         """B, the number of trajectories."""
         return int(self.omega.shape[0])
@@ -146,47 +160,33 @@ class Simulation:
             raise InputError("no samples were stored; run simulate with store=True")
         keep = self.t[:, b] >= self.transient * self.period[b] - 0.5 * self.period[b] / self.steps_per_period
         q = self.q[:, keep, b]
-        return self.t[keep, b], (q if dof is None else q[_dof_index(self.model, dof)])
+        return self.t[keep, b], (q if dof is None else q[self.model.dof_index(dof)])
 
     def to_json(self, dof=None):
-        """The DESIGN.md ``simulate --json`` fields (lists), one entry per trajectory if B > 1."""
+        """The documented ``simulate --json`` fields (lists), one entry per trajectory if B > 1."""
         out = []
         for b in range(self.batch):
             d = {
                 "omega": float(self.omega[b]),
                 "poincare": self.poincare[:, :, b].T.tolist(),
                 "harmonics": (self.harmonics[:, :, b] if dof is None
-                              else self.harmonics[_dof_index(self.model, dof), :, b]).tolist(),
+                              else self.harmonics[self.model.dof_index(dof), :, b]).tolist(),
                 "max_abs": self.max_abs[:, b].tolist(),
                 "diverged": bool(self.diverged[b]),
                 "diverged_time": None if not self.diverged[b] else float(self.diverged_time[b]),
+                "status": FAILED if self.diverged[b] else COMPLETE,
+                "message": next((m for m in self.messages if m.startswith(f"trajectory {b} ")), "diverged")
+                if self.diverged[b] else "complete",
+                "success": not bool(self.diverged[b]),
             }
             out.append(d)
         return out[0] if self.batch == 1 else out
 
     def plot(self, b=0, dof=0, ax=None):
         """Time history of ``dof`` with the Poincare samples marked; returns the axes."""
-        import matplotlib
+        from qvsym.plotting.signals import plot_simulation
 
-        if ax is None:
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-
-            _, ax = plt.subplots(figsize=(7, 3.5))
-        i = _dof_index(self.model, dof)
-        if self.t.shape[0]:
-            ax.plot(self.t[:, b], self.q[i, :, b], lw=0.8, color="C0", label="Newmark q(t)")
-        T = 2 * np.pi / self.omega[b]
-        tk = T * np.arange(self.transient, self.periods + 1)
-        ax.plot(tk, self.poincare[i, :, b], ".", color="C3", ms=4, label="Poincare samples q(kT)")
-        if self.transient:
-            ax.axvline(self.transient * T, color="0.5", ls=":", lw=0.8, label="end of transient")
-        ax.set_xlabel("time t (s)")
-        name = self.model.coordinates[i]
-        ax.set_ylabel(f"{name} ({coordinate_unit(name)})")
-        ax.set_title(f"{self.model.name}: w = {self.omega[b]:.6g} rad/s, S = {self.steps_per_period}")
-        ax.legend(loc="upper right", fontsize=7)
-        return ax
+        return plot_simulation(self, b=b, dof=dof, ax=ax)
 
 
 # ----------------------------------------------------------------------------- front door
@@ -286,21 +286,6 @@ def _int_arg(value, name, low):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise InputError(f"{name} must be an integer of at least {low}, got {value!r}")
     return int(value)
-
-
-def coordinate_unit(name):
-    """Unit of a generalized coordinate for axis labels: rad for angles, else m."""
-    return "rad" if name in ("th", "theta", "phi", "psi", "alpha") else "m"
-
-
-def _dof_index(model, dof):
-    if isinstance(dof, str):
-        if dof not in model.coordinates:
-            raise InputError(f"unknown coordinate {dof!r}; the model has {', '.join(model.coordinates)}")
-        return model.coordinates.index(dof)
-    if not 0 <= int(dof) < model.n_dof:
-        raise InputError(f"dof {dof} is out of range 0..{model.n_dof - 1}")
-    return int(dof)
 
 
 def _state(value, n, what):
@@ -409,6 +394,7 @@ def _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress, parallel=Fal
     return _run_numpy(tm, plan, omega, q0, v0, p, progress), "numpy", note
 
 
+# long: the batched numpy engine, one loop over the steps; reworked with the lean simulate
 def _run_numpy(tm, plan, omega, q0, v0, p, progress=False):
     """The batched numpy engine: all live trajectories advance together."""
     n, B = q0.shape
@@ -555,7 +541,7 @@ def _solve(A, b):
 
 #: Fewer steps than this per period of the highest harmonic that matters lose accuracy:
 #: average acceleration then errs by more than 0.8 % in that harmonic's period
-#: (REFERENCES.md: T_b/T = 1.008171 at dt/T = 0.05).
+#: (docs/references.md: T_b/T = 1.008171 at dt/T = 0.05).
 MIN_STEPS_PER_HARMONIC = 20
 
 

@@ -1,0 +1,52 @@
+"""Figures of studies: families of curves and the verification of IHBM by Newmark."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+from matplotlib.lines import Line2D
+
+__all__ = ["plot_family", "plot_verification"]
+
+
+def plot_family(study, ax=None, dof=None):
+    """One figure: the curves (stable solid, unstable dashed, bifurcations marked), one
+    colour per value; or stacked bifurcation diagrams."""
+    unit = dict(study.model.units).get(study.parameter, "")
+    if study.kind == "frc":
+        if ax is None:
+            _, ax = plt.subplots(figsize=(7.5, 4.8))
+        for k, (v, c) in enumerate(zip(study.values, study.items)):
+            c.plot(ax=ax, dof=dof, color=f"C{k % 10}")
+            ax.lines[-1].set_label(None)
+        handles = [Line2D([], [], color=f"C{k % 10}", label=f"{study.parameter} = {v:g} {unit}")
+                   for k, v in enumerate(study.values)]
+        handles += [Line2D([], [], color="k", ls="-", label="stable"),
+                    Line2D([], [], color="k", ls="--", label="unstable"),
+                    Line2D([], [], color="k", marker="o", mfc="none", ls="", label="fold (jump)")]
+        ax.legend(handles=handles, fontsize="small", loc="upper left")
+        ax.set_title(f"{study.model.name}: influence of {study.parameter}")
+        return ax
+    fig, axes = plt.subplots(len(study.items), 1, figsize=(7.5, 2.4 * len(study.items)), sharex=True,
+                             squeeze=False)
+    for a, v, d in zip(axes[:, 0], study.values, study.items):
+        d.plot(ax=a)
+        a.set_title(f"{study.parameter} = {v:g} {unit}", fontsize="small")
+    fig.suptitle(f"{study.model.name}: bifurcation diagrams for several {study.parameter}")
+    fig.tight_layout()
+    return axes[0, 0]
+
+
+def plot_verification(verification, ax=None):
+    """The FRC (stable solid, unstable dashed, bifurcations) with the Newmark max |q| overlaid."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 4.5))
+    verification.curve.plot(ax=ax, dof=verification.dof)
+    ok = verification.passed
+    ax.plot(verification.omega[ok], verification.newmark_max_abs[ok], "x", color="C3", ms=8, mew=1.5,
+            label=f"Newmark, S = {verification.steps_per_period} (agrees)")
+    if (~ok).any():
+        ax.plot(verification.omega[~ok], verification.newmark_max_abs[~ok], "+", color="k", ms=10, mew=1.5,
+                label="Newmark (disagrees)")
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(f"{verification.curve.model.name}: IHBM (H = {verification.harmonics}) verified by Newmark")
+    return ax
