@@ -19,6 +19,7 @@ from qvsym.errors import QvsymError
 
 COMMANDS = ["generate", "frc", "simulate", "classify", "bifurcation", "study", "verify",
             "map", "reproduce", "bench"]
+COMMANDS.append("modes")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -39,6 +39,8 @@ def add_arguments(p):
                         "(the low branch of a hardening resonance)")
     p.add_argument("--period-doubled", action="store_true",
                    help="also trace the v = 2 branch from every period-doubling point (JSON key 'branches')")
+    p.add_argument("--backbone", action="store_true",
+                   help="overlay the backbone curve of every mode in the range (JSON key 'backbones')")
     add_outputs(p)
 
 
@@ -88,13 +90,20 @@ def run(args):
                     branches.append(switch_to_period_doubled(curve, b, omega=(lo, hi), max_points=args.max_points))
                 except ConvergenceError as exc:
                     print(f"qvsym: warning: no period-doubled branch from w = {b.omega:.6g}: {exc}", file=sys.stderr)
+    backbones = []
+    if args.backbone:
+        from qvsym.hb.backbone import backbones_for_curve
+
+        backbones = backbones_for_curve(curve)
     if args.json:
         data = curve.to_json()
         if args.period_doubled:
             data["branches"] = [c.to_json(curve.dof) for c in branches]
+        if args.backbone:
+            data["backbones"] = [b.to_json() for b in backbones]
         write_json(args.json, data)
     if args.plot:
-        _plot(curve, args.plot, branches)
+        _plot(curve, args.plot, branches, backbones)
     if not args.quiet:
         _summary(curve)
         for c in branches:
@@ -102,10 +111,12 @@ def run(args):
     return 0
 
 
-def _plot(curve, path, branches=()):
+def _plot(curve, path, branches=(), backbones=()):
     ax = curve.plot()
     for i, c in enumerate(branches):
         c.plot(ax=ax, color=f"C{i + 1}")
+    for b in backbones:
+        b.plot(ax=ax, dof=curve.dof)
     from qvsym.plotting.style import save_figure
 
     save_figure(ax.figure, path)

@@ -631,9 +631,79 @@ def section_time_domain(rep, ctx):
     return s
 
 
+def section_modes(rep, ctx):
+    """Linear modes of the presets; the quarter vehicle's backbone among its forced curves, and the
+    peaks that single-nonlinear-mode theory predicts from the damped nonlinear mode."""
+    import matplotlib.pyplot as plt
+
+    from qvsym.hb.backbone import backbone
+    from qvsym.hb.continuation import frc
+    from qvsym.hb.modes import modes
+    from qvsym.hb.nonlinear_modes import nonlinear_mode
+    from qvsym.model.presets import PRESETS
+
+    s = Section("modes", "Modes: natural frequencies, backbone and damped nonlinear mode")
+    rows = []
+    for name in PRESETS:
+        lin = modes(name)
+        for j in range(lin.n_modes):
+            rows.append((name, j + 1, f"{lin.omega[j]:.4f}", f"{lin.frequency_hz[j]:.4f}",
+                         f"{lin.damping_ratio[j]:.4f}", lin.model.coordinates[lin.dominant_dof(j + 1)],
+                         "yes" if lin.proportional else "no (complex modes)"))
+    s.p("Linear modes at the static equilibrium (found by Newton on the generated functions, the exciter "
+        "switched off): undamped natural frequencies, damping ratios from the complex eigenvalues, and the "
+        "coordinate with the largest kinetic energy in each mode.")
+    s.table(["preset", "mode", "w (rad/s)", "f (Hz)", "damping ratio", "dominant", "proportional damping"], rows)
+    base, H = ctx["base"], ctx["H"]
+    curves = [frc(base.with_params(me=me), omega=(3.0, 14.0), harmonics=H) for me in ctx["me_values"][:3]]
+    a_max = 1.05 * max(float(np.max(c.amplitudes()[1])) for c in curves)
+    bb = backbone(base, 1, amplitude=(0.0, a_max), harmonics=H)
+    damped = nonlinear_mode(base, 1, amplitude=(0.0, a_max), harmonics=H)
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    table = []
+    from matplotlib.lines import Line2D
+
+    handles = []
+    for k, (me, c) in enumerate(zip(ctx["me_values"], curves)):
+        c.plot(ax=ax, harmonic=1, color=f"C{k}")
+        handles.append(Line2D([], [], color=f"C{k}", label=f"forced, me = {me:g} kg m (unstable dashed)"))
+        peak, pred = c.peak(1), damped.forced_peak(base.with_params(me=me))
+        if peak is not None and pred is not None:
+            ax.plot([pred.omega], [pred.amplitude], "x", color=f"C{k}", ms=8)
+            table.append((f"{me:g}", f"{peak.omega:.4f}", f"{peak.amplitude * 1e3:.3f}", f"{pred.omega:.4f}",
+                          f"{pred.amplitude * 1e3:.3f}", f"{100 * (pred.amplitude / peak.amplitude - 1):+.2f} %"))
+    bb.plot(ax=ax, quantity="amplitude", color="k")
+    damped.plot(ax=ax, quantity="amplitude", color="0.4")
+    handles += [Line2D([], [], color="k", ls="-.", label="backbone (conservative)"),
+                Line2D([], [], color="0.4", ls=":", label="damped nonlinear mode"),
+                Line2D([], [], color="k", ls="", marker="o", mfc="none", label="fold"),
+                Line2D([], [], color="k", ls="", marker="x", label="peak predicted from the damped mode")]
+    ax.set_title(f"quarter-vehicle: backbone and forced responses, H = {H} ({_params_text(base, ['c1'])})")
+    ax.legend(handles=handles, fontsize="small", loc="upper left")
+    s.fig(rep.save_figure(fig, "backbone"),
+          "First-harmonic amplitude of x against w: forced responses for several exciter amplitudes (stable solid, "
+          "unstable dashed), the backbone of the conservative system (dash-dotted), the damped nonlinear mode "
+          "(dotted) and the resonance peaks predicted from it by single-nonlinear-mode theory (crosses).")
+    s.table(["me (kg m)", "FRC peak w (rad/s)", "FRC peak a1 (mm)", "predicted w", "predicted a1 (mm)",
+             "difference"], table)
+    s.p(f"The backbone starts at the linear frequency {bb.omega[0]:.4f} rad/s and hardens to {bb.omega[-1]:.4f} "
+        f"rad/s at a first-harmonic amplitude of {bb.amplitude[-1] * 1e3:.1f} mm; the forced curves bend around it. "
+        f"The damped nonlinear mode (extended periodic motion concept) has damping ratio {damped.damping_ratio[0]:.4f} "
+        f"at small amplitude (the linear c1 / (2 sqrt(k1 m))) and {damped.damping_ratio[-1]:.4f} at the largest: the "
+        "damping force c1 x' stays, the frequency rises, and c2 x'^2 dissipates nothing over a harmonic cycle.")
+    s.phenomena.append(("hardening backbone (free-vibration frequency rises with amplitude)",
+                        _params_text(base, ["k1", "k2", "k3"]),
+                        f"w = {bb.omega[0]:.3f} -> {bb.omega[-1]:.3f} rad/s at a1 = {bb.amplitude[-1] * 1e3:.1f} mm, "
+                        f"IHBM backbone H = {H}"))
+    rep.save_data("modes", {"linear": [modes(name).to_json() for name in PRESETS], "backbone": bb.to_json(),
+                            "damped": damped.to_json()})
+    return s
+
+
 SECTIONS = [section_model, section_damping, section_exciter, section_hysteresis, section_superharmonic,
             section_verification, section_period_doubling, section_time_domain, section_bifurcation,
             section_basins]
+SECTIONS.append(section_modes)
 
 
 def study_context(quick):
