@@ -300,6 +300,15 @@ def test_internal_resonance_is_found_and_crossed():
     assert fine.omega[-1] == pytest.approx(coarse.omega[-1], rel=1e-10)
 
 
+def test_heave_backbone_of_the_half_car_meets_the_pitch_mode():
+    """Heave (6.744 rad/s) hardens into pitch (7.283 rad/s): a gradual 1:1 coupling."""
+    b = backbone("half-car-4dof", 1, amplitude=(0.0, 0.03), harmonics=3)
+    found = [r for r in b.internal_resonances if r.label == "1:1" and r.mode == 2]
+    assert b.status == 0 and len(found) == 1
+    assert b.linear.omega[0] < found[0].omega < b.linear.omega[1]
+    assert participation(b)[0, 1, -1] > 0.5          # the motion ends up mixed heave and pitch
+
+
 # ------------------------------------------------------------------ damped nonlinear modes
 def test_damped_mode_starts_at_the_linear_modal_damping():
     p = qvsym.load_model("quarter-vehicle").params

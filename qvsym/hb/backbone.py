@@ -11,7 +11,9 @@ w_l of another mode l, the harmonic k of the motion resonates with that mode: th
 meets the tongue of the k:1 internal resonance (Kerschen et al. 2009). It is detected where
 ``k w - w_l`` changes sign along the branch, w_l being the frequency of mode l linearized
 about the orbit (the period-mean tangent stiffness), and reported at the point where the
-participation of mode l in harmonic k, ``|phi_l^T M Q_k| / |phi_j^T M Q_1|``, is largest.
+participation of mode l in harmonic k, ``|phi_l^T M Q_k| / |phi_j^T M Q_1|``, is largest; a
+gradual coupling, where that participation grows past 0.1 without a sign change (two close
+modes in 1:1 resonance), is reported where it passes 0.1.
 A tongue narrower than the continuation step is crossed by the continuation itself. When the
 branch instead follows the tongue away from the mode (the reference coordinate's fundamental
 becomes negligible), the tracer jumps across it: it mirrors the resonant modal component of
@@ -134,7 +136,10 @@ def effective_frequencies(result):
 def internal_resonances(result, jumps=()):
     """The internal resonances along a backbone ``result`` (list of InternalResonance).
 
-    ``jumps`` are indices of points where the tracer jumped across a tongue."""
+    A pair (harmonic k, other mode l) is reported where ``k w - w_l`` changes sign with a
+    participation of at least :data:`IR_PARTICIPATION` nearby (at its largest value there), or
+    where the participation first exceeds the tongue level 0.1 (a strong, gradual coupling such
+    as a 1:1 resonance of two close modes). ``jumps`` are indices where the tracer jumped."""
     j = result.mode - 1
     n, H = result.layout.n_dof, result.harmonics
     if n < 2 or len(result) < 2:
@@ -142,23 +147,27 @@ def internal_resonances(result, jumps=()):
     p = participation(result)
     weff = effective_frequencies(result)
     found = []
+
+    def add(k, l, i):
+        if any(r.order == k and r.mode == l + 1 and abs(r.index - i) <= 3 for r in found):
+            return
+        found.append(InternalResonance(k, l + 1, float(result.omega[i]), float(result.amplitude[i]),
+                                       float(result.energy[i]), float(p[k - 1, l, i]), int(i),
+                                       any(abs(i - jj) <= 3 for jj in jumps)))
+
     for l in range(n):
         if l == j:
             continue
         for k in range(1, H + 1):
             g = k * result.omega - weff[l]
             for i in np.nonzero(g[:-1] * g[1:] <= 0)[0]:
-                if g[i] == 0 and i > 0:
-                    continue
                 window = slice(max(0, i - 2), min(len(result), i + 4))
                 best = int(np.argmax(p[k - 1, l, window])) + window.start
-                if p[k - 1, l, best] < IR_PARTICIPATION:
-                    continue
-                if any(r.order == k and r.mode == l + 1 and abs(r.index - best) <= 3 for r in found):
-                    continue
-                found.append(InternalResonance(k, l + 1, float(result.omega[best]), float(result.amplitude[best]),
-                                               float(result.energy[best]), float(p[k - 1, l, best]), best,
-                                               any(abs(best - jj) <= 3 for jj in jumps)))
+                if p[k - 1, l, best] >= IR_PARTICIPATION:
+                    add(k, l, best)
+            strong = np.nonzero(p[k - 1, l] > _TONGUE)[0]
+            if strong.size:
+                add(k, l, int(strong[0]))
     return sorted(found, key=lambda r: r.index)
 
 
@@ -178,10 +187,10 @@ def _entered_tongue(problem, Y, lin, mode):
     return first - 1, int(k) + 1, int(l)
 
 
-def _jump(problem, Y, lam, at, order, other, lin, problem_mode):
+def _jump(problem, Y, lam, at, order, other, lin, problem_mode, hi):
     """Solve beyond a tongue: from point ``at`` of the branch (Y (S, M), lam (M,)), mirror the
-    modal component (harmonic ``order``, mode ``other``) and correct at larger lam.
-    Returns (y, lam) or None."""
+    modal component (harmonic ``order``, mode ``other``) and correct at larger lam (at most
+    ``hi``). Returns (y, lam) or None."""
     layout = problem.system.layout
     n = layout.n_dof
     y = Y[:, at].copy()
@@ -194,7 +203,7 @@ def _jump(problem, Y, lam, at, order, other, lin, problem_mode):
     settings = ContinuationSettings(max_newton=30)
     N = problem.n_harmonic
     for _ in range(_JUMPS):
-        target = lam[at] + step
+        target = min(lam[at] + step, hi)
         y0 = np.concatenate([y, [target]])
         out = correct(problem, y0, y0, None, 0.0, scale_of(y, 1.0, 1e-300), settings, fixed_lam=target)
         if out is not None:
@@ -202,6 +211,8 @@ def _jump(problem, Y, lam, at, order, other, lin, problem_mode):
             p = _participation(out[0][:N, None], layout, lin, problem_mode)[order - 1, other, 0]
             if p < _TONGUE:
                 return out[0][:-1], target
+        if target == hi:
+            break
         step *= 2.0
     return None
 
@@ -234,7 +245,12 @@ def _trace(problem, start, lam_range, lin, mode, *, max_points, max_step, progre
             break
         at, order, other = tongue
         pieces.append((Y[:, :at + 1], lam[:at + 1]))
-        jumped = _jump(problem, Y, lam, at, order, other, lin, mode)
+        jumped = _jump(problem, Y, lam, at, order, other, lin, mode, hi)
+        if jumped is not None and jumped[1] >= hi:     # landed on the end of the range
+            jumps.append(sum(piece[1].size for piece in pieces))
+            pieces.append((jumped[0][:, None], np.array([hi])))
+            status, message = COMPLETE, "complete"
+            break
         if jumped is None:
             status = STOPPED
             message = (f"stopped at the {order}:1 internal resonance with mode {other + 1}: the branch follows its "
@@ -288,11 +304,9 @@ def backbone(model, mode=1, *, amplitude=None, energy=None, harmonics=5, dof=Non
         The continuation failed; ``partial`` holds the backbone computed so far.
     """
     model = load_model(model)
-    lam_range, by_energy = mode_range(amplitude, energy)
+    lam_range, by_energy, top = mode_range(amplitude, energy)
     problem, start, lin, free = mode_problem(model, mode, harmonics=harmonics, dof=dof, conservative=True,
-                                             energy=by_energy, method=method,
-                                             a_scale=lam_range[1] ** 2 if by_energy else lam_range[1],
-                                             equilibrium=equilibrium)
+                                             energy=by_energy, method=method, a_scale=top, equilibrium=equilibrium)
     Y, lam, newton, status, message, jumps = _trace(problem, start, lam_range, lin, mode, max_points=max_points,
                                                     max_step=max_step, progress=progress)
     result = build_mode(problem, Y, lam, lin=lin, free=free, mode=mode, model=model, newton_iterations=newton,

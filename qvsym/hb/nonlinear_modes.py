@@ -638,13 +638,14 @@ def _check_range(rng, what):
 
 
 def mode_range(amplitude, energy):
-    """(continuation range of lam, by_energy) from the user's amplitude or energy range."""
+    """(range of lam, by_energy, upper bound of the user's range) from an amplitude or an energy
+    range; lam is the amplitude, or sqrt(E) for an energy range."""
     if (amplitude is None) == (energy is None):
         raise InputError("give exactly one range: amplitude=(0, a_max) (first harmonic of the reference "
                          "coordinate) or energy=(0, E_max) in J")
     by_energy = energy is not None
     lo, hi = _check_range(energy if by_energy else amplitude, "energy range (J)" if by_energy else "amplitude range")
-    return ((math.sqrt(lo), math.sqrt(hi)) if by_energy else (lo, hi)), by_energy
+    return ((math.sqrt(lo), math.sqrt(hi)) if by_energy else (lo, hi)), by_energy, hi
 
 
 def warn_harmonics(result):
@@ -696,11 +697,9 @@ def nonlinear_mode(model, mode=1, *, amplitude=None, energy=None, harmonics=5, d
         The continuation failed; ``partial`` holds the branch computed so far.
     """
     model = load_model(model)
-    lam_range, by_energy = mode_range(amplitude, energy)
+    lam_range, by_energy, top = mode_range(amplitude, energy)
     problem, start, lin, free = mode_problem(model, mode, harmonics=harmonics, dof=dof, conservative=False,
-                                             energy=by_energy, method=method, a_scale=lam_range[1] ** (2 if by_energy
-                                                                                                    else 1),
-                                             equilibrium=equilibrium)
+                                             energy=by_energy, method=method, a_scale=top, equilibrium=equilibrium)
     try:
         curve = trace_mode(problem, start, lam_range, max_points=max_points, max_step=max_step, progress=progress)
     except ConvergenceError as exc:
