@@ -368,14 +368,19 @@ def test_cubic_damper_matches_the_single_harmonic_energy_balance():
     assert d.damping_ratio[-1] > 5 * d.damping_ratio[0]
 
 
-def test_forced_peak_from_the_damped_mode_matches_the_frequency_response():
-    model = qvsym.load_model("quarter-vehicle").with_params(c1=100.0, me=0.5)     # damping ratio 0.02
-    d = nonlinear_mode(model, 1, amplitude=(0.0, 0.08), harmonics=5)
+@pytest.mark.parametrize("name, params, a_max", [
+    ("quarter-vehicle", {"c1": 100.0, "me": 0.5}, 0.08),      # damping ratio 0.020, measured 0.69 % / 0.23 %
+    ("quarter-car-2dof", {"cs": 200.0, "me": 1.0}, 0.15),     # body mode 0.032, measured 0.60 % / 0.13 %
+])
+def test_forced_peak_from_the_damped_mode_matches_the_frequency_response(name, params, a_max):
+    model = qvsym.load_model(name).with_params(**params)
+    d = nonlinear_mode(model, 1, amplitude=(0.0, a_max), harmonics=5)
     predicted = d.forced_peak()
-    peak = qvsym.frc(model, omega=(4.0, 14.0), harmonics=5, stability=False).peak(1)
-    assert predicted.amplitude == pytest.approx(peak.amplitude, rel=0.02)     # measured 0.7 %
-    assert predicted.omega == pytest.approx(peak.omega, rel=0.01)             # measured 0.2 %
-    assert predicted.damping_ratio == pytest.approx(100.0 / (2 * 365 * predicted.omega), rel=1e-10)
+    peak = qvsym.frc(model, omega=(3.0, 14.0), harmonics=5, stability=False).peak(1)
+    assert predicted.amplitude == pytest.approx(peak.amplitude, rel=0.02)
+    assert predicted.omega == pytest.approx(peak.omega, rel=0.01)
+    W, xi, _ = d.at(predicted.amplitude)
+    assert predicted.damping_ratio == pytest.approx(xi / (2 * W), rel=1e-12) and W == predicted.omega
 
 
 # ------------------------------------------------------------------ command line and figures

@@ -294,6 +294,27 @@ def mode_problem(model, mode=1, *, harmonics=5, dof=None, conservative=False, en
                  linear=None, a_scale=1.0, equilibrium=None):
     """Build the EPMC :class:`ModeProblem` of ``mode`` (1-based) and its start at a = 0.
 
+    Parameters
+    ----------
+    model : Model or str
+    mode : int
+        1-based linear mode.
+    harmonics : int
+    dof : int or str, optional
+        Reference coordinate (default: largest kinetic energy in the linear mode).
+    conservative : bool
+        Switch the damping off too (a backbone).
+    energy : bool
+        Continue in sqrt(E) instead of the amplitude (a becomes an unknown).
+    method : {"closed-form", "aft"}
+    linear : LinearModes, optional
+        Precomputed linear modes of ``model``.
+    a_scale : float
+        Upper end of the amplitude (or energy, J) range: the scale of the unknown a and of the
+        finite-difference step of the a = 0 point.
+    equilibrium : array_like (n,), optional
+        Guess of the static equilibrium.
+
     Returns
     -------
     problem : ModeProblem
