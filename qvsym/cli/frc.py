@@ -94,7 +94,10 @@ def run(args):
     if args.backbone:
         from qvsym.hb.backbone import backbones_for_curve
 
-        backbones = backbones_for_curve(curve)
+        try:
+            backbones = backbones_for_curve(curve)
+        except InputError as exc:   # the curve is kept; only the overlay is missing
+            print(f"qvsym: warning: no backbone: {str(exc).splitlines()[0]}", file=sys.stderr)
     if args.json:
         data = curve.to_json()
         if args.period_doubled:

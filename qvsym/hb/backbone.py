@@ -326,9 +326,9 @@ def backbone(model, mode=1, *, amplitude=None, energy=None, harmonics=5, dof=Non
 
 def backbones_for_curve(curve, *, margin=1.05, harmonics=None):
     """Backbones of the modes whose linear frequency lies in the frequency range of a
-    frequency-response ``curve``, up to the largest first-harmonic amplitude the curve reaches
-    in each mode's reference coordinate (times ``margin``). Returns a list of NonlinearMode
-    (a failed backbone contributes its partial branch)."""
+    frequency-response ``curve``, up to the largest amplitude of the harmonic at w the curve
+    reaches in each mode's reference coordinate (times ``margin``). Returns a list of
+    NonlinearMode (a failed backbone contributes its partial branch)."""
     from qvsym.hb.modes import modes as linear_modes
 
     lin = linear_modes(curve.model)
@@ -338,7 +338,9 @@ def backbones_for_curve(curve, *, margin=1.05, harmonics=None):
         if not lo <= lin.omega[j] <= hi:
             continue
         ref = lin.dominant_dof(j + 1)
-        a_max = margin * float(np.max(curve.amplitudes(ref)[1]))
+        if curve.subharmonic > curve.harmonics:
+            break
+        a_max = margin * float(np.max(curve.amplitudes(ref)[curve.subharmonic]))   # harmonic of w itself
         if not a_max > 0:
             continue
         try:
