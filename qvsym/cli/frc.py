@@ -111,6 +111,8 @@ def run(args):
         _summary(curve)
         for c in branches:
             _summary(c)
+        for b in backbones:
+            print(f"  backbone of mode {b.mode}: w = {b.omega[0]:.6f} -> {b.omega[-1]:.6f} rad/s; {b.message}")
     return 0
 
 
