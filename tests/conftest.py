@@ -5,7 +5,7 @@ import os
 import numpy as np
 import pytest
 
-PRESET_NAMES = ["quarter-vehicle", "duffing", "quarter-car-2dof", "half-car-4dof"]
+PRESET_NAMES = ["quarter-vehicle", "duffing", "quarter-car-2dof", "quarter-car-2dof-exciter", "half-car-4dof"]
 
 
 @pytest.fixture(autouse=True)

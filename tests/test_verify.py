@@ -115,11 +115,11 @@ def test_verify_cli(tmp_path, capsys):
 
 
 def test_verify_flags_ihbm_solutions_newmark_does_not_confirm():
-    # quarter-car-2dof, H = 5: at large amplitude (body amplitude > 0.3 m) the relative
+    # quarter-car-2dof-exciter, H = 5: at large amplitude (body amplitude > 0.3 m) the relative
     # velocity is so large that the c2 v^2 damper term (v' = -(c2/m) v^2 blows up for v < 0)
     # dominates and H = 5 does not represent the motion; Newmark started on that IHBM orbit
     # leaves it (or diverges) at any dt, and verify must say so rather than pass it.
-    curve = qvsym.frc("quarter-car-2dof", omega=(3.0, 16.0), harmonics=5)
+    curve = qvsym.frc("quarter-car-2dof-exciter", omega=(3.0, 16.0), harmonics=5)
     v = verify(None, curve=curve, per_branch=3, refine=False)
     small, large = v.hb_max_abs < 0.15, v.hb_max_abs > 0.3
     assert small.sum() >= 2 and large.sum() >= 1

@@ -16,7 +16,7 @@ __all__ = ["add_model", "add_outputs", "model_from_args", "parse_range", "parse_
 
 def add_model(parser):
     parser.add_argument("model", metavar="MODEL", help="preset name (quarter-vehicle, duffing, "
-                        "quarter-car-2dof, half-car-4dof) or path to a .toml model file")
+                        "quarter-car-2dof, quarter-car-2dof-exciter, half-car-4dof) or path to a .toml model file")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="override a parameter value (repeatable), e.g. --set c1=400")
 

@@ -13,7 +13,7 @@ __all__ = ["load_model"]
 
 def load_model(name_or_path) -> Model:
     """Return a preset by name (``quarter-vehicle``, ``duffing``, ``quarter-car-2dof``,
-    ``half-car-4dof``) or the model in a TOML file."""
+    ``quarter-car-2dof-exciter``, ``half-car-4dof``) or the model in a TOML file."""
     from qvsym.model.presets import PRESETS
 
     if isinstance(name_or_path, Model):

@@ -12,7 +12,12 @@ checks live in :mod:`qvsym.model.parse` and run when a model file is loaded and 
 equations are derived.
 
 Symbols available in expressions: the coordinates, their velocities ``<q>_dot``, the
-parameters, time ``t`` (s) and the exciter frequency ``w`` (rad/s).
+parameters, time ``t`` (s) and the exciter frequency ``w`` (rad/s). A model may also declare
+prescribed inputs (base motions such as a road profile under a tire, known periodic
+functions of w t, named ``y`` with rate ``y_dot``) that the potential energy, the
+dissipation function and the forces may use, and outputs (response quantities such as a
+suspension travel, a tire force or a body acceleration) written in the coordinates,
+velocities, accelerations ``<q>_ddot`` and inputs.
 """
 
 from __future__ import annotations
@@ -54,7 +59,19 @@ class Model:
     description : str
         Free text (equation, meaning of parameters, sources). Not part of the fingerprint.
     units : tuple of (str, str)
-        Optional unit of each parameter, for reports. Not part of the fingerprint.
+        Optional unit of each parameter, input or output, for reports and figures. Not part
+        of the fingerprint.
+    inputs : tuple of (str, str)
+        Prescribed inputs (base motions), name and expression in the parameters, ``t`` and
+        ``w``, periodic in w t (for example ``("y", "Y*cos(w*t)")``, or a rear wheel delayed
+        by the wheelbase ``("yr", "Y*cos(w*t - w*L/V)")``). V, D and the forces may use the
+        input ``y`` and its rate ``y_dot``; Lagrange's equations treat them as known
+        functions of time (docs/design.md section 15).
+    outputs : tuple of (str, str)
+        Response quantities, name and expression in the coordinates, velocities,
+        accelerations ``<q>_ddot`` (replaced through the equations of motion), inputs (with
+        ``<y>_dot``, ``<y>_ddot``), parameters, ``t`` and ``w``: for example
+        ``("travel", "zs - zu")``, ``("tire_force", "kt*(y - zu)")``, ``("body_acc", "zs_ddot")``.
     """
 
     name: str
@@ -66,6 +83,8 @@ class Model:
     forces: tuple = ()
     description: str = field(default="", compare=False)
     units: tuple = field(default=(), compare=False)
+    inputs: tuple = ()
+    outputs: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not re.match(r"^[A-Za-z][A-Za-z0-9_\-]*$", self.name):
@@ -106,9 +125,20 @@ class Model:
                     f"force given for {q!r}, which is not a coordinate; coordinates are {', '.join(coords)}"
                 )
             forces.append((q, _check_text(expr, f"force on {q}")))
+        taken = seen | pseen | {c + "_dot" for c in seen} | {c + "_ddot" for c in seen}
+        inputs = _named_expressions(self.inputs, "input", taken)
+        for y, _ in inputs:
+            for derived in (y + "_dot", y + "_ddot"):
+                if derived in taken:
+                    raise ModelError(f"input {y!r}: the name {derived!r} clashes with a coordinate, velocity or "
+                                     "parameter name: rename the input")
+        taken |= {y for y, _ in inputs} | {y + "_dot" for y, _ in inputs} | {y + "_ddot" for y, _ in inputs}
+        outputs = _named_expressions(self.outputs, "output", taken)
         object.__setattr__(self, "coordinates", coords)
         object.__setattr__(self, "parameters", tuple(params))
         object.__setattr__(self, "forces", tuple(forces))
+        object.__setattr__(self, "inputs", inputs)
+        object.__setattr__(self, "outputs", outputs)
         for attr in ("kinetic", "potential", "dissipation"):
             object.__setattr__(self, attr, _check_text(getattr(self, attr), f"{attr} energy"))
         object.__setattr__(self, "units", tuple(tuple(u) for u in self.units))
@@ -130,6 +160,28 @@ class Model:
     @property
     def velocities(self) -> tuple:
         return tuple(q + "_dot" for q in self.coordinates)
+
+    @property
+    def input_names(self) -> tuple:
+        """Names of the prescribed inputs, in declaration order."""
+        return tuple(n for n, _ in self.inputs)
+
+    @property
+    def output_names(self) -> tuple:
+        """Names of the declared outputs, in declaration order."""
+        return tuple(n for n, _ in self.outputs)
+
+    def unit_of(self, name) -> str:
+        """Unit of a parameter, input, output or coordinate for labels ("-" if none is declared);
+        a coordinate is in m or rad, an input without a declared unit in m."""
+        units = dict(self.units)
+        if name in units:
+            return units[name]
+        if name in self.coordinates:
+            return self.coordinate_unit(name)
+        if name in self.input_names:
+            return "m"
+        return "-"
 
     def dof_index(self, dof) -> int:
         """Index of a coordinate given by name or number (InputError naming the coordinates)."""
@@ -192,6 +244,11 @@ class Model:
             "dissipation": self.dissipation,
             "forces": [list(f) for f in self.forces],
         }
+        # only when declared, so that models without them keep their fingerprints
+        if self.inputs:
+            payload["inputs"] = [list(i) for i in self.inputs]
+        if self.outputs:
+            payload["outputs"] = [list(o) for o in self.outputs]
         text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -208,6 +265,26 @@ def _check_identifier(name, what):
     if "__" in name:
         # generated code names harmonic unknowns <coordinate>__c<k>; keep that space free.
         raise ModelError(f"{what} name {name!r} contains '__', which qvsym reserves: rename it")
+
+
+def _named_expressions(items, what, taken):
+    """Check (name, expression) pairs of inputs or outputs: valid, unique names that clash
+    with no other symbol of the model."""
+    out, names = [], set()
+    for item in items:
+        try:
+            name, expr = item
+        except (TypeError, ValueError):
+            raise ModelError(f"{what} entry {item!r} is not a (name, expression) pair") from None
+        _check_identifier(name, what)
+        if name in names:
+            raise ModelError(f"{what} {name!r} is declared twice")
+        if name in taken:
+            raise ModelError(f"{what} name {name!r} clashes with a coordinate, velocity, parameter or input name: "
+                             "rename it")
+        names.add(name)
+        out.append((name, _check_text(expr, f"{what} {name}")))
+    return tuple(out)
 
 
 def _check_value(name, value):

@@ -5,6 +5,13 @@ and generalized forces Q(q, q', t, w):
 
     d/dt dT/dq' - dT/dq + dV/dq + dD/dq' = Q   =>   M q'' + f(q, q', t, w; p) = 0,
     f = dV/dq + dD/dq' - Q.
+
+Prescribed inputs y(t) (base motions) are known functions of time: V, D and Q are
+differentiated with y and y' held as symbols, then y and y' are replaced by the input
+expressions and their time derivatives, so f depends on t through them; T may not use them,
+so the mass matrix stays constant. Outputs are expressions in q, q', q'' and the inputs;
+q'' is replaced through the equations of motion, q'' = -M^-1 f, so every output becomes a
+function of (q, q', t, w; p) like f.
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ from qvsym.errors import ModelError
 from qvsym.model.core import Model
 from qvsym.model.parse import ModelSymbols, check_model
 
-__all__ = ["EquationsOfMotion", "derive_equations"]
+__all__ = ["EquationsOfMotion", "derive_equations", "input_motion"]
 
 
 @dataclass(frozen=True)
@@ -31,13 +38,21 @@ class EquationsOfMotion:
     mass : sympy.Matrix, shape (n, n)
         Constant mass matrix (kg or kg m^2), a function of parameters only.
     force : sympy.Matrix, shape (n, 1)
-        f: restoring plus damping minus external generalized forces (N or N m).
+        f: restoring plus damping minus external generalized forces (N or N m), with the
+        inputs replaced by their functions of time.
+    inputs : tuple of sympy.Expr
+        The prescribed inputs y_j(t), in ``model.input_names`` order.
+    outputs : tuple of sympy.Expr
+        The outputs as functions of (q, q', t, w; p): accelerations replaced by -M^-1 f,
+        inputs and their derivatives by their functions of time; ``model.output_names`` order.
     """
 
     model: Model
     symbols: ModelSymbols
     mass: sp.Matrix
     force: sp.Matrix
+    inputs: tuple = ()
+    outputs: tuple = ()
 
     @property
     def equations(self) -> list:
@@ -73,7 +88,34 @@ def derive_equations(model: Model) -> EquationsOfMotion:
         sp.diff(V, qi) + sp.diff(D, qdi) - Fi
         for qi, qdi, Fi in zip(s.q, s.qd, parsed.forces)
     ])
-    return EquationsOfMotion(model, s, sp.Matrix(M), f)
+    motion = input_motion(s, parsed.inputs)
+    if motion:
+        f = f.xreplace(motion)
+    outputs = _resolve_outputs(parsed.outputs, sp.Matrix(M), f, s, motion)
+    return EquationsOfMotion(model, s, sp.Matrix(M), f, tuple(parsed.inputs), outputs)
+
+
+def input_motion(symbols, inputs) -> dict:
+    """Replacement of each input symbol y, y_dot, y_ddot by y(t), dy/dt, d2y/dt2."""
+    out = {}
+    for y, yd, ydd, Y in zip(symbols.y, symbols.yd, symbols.ydd, inputs):
+        rate = sp.diff(Y, symbols.t)
+        out[y], out[yd], out[ydd] = Y, rate, sp.diff(rate, symbols.t)
+    return out
+
+
+def _resolve_outputs(outputs, M, f, s, motion):
+    """Outputs with q'' = -M^-1 f and the inputs replaced: functions of (q, q', t, w; p)."""
+    if not outputs:
+        return ()
+    accel = {}
+    if any(set(s.qdd) & O.free_symbols for O in outputs):
+        n = M.shape[0]
+        diagonal = all(M[i, j] == 0 for i in range(n) for j in range(n) if i != j)
+        Minv = sp.diag(*[1 / M[i, i] for i in range(n)]) if diagonal else M.inv()
+        qdd = -(Minv * f)
+        accel = {a: qdd[i] for i, a in enumerate(s.qdd)}
+    return tuple(O.xreplace(accel).xreplace(motion) for O in outputs)
 
 
 def _check_mass_positive(M, s, model):

@@ -13,6 +13,11 @@ zeta = c1 / (2 m w_n), eta = c2 L / m, alpha2 = k2 L / k1, alpha3 = k3 L^2 / k1,
 The returned model keeps the dimensional parameters and adds L_ref, w_ref and m_ref, so every
 solver applies to it unchanged; its responses are those of the original divided by L, at
 frequencies divided by w_ref.
+
+Inputs and outputs keep their dimensional values: an input y(t) becomes y(tau / w_ref) (its
+rate in the energies dy/dt = w_ref dy/dtau), and an output is rewritten in xi, xi', xi'' so
+that it still gives the same quantity in its own unit (a tire force in N, an acceleration in
+m/s^2).
 """
 
 from __future__ import annotations
@@ -75,7 +80,8 @@ def nondimensionalize(model, length, m_ref=None, w_ref=None, name=None) -> Model
     s = parsed.symbols
     L, W0, M0 = (sp.Symbol(n, positive=True) for n in _REF)
     E0 = M0 * L**2 * W0**2
-    sub = {**{q: L * q for q in s.q}, **{v: L * W0 * v for v in s.qd}, s.t: s.t / W0, s.w: s.w * W0}
+    sub = {**{q: L * q for q in s.q}, **{v: L * W0 * v for v in s.qd}, s.t: s.t / W0, s.w: s.w * W0,
+           **{a: L * W0**2 * a for a in s.qdd}, **{r: W0 * r for r in s.yd}, **{r: W0**2 * r for r in s.ydd}}
 
     def text(expr):
         return str(sp.simplify(sp.expand(expr.xreplace(sub))))
@@ -93,4 +99,6 @@ def nondimensionalize(model, length, m_ref=None, w_ref=None, name=None) -> Model
         forces=forces,
         description=f"nondimensional form of {model.name}: q = L_ref xi, tau = w_ref t, W = w / w_ref",
         units=units,
+        inputs=tuple((n, text(Y)) for n, Y in zip(model.input_names, parsed.inputs)),
+        outputs=tuple((n, text(O)) for n, O in zip(model.output_names, parsed.outputs)),
     )

@@ -35,7 +35,11 @@ NON_POLYNOMIAL_FUNCTIONS = (sp.Abs, sp.sign, sp.tanh, sp.sinh, sp.cosh, sp.exp, 
 
 @dataclass(frozen=True)
 class ModelSymbols:
-    """The SymPy symbols of a model (all real)."""
+    """The SymPy symbols of a model (all real).
+
+    ``y``, ``yd`` and ``ydd`` are the prescribed inputs, their rates and accelerations
+    (``<y>``, ``<y>_dot``, ``<y>_ddot``); empty for a model without inputs.
+    """
 
     q: tuple
     qd: tuple
@@ -43,13 +47,24 @@ class ModelSymbols:
     params: tuple
     t: sp.Symbol
     w: sp.Symbol
+    y: tuple = ()
+    yd: tuple = ()
+    ydd: tuple = ()
 
     @property
     def by_name(self) -> dict:
-        d = {s.name: s for s in self.q + self.qd + self.params}
+        """Symbols of the energies and forces: coordinates, velocities, parameters, inputs
+        and their rates, t and w."""
+        d = {s.name: s for s in self.q + self.qd + self.params + self.y + self.yd}
         d["t"] = self.t
         d["w"] = self.w
         return d
+
+    @property
+    def output_table(self) -> dict:
+        """Symbols an output may use: those of :attr:`by_name`, the accelerations and the
+        input accelerations."""
+        return self.by_name | {s.name: s for s in self.qdd + self.ydd}
 
 
 def model_symbols(model: Model) -> ModelSymbols:
@@ -57,7 +72,11 @@ def model_symbols(model: Model) -> ModelSymbols:
     qd = tuple(sp.Symbol(c + "_dot", real=True) for c in model.coordinates)
     qdd = tuple(sp.Symbol(c + "_ddot", real=True) for c in model.coordinates)
     params = tuple(sp.Symbol(p, real=True) for p in model.parameter_names)
-    return ModelSymbols(q, qd, qdd, params, sp.Symbol("t", real=True), sp.Symbol("w", positive=True))
+    names = model.input_names
+    y = tuple(sp.Symbol(n, real=True) for n in names)
+    yd = tuple(sp.Symbol(n + "_dot", real=True) for n in names)
+    ydd = tuple(sp.Symbol(n + "_ddot", real=True) for n in names)
+    return ModelSymbols(q, qd, qdd, params, sp.Symbol("t", real=True), sp.Symbol("w", positive=True), y, yd, ydd)
 
 
 def parse_expression(text: str, symbols: dict, what: str = "expression") -> sp.Expr:
@@ -151,27 +170,45 @@ class ParsedModel:
     potential: sp.Expr
     dissipation: sp.Expr
     forces: tuple  # one expression per coordinate (0 where none is given)
+    inputs: tuple = ()   # one expression in t, w and parameters per input
+    outputs: tuple = ()  # one expression per output, in the symbols of ModelSymbols.output_table
 
 
 def check_model(model: Model) -> ParsedModel:
     """Parse and check every expression of ``model``; raise :class:`ModelError` if invalid.
 
     Checks: syntax and known symbols; which symbols each energy may use (T: velocities and
-    parameters; V: coordinates and parameters; D: coordinates, velocities and parameters);
-    forces periodic in w t (t only inside cos/sin(r w t + phase) with rational r).
+    parameters; V: coordinates, inputs and parameters; D: coordinates, velocities, inputs,
+    input rates and parameters); inputs use parameters, t and w only; forces, inputs and
+    outputs periodic in w t (t only inside cos/sin(r w t + phase) with rational r).
     """
     s = model_symbols(model)
     table = s.by_name
+    inputs = []
+    for name, text in model.inputs:
+        Y = parse_expression(text, table, f"input {name}")
+        _check_uses(Y, set(s.params) | {s.t, s.w}, f"input {name}",
+                    "an input is a prescribed function of time: it may use parameters, t and w only")
+        check_periodic(Y, s.t, s.w, f"input {name}")
+        inputs.append(Y)
     T = parse_expression(model.kinetic, table, "kinetic energy")
     V = parse_expression(model.potential, table, "potential energy")
     D = parse_expression(model.dissipation, table, "dissipation function")
+    moving = set(s.y) | set(s.yd)
+    if T.free_symbols & moving:
+        used = ", ".join(sorted(str(x) for x in T.free_symbols & moving))
+        raise ModelError(f"kinetic energy uses the input {used}: inputs (prescribed base motions) may enter "
+                         "V, D and the forces only; write T in the velocities of the coordinates")
     allowed_T = set(s.qd) | set(s.params)
-    allowed_V = set(s.q) | set(s.params)
-    allowed_D = set(s.q) | set(s.qd) | set(s.params)
+    allowed_V = set(s.q) | set(s.params) | set(s.y)
+    allowed_D = set(s.q) | set(s.qd) | set(s.params) | moving
     _check_uses(T, allowed_T, "kinetic energy",
                 "a configuration- or time-dependent mass matrix is unsupported: T may use velocities and parameters only")
-    _check_uses(V, allowed_V, "potential energy", "V may use coordinates and parameters only; put time-dependent loads in [forces]")
-    _check_uses(D, allowed_D, "dissipation function", "D may use coordinates, velocities and parameters only")
+    _check_uses(V, allowed_V, "potential energy",
+                "V may use coordinates, inputs and parameters only; put time-dependent loads in [forces], "
+                "or declare a base motion in [inputs] and use its name")
+    _check_uses(D, allowed_D, "dissipation function",
+                "D may use coordinates, velocities, inputs, input rates and parameters only")
     forces = dict(model.forces)
     fexprs = []
     for c in model.coordinates:
@@ -179,7 +216,12 @@ def check_model(model: Model) -> ParsedModel:
         F = parse_expression(text, table, f"force on {c}")
         check_periodic(F, s.t, s.w, f"force on {c}")
         fexprs.append(F)
-    return ParsedModel(s, T, V, D, tuple(fexprs))
+    outputs = []
+    for name, text in model.outputs:
+        O = parse_expression(text, s.output_table, f"output {name}")
+        check_periodic(O, s.t, s.w, f"output {name}")
+        outputs.append(O)
+    return ParsedModel(s, T, V, D, tuple(fexprs), tuple(inputs), tuple(outputs))
 
 
 def _check_uses(expr, allowed, what, hint):
@@ -205,10 +247,10 @@ def check_periodic(expr, t, w, what):
             return
     if expr.is_Symbol:
         raise ModelError(
-            f"{what}: t appears outside cos/sin(k*w*t); forces must be periodic in w*t"
+            f"{what}: t appears outside cos/sin(k*w*t); forces and inputs must be periodic in w*t"
         )
     if isinstance(expr, sp.Pow) and t in expr.exp.free_symbols:
-        raise ModelError(f"{what}: t appears in an exponent; forces must be periodic in w*t")
+        raise ModelError(f"{what}: t appears in an exponent; forces and inputs must be periodic in w*t")
     if expr.is_Function and not isinstance(expr, (sp.sin, sp.cos)):
         # tanh(cos(w t)) etc. stay periodic; exp(t) does not: recurse into the argument.
         pass

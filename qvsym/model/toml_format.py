@@ -31,11 +31,12 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(f"{source}: not valid TOML ({exc}); see the model file format in README") from None
-    known_tables = {"model", "parameters", "energy", "forces", "units"}
+    known_tables = {"model", "parameters", "energy", "forces", "inputs", "outputs", "units"}
     for key in data:
         if key not in known_tables:
             raise ModelError(
-                f"{source}: unknown table or key [{key}]; expected [model], [parameters], [energy], [forces], [units]"
+                f"{source}: unknown table or key [{key}]; expected [model], [parameters], [energy], [forces], "
+                "[inputs], [outputs], [units]"
             )
     for table in ("model", "energy"):
         if table not in data:
@@ -71,9 +72,19 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
     forces = data.get("forces", {})
     if not isinstance(forces, dict):
         raise ModelError(f"{source}: forces must be a table [forces]")
+    named = {}
+    for table in ("inputs", "outputs"):
+        entries = data.get(table, {})
+        if not isinstance(entries, dict):
+            raise ModelError(f"{source}: {table} must be a table [{table}] of name = \"expression\" lines")
+        for k, v in entries.items():
+            if not isinstance(v, (str, int, float)) or isinstance(v, bool):
+                raise ModelError(f"{source}: [{table}] {k} must be an expression string, for example "
+                                 + ('y = "Y*cos(w*t)"' if table == "inputs" else 'travel = "zs - zu"'))
+        named[table] = tuple(entries.items())
     units = data.get("units", {})
     if not isinstance(units, dict) or not all(isinstance(u, str) for u in units.values()):
-        raise ModelError(f"{source}: [units] must map parameter names to unit strings")
+        raise ModelError(f"{source}: [units] must map parameter, input and output names to unit strings")
     for name, value in (("kinetic", et.get("kinetic")), ("potential", et.get("potential", "0")),
                         ("dissipation", et.get("dissipation", "0"))):
         if not isinstance(value, (str, int, float)) or isinstance(value, bool):
@@ -88,6 +99,8 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
         forces=tuple(forces.items()),
         description=str(mt.get("description", "")),
         units=tuple(units.items()),
+        inputs=named["inputs"],
+        outputs=named["outputs"],
     )
     if check:
         from qvsym.model.parse import check_model
@@ -111,6 +124,9 @@ def model_to_toml(model: Model) -> str:
     lines += ["", "[energy]", f"kinetic = {q(model.kinetic)}", f"potential = {q(model.potential)}",
               f"dissipation = {q(model.dissipation)}", "", "[forces]"]
     lines += [f"{c} = {q(e)}" for c, e in model.forces]
+    for table, entries in (("inputs", model.inputs), ("outputs", model.outputs)):
+        if entries:
+            lines += ["", f"[{table}]"] + [f"{n} = {q(e)}" for n, e in entries]
     if model.units:
         lines += ["", "[units]"] + [f"{n} = {q(u)}" for n, u in model.units]
     return "\n".join(lines) + "\n"

@@ -13,7 +13,7 @@ from qvsym.model.catalog import load_model
 __all__ = ["NEIMARK_SACKER_EXAMPLE", "CHAOS_EXAMPLE", "chaos_example_diagram"]
 
 
-# A parameter set of quarter-car-2dof with Neimark-Sacker bifurcations of the period-1
+# A parameter set of quarter-car-2dof-exciter with Neimark-Sacker bifurcations of the period-1
 # branch near the wheel-hop resonance (softer shock absorber, cs 600 -> 200 N s/m, and a
 # smaller exciter, me 5.5 -> 2 kg m). Between the two NS points (rad/s) the period-1
 # orbit is unstable through a complex pair (|mu| > 1, arg mu = +-0.18 pi at the points):
@@ -23,7 +23,7 @@ __all__ = ["NEIMARK_SACKER_EXAMPLE", "CHAOS_EXAMPLE", "chaos_example_diagram"]
 # points inward (spread of zs 5e-4 m at 75.6, 2.3e-3 m at 75.8, 7.8e-3 m at 76.0 rad/s;
 # 3e-4 m at 77.7), while just outside (75.0, 78.5) the orbit is period 1.
 NEIMARK_SACKER_EXAMPLE = {
-    "model": "quarter-car-2dof",
+    "model": "quarter-car-2dof-exciter",
     "params": {"cs": 200.0, "me": 2.0},
     "omega": (60.0, 90.0),
     "harmonics": 5,
