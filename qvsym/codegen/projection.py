@@ -32,7 +32,8 @@ from qvsym.errors import GenerationError
 from qvsym.model.eom import EquationsOfMotion
 from qvsym.model.parse import NON_POLYNOMIAL_FUNCTIONS
 
-__all__ = ["Signal", "Projector", "HarmonicExpressions", "project", "unknown_names", "degrees"]
+__all__ = ["Signal", "Projector", "HarmonicExpressions", "project", "unknown_names", "degrees",
+           "ResponseExpressions", "project_responses", "output_degree"]
 
 HALF = sp.Rational(1, 2)
 
@@ -440,3 +441,66 @@ def project(eom: EquationsOfMotion, harmonics: int, subharmonic: int = 1) -> Har
             if val != 0:
                 jac_p[(row, pi)] = val
     return HarmonicExpressions(proj.unknowns, proj.assignments, residual, jac_q, jac_w, jac_p, vel_jac)
+
+
+@dataclass
+class ResponseExpressions:
+    """Harmonics of the outputs and inputs of a model on the harmonic ansatz.
+
+    Attributes
+    ----------
+    unknowns : tuple of Symbol, length N = n (2H + 1)
+    assignments : list of (Symbol, Expr), in dependency order
+    outputs : list of lists of Expr, shape (n_outputs, 2H + 1)
+        Per output, the coefficients [O0, Oc1, Os1, ..., OcH, OsH] of its signal: the exact
+        Fourier coefficients k = 0..H of the output evaluated on the ansatz (its harmonics
+        above H are not kept), in the scaling of the unknowns (O0 the mean, Oc_k and Os_k the
+        cosine and sine amplitudes).
+    inputs : list of lists of Expr, shape (n_inputs, 2H + 1)
+        The same for the prescribed inputs (functions of w and the parameters only).
+    """
+
+    unknowns: tuple
+    assignments: list
+    outputs: list
+    inputs: list
+
+
+def output_degree(eom):
+    """Total degree of the outputs in q and q' (None if one is not polynomial; 0 if none)."""
+    s = eom.symbols
+    state = list(s.q) + list(s.qd)
+    dummy = sp.Symbol("_forcing")
+    degree = 0
+    for O in eom.outputs:
+        g = O.replace(lambda e: isinstance(e, (sp.sin, sp.cos)) and s.t in e.free_symbols, lambda e: dummy)
+        if not g.is_polynomial(*state):
+            return None
+        if g != 0:
+            degree = max(degree, sp.Poly(g, *state).total_degree())
+    return degree
+
+
+def _coefficients(sig, H):
+    out = []
+    for k in range(H + 1):
+        a, b = sig.coefficient(k)
+        out += [a] if k == 0 else [a, b]
+    return out
+
+
+def project_responses(eom: EquationsOfMotion, harmonics: int, subharmonic: int = 1) -> ResponseExpressions:
+    """Harmonics k = 0..H of every output and input of ``eom`` on the ansatz (exact for
+    polynomial outputs; a term with no closed form raises GenerationError naming AFT)."""
+    s = eom.symbols
+    n, H = len(s.q), harmonics
+    degree = output_degree(eom)
+    if degree is not None and (degree * H * n) ** 2 > MAX_GENERATION_SIZE:
+        raise GenerationError(
+            f"outputs of degree {degree} with H = {H} and {n} DOF would generate an oversized module "
+            f"(size measure {(degree * H * n) ** 2} > {MAX_GENERATION_SIZE}); lower H or use method='aft'"
+        )
+    proj = Projector(eom, H, subharmonic)
+    outputs = [_coefficients(proj.signal(O), H) for O in eom.outputs]
+    inputs = [_coefficients(proj.signal(Y), H) for Y in eom.inputs]
+    return ResponseExpressions(proj.unknowns, proj.assignments, outputs, inputs)

@@ -24,7 +24,8 @@ from sympy.printing.numpy import NumPyPrinter
 from qvsym.atomic import write_text_atomic
 from qvsym.codegen.naming import GENERATOR_VERSION, module_name, seal
 from qvsym.codegen.projection import degrees as _degrees
-from qvsym.codegen.projection import project
+from qvsym.codegen.projection import output_degree, project, project_responses
+from qvsym.errors import GenerationError
 from qvsym.model.core import Model
 from qvsym.model.eom import EquationsOfMotion, derive_equations
 
@@ -248,10 +249,19 @@ p, shape (P,) or (P, *B), in the order PARAMETERS. Results carry the trailing ba
                   "Projection of df/dq' times each basis function, shape (N, N, *B) (Hill's method).",
                   prologue, em, [V_block]),
     ]
+    public = ['residual', 'jacobian', 'residual_jacobian', 'jacobian_params', 'velocity_jacobian']
+    extra = _harmonic_responses(model, eom, H, subharmonic, pro)
+    if extra is not None:
+        doc = doc[:-3] + extra["doc"] + '"""'
+        consts.update(extra["constants"])
+        funcs += extra["functions"]
+        public += extra["names"]
     parts = [doc, "", _constants_block(consts), "",
-             "__all__ = ['residual', 'jacobian', 'residual_jacobian', 'jacobian_params', 'velocity_jacobian']",
+             "__all__ = [" + ", ".join(repr(n) for n in public) + "]",
              "", "import functools  # noqa: F401  (used by Max/Min terms)", "import numpy", "",
              _HARMONIC_INPUTS.strip("\n"), "", ""]
+    if extra is not None:
+        parts += [_KNOWN_INPUTS.strip("\n"), "", ""]
     parts.append("\n\n".join(funcs))
     return seal("\n".join(parts).rstrip("\n") + "\n")
 
@@ -331,11 +341,20 @@ force_dw is df/dw at fixed phase w t (the derivative harmonic balance needs).
                   [P_block]),
         _kernel_function(model, em, fr, dict(Kr), dict(Cr)),
     ]
+    public = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw',
+              'force_params', 'force_and_tangents_into']
+    extra = _time_responses(model, eom, prologue)
+    if extra is not None:
+        doc = doc[:-3] + extra["doc"] + '"""'
+        consts.update(extra["constants"])
+        funcs += extra["functions"]
+        public += extra["names"]
     parts = [doc, "", _constants_block(consts), "",
-             "__all__ = ['mass', 'mass_params', 'force', 'force_tangents', 'force_and_tangents', 'force_dw',"
-             " 'force_params', 'force_and_tangents_into']",
+             "__all__ = [" + ", ".join(repr(n) for n in public) + "]",
              "", "import functools  # noqa: F401  (used by Max/Min terms)", "import numpy", "",
              _TIME_INPUTS.strip("\n"), "", ""]
+    if extra is not None:
+        parts += [_KNOWN_INPUTS.strip("\n"), "", ""]
     parts.append("\n\n".join(funcs))
     return seal("\n".join(parts).rstrip("\n") + "\n")
 
@@ -369,6 +388,95 @@ def _kernel_function(model, em, fr, Kr, Cr):
                 e = entries.get((i, j))
                 lines.append(f"    {arr}[{i}, {j}] = {_code(e) if e is not None else '0.0'}")
     return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- outputs and inputs
+# Functions added to the modules of a model that declares inputs or outputs (models without
+# them get byte-identical modules): output_harmonics / input_harmonics next to the residual,
+# output_values / input_values next to the force. Each has its own joint CSE, so the
+# functions above are unchanged by them.
+
+_KNOWN_INPUTS = '''
+def _known_inputs(t, w, p):
+    """Check shapes of (t, w, p); scalars go through Python floats."""
+    t = numpy.asarray(t, dtype=float)
+    w = numpy.asarray(w, dtype=float)
+    p = numpy.asarray(p, dtype=float)
+    if p.ndim == 0 or p.shape[0] != len(PARAMETERS):
+        raise ValueError(f"p must have shape ({len(PARAMETERS)}, *batch) in the order {PARAMETERS}, got {p.shape}")
+    shape = numpy.broadcast_shapes(t.shape, w.shape, p.shape[1:])
+    if shape == ():
+        return float(t), float(w), p.tolist(), shape
+    return t, w, p, shape
+'''
+
+
+def _response_doc(model, eom):
+    lines = ["", "Prescribed inputs (known functions of time):"]
+    lines += [f"    {n} = {Y}" for n, Y in zip(model.input_names, eom.inputs)] or ["    (none)"]
+    lines += ["Outputs (accelerations replaced through the equations of motion):"]
+    lines += [f"    {n} = {O}" for n, O in zip(model.output_names, eom.outputs)] or ["    (none)"]
+    return "\n".join(lines) + "\n"
+
+
+def _harmonic_responses(model, eom, harmonics, subharmonic, unpack):
+    """Constants and functions ``output_harmonics(Q, w, p)`` and ``input_harmonics(w, p)``
+    of a harmonic module, or None for a model without inputs and outputs. Outputs with no
+    closed form (non-polynomial) are left to AFT: the functions are then not written."""
+    if not model.inputs and not model.outputs:
+        return None
+    try:
+        rx = project_responses(eom, harmonics, subharmonic) if output_degree(eom) is not None else None
+    except GenerationError:
+        rx = None
+    if rx is None:
+        return {"doc": _response_doc(model, eom) + "Outputs have no closed form here: qvsym evaluates them by AFT.\n",
+                "constants": {"OUTPUTS": _tuple_text(model.output_names), "INPUTS": _tuple_text(model.input_names)},
+                "functions": [], "names": []}
+    K = 2 * harmonics + 1
+    flat_o = [e for row in rx.outputs for e in row]
+    flat_i = [e for row in rx.inputs for e in row]
+    em = _Emitter(rx.assignments, flat_o + flat_i)
+    red = em.outputs
+    O = [(f"{j // K}, {j % K}", e) for j, e in enumerate(red[:len(flat_o)]) if e != 0]
+    Y = [(f"{j // K}, {j % K}", e) for j, e in enumerate(red[len(flat_o):]) if e != 0]
+    nO, nY = len(model.outputs), len(model.inputs)
+    o_pro = ["    _Q, w, _p, _shape = _inputs(Q, w, p)"] + unpack
+    y_pro = ["    _t, w, _p, _shape = _known_inputs(0.0, w, p)"] + _unpack(model.parameter_names, "_p")
+    doc_o = ("Harmonics of the outputs, shape (N_OUTPUTS, 2H + 1, *B): per output [O0, Oc1, Os1, ..., "
+             "OcH, OsH], exact Fourier coefficients k = 0..H of the output on the ansatz.")
+    doc_y = "Harmonics of the inputs, shape (N_INPUTS, 2H + 1, *B), layout of output_harmonics."
+    funcs = [
+        _function("output_harmonics", "Q, w, p", doc_o, o_pro, em, [("_O", f"({nO}, {K}) + _shape", "zeros", O)]),
+        _function("input_harmonics", "w, p", doc_y, y_pro, em, [("_Y", f"({nY}, {K}) + _shape", "zeros", Y)]),
+    ]
+    consts = {"OUTPUTS": _tuple_text(model.output_names), "INPUTS": _tuple_text(model.input_names),
+              "N_OUTPUTS": str(nO), "N_INPUTS": str(nY)}
+    return {"doc": _response_doc(model, eom), "constants": consts, "functions": funcs,
+            "names": ["output_harmonics", "input_harmonics"]}
+
+
+def _time_responses(model, eom, prologue):
+    """Constants and functions ``output_values(q, qd, t, w, p)`` and ``input_values(t, w, p)``
+    of a time-domain module, or None for a model without inputs and outputs."""
+    if not model.inputs and not model.outputs:
+        return None
+    em = _Emitter([], list(eom.outputs) + list(eom.inputs))
+    red = em.outputs
+    nO, nY = len(model.outputs), len(model.inputs)
+    O = [(str(j), e) for j, e in enumerate(red[:nO]) if e != 0]
+    Y = [(str(j), e) for j, e in enumerate(red[nO:]) if e != 0]
+    y_pro = ["    t, w, _p, _shape = _known_inputs(t, w, p)"] + _unpack(model.parameter_names, "_p")
+    funcs = [
+        _function("output_values", "q, qd, t, w, p", "Outputs at (q, q', t), shape (N_OUTPUTS, *B).", prologue, em,
+                  [("_y", f"({nO},) + _shape", "zeros", O)]),
+        _function("input_values", "t, w, p", "Inputs y(t), shape (N_INPUTS, *B).", y_pro, em,
+                  [("_u", f"({nY},) + _shape", "zeros", Y)]),
+    ]
+    consts = {"OUTPUTS": _tuple_text(model.output_names), "INPUTS": _tuple_text(model.input_names),
+              "N_OUTPUTS": str(nO), "N_INPUTS": str(nY), "OUTPUT_DEGREE": repr(output_degree(eom))}
+    return {"doc": _response_doc(model, eom), "constants": consts, "functions": funcs,
+            "names": ["output_values", "input_values"]}
 
 
 def write_atomic(path: Path, text: str) -> Path:
@@ -409,6 +517,7 @@ COMMITTED = {
     "quarter-vehicle": {1: [1, 3, 5, 7, 10], 2: [2, 6, 10]},
     "duffing": {1: [1, 3, 5, 7, 10]},
     "quarter-car-2dof": {1: [1, 3, 5, 7]},
+    "quarter-car-2dof-exciter": {1: [1, 3, 5, 7]},
     "half-car-4dof": {1: [1, 3, 5]},
 }
 
