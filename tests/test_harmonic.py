@@ -204,3 +204,61 @@ def test_stale_cache_entry_is_rebuilt(tmp_path, monkeypatch):
     hs2 = qvsym.harmonic_system(model, 1)
     assert os.path.samefile(hs2.module.__file__, path)
     assert np.allclose(hs2.residual(np.zeros(3), 1.0), [0, -1, 0])
+
+
+# ----------------------------------------------------------------- outputs and inputs
+
+RESPONSE_CASES = [(name, H, v) for name, H, v in CASES if qvsym.load_model(name).output_names]
+
+
+@pytest.mark.parametrize("name,H,v", RESPONSE_CASES)
+def test_output_and_input_harmonics_closed_form_equal_aft(name, H, v, rng):
+    """The generated output_harmonics / input_harmonics against AFT of the generated
+    output_values / input_values (exact sample count for the output degree: no aliasing)."""
+    model = qvsym.load_model(name)
+    cf = qvsym.harmonic_system(model, H, v)
+    af = qvsym.harmonic_system(model, H, v, method="aft")
+    assert hasattr(cf.module, "output_harmonics") and not hasattr(af.responses(), "residual")
+    Q, w, p = _random_point(model, cf, rng)
+    for a, b in ((cf.output_harmonics(Q, w, p), af.output_harmonics(Q, w, p)),
+                 (cf.input_harmonics(w, p), af.input_harmonics(w, p))):
+        assert a.shape == b.shape and a.shape[1:] == (2 * H + 1, 5)
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b))
+    # one point, scalar arguments, matches the batch
+    one = cf.output_harmonics(Q[:, 0], float(w[0]), p[:, 0])
+    np.testing.assert_allclose(one, cf.output_harmonics(Q, w, p)[..., 0], rtol=1e-14, atol=1e-300)
+
+
+def test_time_domain_outputs_of_the_road_car_written_out(rng):
+    td = qvsym.time_domain("quarter-car-2dof")
+    m = qvsym.load_model("quarter-car-2dof").params
+    q, qd = rng.normal(size=(2, 3)) * 0.02, rng.normal(size=(2, 3)) * 0.3
+    t, w = rng.uniform(0, 1, 3), rng.uniform(3, 60, 3)
+    p = np.array(qvsym.load_model("quarter-car-2dof").parameter_vector())
+    out = td.output_values(q, qd, t, w, p)
+    y, yd = m["Y"] * np.cos(w * t), -m["Y"] * w * np.sin(w * t)
+    s, sd = q[0] - q[1], qd[0] - qd[1]
+    Fs = m["cs"] * sd + m["cs2"] * sd**2 + m["ks"] * s + m["ks2"] * s**2 + m["ks3"] * s**3
+    tire = m["kt"] * (y - q[1]) + m["ct"] * (yd - qd[1])
+    expected = [s, tire, tire / ((m["ms"] + m["mu"]) * 9.81), -Fs / m["ms"]]
+    np.testing.assert_allclose(out, expected, rtol=1e-13)
+    np.testing.assert_allclose(td.input_values(t, w, p)[0], y, rtol=1e-15)
+    assert td.OUTPUTS == ("travel", "tire_force", "tire_load_ratio", "body_acc") and td.OUTPUT_DEGREE == 3
+
+
+def test_non_polynomial_output_is_left_to_aft(rng):
+    model = qvsym.Model("clipped", ("x",), (("m", 1.0), ("c", 0.1), ("k", 1.0), ("F", 0.5)),
+                        kinetic="m*x_dot**2/2", potential="k*x**2/2", dissipation="c*x_dot**2/2",
+                        forces=(("x", "F*cos(w*t)"),), outputs=(("stop", "Max(x - 1/2, 0)"), ("acc", "x_ddot")))
+    hs = qvsym.harmonic_system(model, 3)
+    assert not hasattr(hs.module, "output_harmonics") and hs.output_names == ("stop", "acc")
+    Q = rng.normal(size=7) * 0.5
+    O = hs.output_harmonics(Q, 1.3)
+    th = np.linspace(0, 2 * np.pi, 40001)[:-1]
+    x = hs.layout.synthesize(Q, th)[0]
+    # AFT with the default 16 H + 64 samples on a kink: first-order agreement with quadrature
+    assert O[0, 0] == pytest.approx(np.mean(np.maximum(x - 0.5, 0)), abs=2e-3)
+    # the polynomial output beside it is exact: -(c x' + k x - F cos) / m
+    xd = hs.layout.synthesize(Q, th, 1)[0] * 1.3
+    acc = -(0.1 * xd + x - 0.5 * np.cos(th))
+    assert O[1, 1] == pytest.approx(2 * np.mean(acc * np.cos(th)), abs=1e-12)

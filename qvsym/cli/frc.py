@@ -18,7 +18,8 @@ from .common import (
 
 HELP = "amplitude-frequency response curve (IHBM arclength continuation, stability, bifurcations)"
 DESCRIPTION = (HELP + ". Writes omega, harmonics (points x (H+1) amplitudes of --dof), max_abs, stable, "
-               "multipliers ([re, im] pairs) and bifurcations ({type, omega, amplitude}) to --json. "
+               "multipliers ([re, im] pairs) and bifurcations ({type, omega, amplitude}) to --json, with "
+               "'outputs' (--output) and 'comfort' (--comfort) when asked. "
                "Exit 1 with the computed part saved when Newton fails after step reduction.")
 
 
@@ -39,6 +40,15 @@ def add_arguments(p):
                         "(the low branch of a hardening resonance)")
     p.add_argument("--period-doubled", action="store_true",
                    help="also trace the v = 2 branch from every period-doubling point (JSON key 'branches')")
+    p.add_argument("--output", action="append", default=[], metavar="NAME",
+                   help="a model output (or input, coordinate) whose harmonics, RMS and transmissibility to the "
+                        "road input go to --json (key 'outputs'); with --plot, the transmissibility figure "
+                        "(nonlinear curve and the model linearized at rest); repeatable")
+    p.add_argument("--hz", action="store_true", help="frequencies of figures in Hz instead of rad/s")
+    p.add_argument("--comfort", action="store_true",
+                   help="ride comfort columns (RMS of every output, ISO 2631-1 Wk/Wd-weighted RMS of body_acc, "
+                        "dynamic tire load ratio) in --json (key 'comfort') and a summary; with --plot, the "
+                        "ride-comfort figure")
     add_outputs(p)
 
 
@@ -59,9 +69,12 @@ def run(args):
         raise InputError("--aft-samples N needs --method aft and N >= 4")
     if args.max_points < 2:
         raise InputError(f"--max-points {args.max_points}: need at least 2 points")
+    if args.plot and args.output and args.comfort:
+        raise InputError("--plot draws one figure: give --output NAME (transmissibility) or --comfort, not both")
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)
+    _check_responses(model, args)
     dof = _dof(args.dof)
     try:
         curve = frc(model, omega=(lo, hi), harmonics=args.harmonics, subharmonic=args.subharmonic,
@@ -88,18 +101,90 @@ def run(args):
                     branches.append(switch_to_period_doubled(curve, b, omega=(lo, hi), max_points=args.max_points))
                 except ConvergenceError as exc:
                     print(f"qvsym: warning: no period-doubled branch from w = {b.omega:.6g}: {exc}", file=sys.stderr)
+    comfort = None
+    if args.comfort:
+        from qvsym.hb.comfort import ride_comfort
+
+        comfort = ride_comfort(curve)
     if args.json:
         data = curve.to_json()
         if args.period_doubled:
             data["branches"] = [c.to_json(curve.dof) for c in branches]
+        if args.output:
+            data["outputs"] = {name: _output_json(curve, name) for name in args.output}
+        if comfort is not None:
+            data["comfort"] = comfort.to_json()
         write_json(args.json, data)
     if args.plot:
-        _plot(curve, args.plot, branches)
+        if comfort is not None:
+            from qvsym.plotting.style import save_figure
+
+            save_figure(comfort.plot(hz=args.hz), args.plot)
+        elif args.output:
+            _plot_transmissibility(curve, args.output, args.plot, args.hz)
+        else:
+            _plot(curve, args.plot, branches)
     if not args.quiet:
         _summary(curve)
         for c in branches:
             _summary(c)
+        for name in args.output:
+            _output_summary(curve, name)
+        if comfort is not None:
+            _comfort_summary(comfort)
     return 0
+
+
+def _check_responses(model, args):
+    """Unknown --output names and --comfort on a model without body_acc fail before tracing."""
+    known = list(model.output_names) + list(model.input_names) + list(model.coordinates)
+    for name in args.output:
+        if name not in known:
+            raise InputError(f"--output {name}: unknown output; the model {model.name!r} has {', '.join(known)}")
+    if args.comfort and "body_acc" not in model.output_names:
+        raise InputError(f"--comfort needs an output named body_acc (the vertical body acceleration); the model "
+                         f"{model.name!r} has {', '.join(model.output_names) or 'no outputs'}")
+
+
+def _output_json(curve, name):
+    from qvsym.hb.response import default_reference, transmissibility
+
+    out = curve.output(name)
+    data = out.to_json()
+    reference = default_reference(curve.model, name)
+    if reference is not None and reference != name:
+        T = transmissibility(out, curve.output(reference))
+        data["reference"] = reference
+        data["transmissibility"] = [[float(z.real), float(z.imag)] for z in T]
+    return data
+
+
+def _plot_transmissibility(curve, names, path, hz):
+    from qvsym.plotting.response import plot_transmissibility
+    from qvsym.plotting.style import save_figure
+
+    if len(names) == 1:
+        save_figure(plot_transmissibility(curve, names[0], hz=hz).figure, path)
+        return
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(names), 1, figsize=(7, 3.2 * len(names)), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        plot_transmissibility(curve, name, hz=hz, ax=ax)
+    save_figure(fig, path)
+
+
+def _output_summary(curve, name):
+    out = curve.output(name)
+    rms = out.rms()
+    j = int(rms.argmax())
+    print(f"  output {name}: max RMS {rms[j]:.6g} {out.unit} at w = {curve.omega[j]:.6f} rad/s", file=sys.stdout)
+
+
+def _comfort_summary(comfort):
+    print("  ride comfort (largest value on the stable parts, and where):", file=sys.stdout)
+    for name, (value, omega) in comfort.worst().items():
+        print(f"    {name:24s} {value:12.6g}  at w = {omega:.6f} rad/s", file=sys.stdout)
 
 
 def _plot(curve, path, branches=()):

@@ -214,6 +214,14 @@ class Curve(StatusMixin):
                 worst = max(worst, float(np.max(est[ok] / top[ok])))
         return worst
 
+    def output(self, name):
+        """Harmonics of the output, input or coordinate ``name`` at every point, as a
+        :class:`~qvsym.hb.response.Response` (closed form next to the residual, exact for
+        polynomial outputs; AFT otherwise): ``curve.output("tire_force").rms()``."""
+        from qvsym.hb.response import curve_response
+
+        return curve_response(self, name)
+
     def max_abs_of(self, Q, dof=None, samples=256):
         """max over one period of |q_dof(t)| for coefficients Q (N,) or (N, M) of this layout."""
         return max_abs(self.layout, Q, self.dof if dof is None else dof, samples)

@@ -15,6 +15,7 @@ from qvsym.codegen.loader import load_module
 from qvsym.errors import GenerationError, InputError
 from qvsym.hb.aft import AFTModule
 from qvsym.hb.layout import Layout
+from qvsym.hb.outputs import AFTResponses, response_names
 
 __all__ = ["HarmonicSystem", "harmonic_system"]
 
@@ -83,6 +84,34 @@ class HarmonicSystem:
     def mass(self, params=None):
         """Mass matrix, shape (n, n)."""
         return self.time.mass(self._p(params))
+
+    @property
+    def output_names(self) -> tuple:
+        """Names of the model's outputs (``model.output_names``)."""
+        return response_names(self.time)[0]
+
+    @property
+    def input_names(self) -> tuple:
+        """Names of the model's prescribed inputs (``model.input_names``)."""
+        return response_names(self.time)[1]
+
+    def responses(self):
+        """The evaluator of output and input harmonics: the closed-form module when it has
+        them, else :class:`~qvsym.hb.outputs.AFTResponses` (non-polynomial outputs, AFT)."""
+        if hasattr(self.module, "output_harmonics"):
+            return self.module
+        aft = AFTResponses(self.time, self.harmonics, self.subharmonic)
+        more = int(getattr(self.module, "samples", 0) or 0)
+        return AFTResponses(self.time, self.harmonics, self.subharmonic, more) if more > aft.samples else aft
+
+    def output_harmonics(self, Q, omega, params=None):
+        """Harmonics of every output, shape (n_outputs, 2H + 1, *B), per output in the layout
+        [O0, Oc1, Os1, ..., OcH, OsH] of theta = w t / v (units of the output)."""
+        return self.responses().output_harmonics(Q, omega, self._p(params))
+
+    def input_harmonics(self, omega, params=None):
+        """Harmonics of every prescribed input, shape (n_inputs, 2H + 1, *B)."""
+        return self.responses().input_harmonics(omega, self._p(params))
 
     def with_params(self, **values) -> "HarmonicSystem":
         """The same system with some parameter values replaced (no regeneration)."""

@@ -21,7 +21,7 @@ import numpy as np
 from qvsym.errors import ConvergenceError, InputError
 from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
 
-__all__ = ["Verification", "Refinement", "verify", "sample_points"]
+__all__ = ["Verification", "Refinement", "verify", "sample_points", "output_errors"]
 
 #: documented agreement at S = 512 steps per period and H = 7 (relative, see Verification)
 TOLERANCE = 1e-3
@@ -89,6 +89,10 @@ class Verification(StatusMixin):
     tolerance : float
         Each of the three errors must stay below it for a point to pass.
     refinement : Refinement or None
+    output_error : dict name -> ndarray (K,)
+        For every output of the model: max_k |O_k(Newmark) - O_k(IHBM)| / max_k |O_k(IHBM)| over
+        the cosine and sine coefficients k = 0..H (closed-form IHBM output harmonics against
+        those of the Newmark run's Fourier coefficients). Reported, not part of ``passed``.
     """
 
     curve: object = field(repr=False)
@@ -111,6 +115,7 @@ class Verification(StatusMixin):
     tolerance: float
     refinement: Refinement | None = None
     notes: list = field(default_factory=list)
+    output_error: dict = field(default_factory=dict)
 
     @property
     def model(self):
@@ -153,6 +158,8 @@ class Verification(StatusMixin):
                          f"{self.coefficient_error[j]:9.2e} {self.max_abs_error[j]:9.2e}  "
                          f"{'yes' if self.passed[j] else 'NO'}")
         lines.append(f"{int(self.passed.sum())} of {self.omega.size} points agree within {self.tolerance:g}")
+        for name, err in self.output_error.items():
+            lines.append(f"output {name}: largest relative harmonic difference {np.nanmax(err):.2e}")
         lines += [f"note: {m}" for m in self.notes]
         if self.refinement is not None:
             r = self.refinement
@@ -188,6 +195,7 @@ class Verification(StatusMixin):
                  "diverged": bool(self.diverged[j]), "passed": bool(self.passed[j])}
                 for j in range(self.omega.size)],
             "passed": bool(self.passed.all()),
+            "output_error": {n: e.tolist() for n, e in self.output_error.items()},
             "notes": list(self.notes),
             "frc": self.curve.to_json(self.dof),
         }
@@ -404,7 +412,25 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
                         newmark_max_abs=nm_max, harmonic_error=harm, coefficient_error=coef,
                         max_abs_error=mx, diverged=diverged, steps_per_period=int(steps_per_period),
                         periods=int(periods), transient=int(transient), tolerance=float(tolerance),
-                        refinement=ref, notes=notes)
+                        refinement=ref, notes=notes, output_error=output_errors(curve, Q, omegas, sim))
+
+
+def output_errors(curve, Q, omega, sim):
+    """Relative difference of every output's harmonics, IHBM (closed form at Q (N, K)) against
+    the Newmark run ``sim`` (from its Fourier coefficients): name -> array (K,)."""
+    from qvsym.hb.system import harmonic_system
+
+    names = curve.model.output_names
+    if not names:
+        return {}
+    system = harmonic_system(curve.model, curve.harmonics, curve.subharmonic, curve.method)
+    hb = system.output_harmonics(Q, omega)                       # (n_out, 2H + 1, K)
+    out = {}
+    for j, name in enumerate(names):
+        nm = sim.output(name).coefficients                          # (2H + 1, K)
+        scale = np.max(np.abs(hb[j]), axis=0)
+        out[name] = np.max(np.abs(nm - hb[j]), axis=0) / np.where(scale > 0, scale, 1.0)
+    return out
 
 
 def _default_periods(curve, omegas, transient):

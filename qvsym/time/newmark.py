@@ -162,6 +162,14 @@ class Simulation(StatusMixin):
         q = self.q[:, keep, b]
         return self.t[keep, b], (q if dof is None else q[self.model.dof_index(dof)])
 
+    def output(self, name):
+        """Steady-state harmonics of the output, input or coordinate ``name`` of every
+        trajectory, as a :class:`~qvsym.hb.response.Response`, computed from
+        ``coefficients`` (post-processing; exact for polynomial outputs of that signal)."""
+        from qvsym.hb.response import simulation_response
+
+        return simulation_response(self, name)
+
     def to_json(self, dof=None):
         """The documented ``simulate --json`` fields (lists), one entry per trajectory if B > 1."""
         out = []
