@@ -320,3 +320,21 @@ def test_frc_response_options_refuse_bad_input_in_one_line(argv, message, capsys
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_outputs_and_comfort_of_a_preset_never_import_sympy():
+    """Outputs come from the committed generated modules (closed form and time domain)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, qvsym\n"
+            "from qvsym.hb.comfort import ride_comfort\n"
+            "c = qvsym.frc('quarter-car-2dof', omega=(3.0, 20.0), harmonics=3)\n"
+            "ride_comfort(c); c.output('body_acc').rms()\n"
+            "qvsym.simulate('quarter-car-2dof', 9.0, periods=20, steps_per_period=64).output('tire_force')\n"
+            "print(sorted(m for m in sys.modules if m == 'sympy' or m.startswith('sympy.')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         cwd=Path(__file__).resolve().parent)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[]"

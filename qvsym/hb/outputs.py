@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvsym.hb.aft import default_samples
+from qvsym.hb.aft import AFTModule, default_samples
 from qvsym.hb.layout import Layout
 
 __all__ = ["AFTResponses", "response_names"]
@@ -54,16 +54,9 @@ class AFTResponses:
             degree = None if None in degrees else max(degrees)
             samples = default_samples(self.HARMONICS, self.SUBHARMONIC, degree,
                                       getattr(time_module, "FORCING_HARMONIC", 1.0))
-        self.samples = int(samples)
-        M, H = self.samples, self.HARMONICS
-        self.theta = 2 * np.pi * np.arange(M) / M
-        self.E, self.dE, _ = self.layout.basis(self.theta)
-        P = np.empty((2 * H + 1, M))
-        P[0] = 1.0 / M
-        for k in range(1, H + 1):
-            P[2 * k - 1] = 2.0 / M * np.cos(k * self.theta)
-            P[2 * k] = 2.0 / M * np.sin(k * self.theta)
-        self.P = P
+        # the phases, basis and discrete projection of the residual's AFT, shared
+        aft = AFTModule(time_module, self.HARMONICS, self.SUBHARMONIC, samples)
+        self.samples, self.theta, self.E, self.dE, self.P = aft.samples, aft.theta, aft.E, aft.dE, aft.P
 
     def _batch(self, Q, w, p):
         Q = np.asarray(Q, dtype=float)

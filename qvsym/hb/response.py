@@ -155,9 +155,9 @@ def curve_response(curve, name, at="points") -> Response:
         bifs = curve.bifurcations
         omega = np.array([b.omega for b in bifs], dtype=float)
         Q = np.array([b.Q for b in bifs]).reshape(len(bifs), curve.layout.size).T
-        params = np.array([curve.params_at(b.index) for b in bifs]).T if curve.parameter is not None and bifs \
-            else np.array(curve.model.parameter_vector(), dtype=float)
-        if curve.parameter is not None and bifs:
+        params = np.array(curve.model.parameter_vector(), dtype=float)
+        if curve.parameter is not None:   # the continued parameter takes the bifurcation's value
+            params = np.repeat(params[:, None], len(bifs), axis=1)
             params[curve.model.parameter_names.index(curve.parameter)] = [b.value for b in bifs]
         stable = None
     else:
