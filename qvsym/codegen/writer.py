@@ -517,7 +517,7 @@ COMMITTED = {
     "quarter-vehicle": {1: [1, 3, 5, 7, 10], 2: [2, 6, 10]},
     "duffing": {1: [1, 3, 5, 7, 10]},
     "quarter-car-2dof": {1: [1, 3, 5, 7]},
-    "quarter-car-2dof-exciter": {1: [1, 3, 5, 7]},
+    "quarter-car-2dof-exciter": {1: [3, 5]},  # what the Neimark-Sacker example and its tests use
     "half-car-4dof": {1: [1, 3, 5]},
 }
 
