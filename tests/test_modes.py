@@ -69,7 +69,7 @@ def test_linear_modes_of_the_quarter_car_match_the_hand_eigenproblem():
     assert ratio == pytest.approx((ks - ms * w2) / ks, rel=1e-10)
     M, _, _ = _quarter_car_matrices(p)
     assert lm.shapes.T @ M @ lm.shapes == pytest.approx(np.eye(2), abs=1e-12)
-    assert np.all(lm.equilibrium == 0.0) and lm.switched_off == ("me",)
+    assert np.all(lm.equilibrium == 0.0) and lm.switched_off == ("Y",)   # the road amplitude of the road-driven car
     # damping ratios from the roots of det(lambda^2 M + lambda C + K), written out by hand
     P = np.polysub(np.polymul([ms, cs, ks], [mu, cs + ct, ks + kt]), np.polymul([cs, ks], [cs, ks]))
     lam = np.roots(P)
@@ -142,8 +142,10 @@ def test_no_stable_equilibrium_and_singular_stiffness_are_one_line_errors(params
 # ------------------------------------------------------------------ switching off
 def test_the_tool_switches_off_excitation_and_damping_by_parameters():
     expected = {"quarter-vehicle": (("me",), ("c1", "c2")), "duffing": (("F",), ("c",)),
-                "quarter-car-2dof": (("me",), ("cs", "cs2", "ct")),
-                "half-car-4dof": (("me", "xe"), ("csf", "csr", "cs2", "ctf", "ctr"))}
+                "quarter-car-2dof": (("Y",), ("cs", "cs2", "ct")),
+                "quarter-car-2dof-exciter": (("me",), ("cs", "cs2", "ct")),
+                # the road delay L/V makes V look like an excitation parameter; only Y is switched off
+                "half-car-4dof": (("Y",), ("csf", "csr", "cs2", "ctf", "ctr"))}
     for name, (forcing, damping) in expected.items():
         model = qvsym.load_model(name)
         time = qvsym.time_domain(model)
@@ -370,7 +372,7 @@ def test_cubic_damper_matches_the_single_harmonic_energy_balance():
 
 @pytest.mark.parametrize("name, params, a_max", [
     ("quarter-vehicle", {"c1": 100.0, "me": 0.5}, 0.08),      # damping ratio 0.020, measured 0.69 % / 0.23 %
-    ("quarter-car-2dof", {"cs": 200.0, "me": 1.0}, 0.15),     # body mode 0.032, measured 0.60 % / 0.13 %
+    ("quarter-car-2dof-exciter", {"cs": 200.0, "me": 1.0}, 0.15),     # body mode 0.032, measured 0.60 % / 0.13 %
 ])
 def test_forced_peak_from_the_damped_mode_matches_the_frequency_response(name, params, a_max):
     model = qvsym.load_model(name).with_params(**params)

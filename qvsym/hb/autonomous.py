@@ -73,6 +73,42 @@ def _batch(p, B):
     return np.repeat(np.asarray(p, dtype=float)[:, None], B, axis=1)
 
 
+def _time_dependence(time, p, probes):
+    """Largest change of the force between the probe times (inf when the force is not finite)."""
+    q, qd, t, t2, w = probes
+    B = q.shape[1]
+    with np.errstate(all="ignore"):
+        f1 = np.asarray(time.force(q, qd, t, w, _batch(p, B)))
+        f2 = np.asarray(time.force(q, qd, t2, w, _batch(p, B)))
+    if not (np.all(np.isfinite(f1)) and np.all(np.isfinite(f2))):
+        return np.inf
+    return float(np.max(np.abs(f1 - f2)))
+
+
+def _switch_off_forcing(time, p, candidates, probes, tol):
+    """Zero the excitation candidates one at a time until the force no longer depends on time.
+
+    A candidate whose zero makes the force non-finite (a speed in a road delay ``L/V``) is
+    kept, as is every candidate not needed once the force is time-independent (so a half car's
+    road amplitude ``Y`` is switched off and its speed ``V`` is not). Returns the parameters and
+    the indices switched off, or (p, None) when the force stays time-dependent.
+    """
+    p = np.array(p, dtype=float)
+    off = []
+    if _time_dependence(time, p, probes) <= tol:
+        return p, off
+    for j in candidates:
+        trial = p.copy()
+        trial[j] = 0.0
+        change = _time_dependence(time, trial, probes)
+        if np.isfinite(change):
+            p = trial
+            off.append(j)
+            if change <= tol:
+                return p, off
+    return p, None
+
+
 def free_parameters(time, params, names, *, conservative=False, model_name="the model", omega=1.7):
     """Switch off the excitation (and with ``conservative`` the damping) of a model.
 
@@ -111,13 +147,11 @@ def free_parameters(time, params, names, *, conservative=False, model_name="the 
     fp0 = np.asarray(time.force_params(zero, zero, t, w, _batch(p, B)))
     fp0_late = np.asarray(time.force_params(zero, zero, t2, w, _batch(p, B)))
     tol = _ZERO * scale
-    forcing = [j for j in range(len(names))
-               if np.max(np.abs(fp[:, j] - fp0[:, j])) <= tol and np.max(np.abs(fp0[:, j] - fp0_late[:, j])) > tol]
-    p[forcing] = 0.0
-    f1 = np.asarray(time.force(q, qd, t, w, _batch(p, B)))
-    f2 = np.asarray(time.force(q, qd, t2, w, _batch(p, B)))
-    if np.max(np.abs(f1 - f2)) > tol:
-        off = ", ".join(names[j] for j in forcing) or "none found"
+    candidates = [j for j in range(len(names))
+                  if np.max(np.abs(fp[:, j] - fp0[:, j])) <= tol and np.max(np.abs(fp0[:, j] - fp0_late[:, j])) > tol]
+    p, forcing = _switch_off_forcing(time, p, candidates, (q, qd, t, t2, w), tol)
+    if forcing is None:
+        off = ", ".join(names[j] for j in candidates) or "none found"
         raise InputError(f"{model_name} keeps a time-dependent force with its excitation parameters set to zero "
                          f"({off}): modes need the free system; give the excitation amplitude a parameter of its own")
     damping = []
