@@ -15,6 +15,7 @@ generate the same model at once cannot corrupt the cache.
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import importlib.util
 import logging
@@ -35,7 +36,9 @@ log = logging.getLogger(__name__)
 _LOADED = {}
 
 
+@functools.lru_cache(maxsize=1)
 def _sympy_version():
+    # read once per process: the metadata lookup costs milliseconds on every module load
     try:
         return importlib.metadata.version("sympy")
     except importlib.metadata.PackageNotFoundError:  # pragma: no cover

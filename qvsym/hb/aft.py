@@ -167,3 +167,102 @@ class AFTModule:
         _, Ct = self.time.force_tangents(q, qd, t, wm, pm)
         D = self._operator(self._T, Ct)
         return self._out(D.reshape(self.N_UNKNOWNS, self.N_UNKNOWNS, -1), 2, shape)
+
+
+def truncation_ratio(time_module, layout, Q, omega, params, extra=None):
+    """The estimate of :meth:`qvsym.hb.curve.Curve.truncation` without building the
+    (3H + 2)-harmonic system: what the harmonics above H would be, relative to the response.
+
+    The neglected part of the residual, R_h, and its Jacobian in the neglected harmonics,
+    J_hh, are what the AFT system with ``extra`` harmonics (default 3H + 2) computes at the
+    points, obtained here from the Fourier coefficients of f, df/dq and df/dq' along the orbit
+    (products with cos l theta and sin l theta are sums and differences of those
+    coefficients), so the cost per point is that of one FFT and one small solve.
+
+    Parameters
+    ----------
+    time_module : module
+        The model's generated time-domain functions.
+    layout : Layout
+        Layout of Q (n DOF, H harmonics, v).
+    Q : ndarray, shape (N, M)
+    omega : ndarray, shape (M,)
+        rad/s.
+    params : ndarray, shape (P, M)
+    extra : int, optional
+        Highest harmonic of the estimate (default 3H + 2).
+
+    Returns
+    -------
+    float
+        max over points of max_{k>H} |dQ_k| / max_{1<=k<=H} |Q_k|, where J_hh dQ_h = -R_h
+        (inf when J_hh is singular).
+    """
+    n, H, v = layout.n_dof, layout.harmonics, layout.subharmonic
+    Hx = 3 * H + 2 if extra is None else int(extra)
+    Q = np.asarray(Q, dtype=float)
+    count = Q.shape[1]
+    if count == 0:
+        return 0.0
+    omega = np.asarray(omega, dtype=float)
+    params = np.asarray(params, dtype=float)
+    Ms = default_samples(Hx, v, getattr(time_module, "STATE_DEGREE", None),
+                         getattr(time_module, "FORCING_HARMONIC", 1.0))
+    theta = 2 * np.pi * np.arange(Ms) / Ms
+    E, dE, _ = layout.basis(theta)
+    C = Q.reshape(2 * H + 1, n, count)
+    Om = omega / v
+    q = np.einsum("mk,knb->nmb", E, C)
+    qd = np.einsum("mk,knb->nmb", dE, C) * Om
+    t = theta[:, None] / Om[None, :]
+    f, Kt, Ct = (np.asarray(a, dtype=float) for a in
+                 time_module.force_and_tangents(q, qd, t, omega[None, :], params[:, None, :]))
+    Kt = np.broadcast_to(Kt, (n, n, Ms, count))
+    Ct = np.broadcast_to(Ct, (n, n, Ms, count))
+    M = np.asarray(time_module.mass(params), dtype=float).reshape(n, n, count)
+
+    def coefficients(x):  # cos and sin coefficients 0 .. 2 Hx along the sample axis (-2)
+        X = np.fft.rfft(x, axis=-2)[..., :2 * Hx + 1, :] / Ms
+        A, B = 2 * X.real, -2 * X.imag
+        A[..., 0, :] = X[..., 0, :].real * 2  # the "A~_0 = 2 A_0" of the product formulas
+        return A, B
+
+    Af, Bf = coefficients(f)                                   # (n, 2Hx+1, M)
+    AK, BK = coefficients(Kt)                                  # (n, n, 2Hx+1, M)
+    AC, BC = coefficients(Ct)
+    ks = np.arange(H + 1, Hx + 1)
+    nh = len(ks)
+    kk, ll = np.meshgrid(ks, ks, indexing="ij")
+    X = np.stack([AK, BK, AC, BC])                             # (4, n, n, 2Hx+1, M)
+    dif, tot = X[:, :, :, np.abs(kk - ll), :], X[:, :, :, kk + ll, :]   # (4, n, n, nh, nh, M)
+    sgn = np.sign(ll - kk)[None, None, :, :, None]
+    lOm = ll[None, None, :, :, None] * Om                      # (1, 1, nh, nh, M)
+    # Galerkin products: proj_ck(X cos l) = (A~|k-l| + A(k+l))/2, proj_ck(X sin l) =
+    # (B(k+l) + sgn(l-k) B|k-l|)/2, proj_sk(X cos l) = (B(k+l) - sgn(l-k) B|k-l|)/2,
+    # proj_sk(X sin l) = (A~|k-l| - A(k+l))/2; dq'/dQc_l = -l Om sin l, dq'/dQs_l = l Om cos l
+    Acc, Ass = 0.5 * (dif[0] + tot[0]), 0.5 * (dif[0] - tot[0])
+    Bcs, Bsc = 0.5 * (tot[1] + sgn * dif[1]), 0.5 * (tot[1] - sgn * dif[1])
+    Ccc, Css = 0.5 * (dif[2] + tot[2]), 0.5 * (dif[2] - tot[2])
+    Ccs, Csc = 0.5 * (tot[3] + sgn * dif[3]), 0.5 * (tot[3] - sgn * dif[3])
+    mass = (np.eye(nh)[None, None] * (ks[None, :] * 1.0) ** 2)[..., None] * (Om ** 2) * M[:, :, None, None, :]
+    Jcc = Acc - lOm * Ccs - mass
+    Jcs = Bcs + lOm * Ccc
+    Jsc = Bsc - lOm * Css
+    Jss = Ass + lOm * Csc - mass
+    # assemble (rows: harmonic, c/s, equation i; columns: harmonic, c/s, DOF j) as the layout
+    J = np.empty((nh, 2, n, nh, 2, n, count))
+    for (a, b), blk in (((0, 0), Jcc), ((0, 1), Jcs), ((1, 0), Jsc), ((1, 1), Jss)):
+        J[:, a, :, :, b, :, :] = blk.transpose(2, 0, 3, 1, 4)
+    Nh = 2 * n * nh
+    J = J.reshape(Nh, Nh, count)
+    R = np.stack([Af[:, ks, :], Bf[:, ks, :]], axis=0).transpose(2, 0, 1, 3).reshape(Nh, count)
+    try:
+        dQ = np.linalg.solve(np.moveaxis(J, -1, 0), np.moveaxis(R, -1, 0)[..., None])[..., 0]  # (M, Nh)
+    except np.linalg.LinAlgError:
+        return float("inf")
+    high = dQ.T.reshape(nh, 2, n, count)
+    est = np.max(np.hypot(high[:, 0], high[:, 1]), axis=(0, 1))                          # (M,)
+    low = C[1:].reshape(H, 2, n, count)
+    top = np.max(np.hypot(low[:, 0], low[:, 1]), axis=(0, 1))
+    ok = top > 0
+    return float(np.max(est[ok] / top[ok])) if np.any(ok) else 0.0

@@ -30,6 +30,7 @@ import numpy as np
 
 from qvsym.errors import ConvergenceError, InputError
 from qvsym.hb import detection
+from qvsym.hb.aft import truncation_ratio
 from qvsym.hb.branch import (
     BranchPoint,
     ContinuationSettings,
@@ -40,13 +41,13 @@ from qvsym.hb.branch import (
     tangent,
 )
 from qvsym.hb.curve import Curve, Peak, max_abs
-from qvsym.hb.stability import STABILITY_TOLERANCE, floquet_multipliers
+from qvsym.hb.stability import STABILITY_TOLERANCE, floquet_multipliers, floquet_multipliers_batch
 from qvsym.hb.system import harmonic_system
 from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, FAILED, STOPPED
 
 __all__ = ["frc", "continue_parameter", "continue_branch", "TraceOptions", "solve_at", "point_at", "free_periodic",
-           "warn_truncation", "TRUNCATION_WARNING"]
+           "warn_truncation", "truncation_of", "TRUNCATION_WARNING"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,6 +147,12 @@ class TraceOptions:
         Unscaled initial direction (Q, lam) (branch switching); overrides ``direction``.
     locate : bool
         Locate bifurcations and peaks exactly after tracing.
+    engine : {"auto", "compiled", "python"}
+        "compiled": the compiled core (:mod:`qvsym.hb.kernel`) for the standard problems
+        (frequency or parameter continuation of a closed-form system), multipliers of all
+        points in one stacked eigenvalue call; "python": the reference loop of this module,
+        for any :class:`~qvsym.hb.branch.Problem`; "auto" (default) picks the compiled core
+        where it applies. Both give the same points (to round-off), bifurcations and peaks.
     """
 
     start: np.ndarray | None = None
@@ -159,6 +166,7 @@ class TraceOptions:
     max_step: float | None = None
     first_tangent: np.ndarray | None = None
     locate: bool = True
+    engine: str = "auto"
 
 
 #: the curve is saved to the checkpoint every this many points
@@ -209,6 +217,9 @@ def continue_branch(problem, lam_range, **options):
     Pseudo-arclength continuation: predictor along the tangent, Newton corrector on the
     hyperplane normal to it, step size from the Newton iteration count; the branch stops
     exactly at the bounds. Keyword arguments are the fields of :class:`TraceOptions`.
+    ``problem`` may be any :class:`~qvsym.hb.branch.Problem` (anything with ``system``,
+    ``parameter``, ``omega_params(lam)`` and ``evaluate(Q, lam) -> (R, J_Q, dR/dlam)``);
+    the standard frequency and parameter problems run on the compiled core.
 
     Returns
     -------
@@ -225,32 +236,15 @@ def continue_branch(problem, lam_range, **options):
     if opts.max_step is not None:
         settings.ds_max = float(opts.max_step)
     trace = _Trace(problem, float(lam_range[0]), float(lam_range[1]), opts, settings)
-    _start(trace)
-    ds = settings.ds0
+    lane = _compiled_lane(problem, opts.engine)
+    _start(trace, finish=lane is None)
     with _progress_bar(trace) as bar:
-        while True:
-            if len(trace.points) >= opts.max_points:
-                trace.status = STOPPED
-                trace.message = (f"stopped after max_points = {opts.max_points} points at "
-                                 f"{_name(problem)} = {trace.points[-1].lam:.6g}")
-                break
-            new, ds = _advance(trace, ds)
-            if new is None:
-                break
-            leaving = new.lam > trace.hi or new.lam < trace.lo
-            if leaving:
-                new = _land_on_bound(trace, new)
-                if new is None:
-                    break
-            trace.finish(new)
-            trace.points.append(new)
-            ds = _adapt(ds, new.newton, settings)
-            bar.update(new.lam)
-            if opts.checkpoint is not None and len(trace.points) % CHECKPOINT_EVERY == 0:
-                _build(trace, [], in_progress=True).save(opts.checkpoint)
-            if leaving:
-                break
-    found = detection.locate_all(problem, trace.points, opts.dof, settings) if opts.locate else []
+        if lane is None:
+            _trace_python(trace, bar)
+        else:
+            _trace_compiled(trace, lane, bar)
+    point_at = None if lane is None else lane.point_at(settings)
+    found = detection.locate_all(problem, trace.points, opts.dof, settings, point_at) if opts.locate else []
     curve = _build(trace, found)
     if opts.checkpoint is not None:
         curve.save(opts.checkpoint)
@@ -259,8 +253,194 @@ def continue_branch(problem, lam_range, **options):
     return curve
 
 
-def _start(trace):
-    """The first point: Newton at the starting value, tangent along ``direction``."""
+def _trace_python(trace, bar):
+    """The reference loop: one step at a time, multipliers and test functions per point."""
+    opts, settings, problem = trace.options, trace.settings, trace.problem
+    ds = settings.ds0
+    while True:
+        if len(trace.points) >= opts.max_points:
+            _stopped(trace)
+            break
+        new, ds = _advance(trace, ds)
+        if new is None:
+            break
+        leaving = new.lam > trace.hi or new.lam < trace.lo
+        if leaving:
+            new = _land_on_bound(trace, new)
+            if new is None:
+                break
+        trace.finish(new)
+        trace.points.append(new)
+        ds = _adapt(ds, new.newton, settings)
+        bar.update(new.lam)
+        if opts.checkpoint is not None and len(trace.points) % CHECKPOINT_EVERY == 0:
+            _build(trace, [], in_progress=True).save(opts.checkpoint)
+        if leaving:
+            break
+
+
+def _stopped(trace):
+    trace.status = STOPPED
+    trace.message = (f"stopped after max_points = {trace.options.max_points} points at "
+                     f"{_name(trace.problem)} = {trace.points[-1].lam:.6g}")
+
+
+class _Lane:
+    """What the compiled core needs of a standard problem: addresses, parameters, lam."""
+
+    def __init__(self, problem, compiled):
+        system = problem.system
+        self.problem = problem
+        self.compiled = compiled
+        if isinstance(problem, FixedParamsProblem):
+            self.lam_index, self.omega, params = -1, 0.0, problem.params
+        elif problem.parameter is None:
+            self.lam_index, self.omega, params = -1, 0.0, system.params
+        else:
+            self.lam_index, self.omega, params = problem.index, float(problem.omega), system.params
+        self.params = np.ascontiguousarray(params, dtype=float)
+        self.addr_rj = compiled.address("residual_jacobian")
+        self.addr_jp = compiled.address("jacobian_params") if self.lam_index >= 0 else self.addr_rj
+
+    def point_at(self, settings):
+        """``point_at(base, sigma)`` of :func:`qvsym.hb.detection.locate_all` on the compiled core."""
+        from qvsym.hb import kernel
+
+        N = self.problem.system.size
+        tol, max_newton = float(settings.tol), int(settings.max_newton)
+
+        def run(base, sigma):
+            y, J, Jl, t, scale = np.empty(N + 1), np.empty((N, N)), np.empty(N), np.empty(N + 1), np.empty(N + 1)
+            base_y = np.concatenate([base.Q, [base.lam]])
+            it = kernel.point_on_branch(self.addr_rj, self.addr_jp, self.lam_index, self.omega, self.params, base_y,
+                                        np.ascontiguousarray(base.t, dtype=float),
+                                        np.ascontiguousarray(base.scale, dtype=float), float(sigma), tol, max_newton,
+                                        y, J, Jl, t, scale)
+            return BranchPoint(y[:N], y[N], J, Jl, t, scale, int(it), sigma) if it else None
+
+        return run
+
+
+def _compiled_lane(problem, engine):
+    """The compiled core's view of ``problem``, or None for the Python loop."""
+    if engine not in ("auto", "compiled", "python"):
+        raise InputError(f"unknown engine {engine!r}: use 'auto', 'compiled' or 'python'")
+    if engine == "python":
+        return None
+    why = None
+    compiled = getattr(problem.system, "compiled", None)
+    if type(problem) not in (Problem, FixedParamsProblem):
+        why = f"{type(problem).__name__} is not a standard problem"
+    elif compiled is None or not compiled.usable("residual_jacobian") or (
+            problem.parameter is not None and not compiled.usable("jacobian_params")):
+        why = "the closed form is not compiled (AFT, or no llvmlite/numba)"
+    else:
+        try:
+            from qvsym.hb import kernel  # noqa: F401  (numba)
+        except Exception as exc:  # numba missing or broken: the Python loop
+            why = f"numba is not usable ({type(exc).__name__})"
+    if why is None:
+        return _Lane(problem, compiled)
+    if engine == "compiled":
+        raise InputError(f"engine='compiled' is unavailable: {why}; use engine='auto' or 'python'")
+    return None
+
+
+#: points per call of the compiled core (between progress updates and checkpoints)
+CHUNK = CHECKPOINT_EVERY
+
+
+def _settings_vector(settings):
+    return np.array([settings.tol, settings.max_newton, settings.ds_min, settings.ds_max, settings.min_cos,
+                     settings.target_newton], dtype=float)
+
+
+def _trace_compiled(trace, lane, bar):
+    """The compiled core: chunks of up to CHUNK points, then multipliers (one stacked
+    eigenvalue call) and test functions for all points."""
+    from qvsym.hb import kernel
+
+    opts, settings = trace.options, trace.settings
+    N = trace.problem.system.size
+    first = trace.points[-1]
+    state = np.array([[kernel.BUDGET, settings.ds0, trace.newton, 0]], dtype=float)
+    y_last = np.concatenate([first.Q, [first.lam]])[None, :].copy()
+    t_last = first.t[None, :].copy()
+    qs_last = np.array([first.scale[0]])
+    vec = _settings_vector(settings)
+    lo, hi = np.array([trace.lo]), np.array([trace.hi])
+    lam_scale, q_floor = np.array([trace.lam_scale]), np.array([trace.q_floor])
+    while True:
+        if len(trace.points) >= opts.max_points:
+            _stopped(trace)
+            break
+        budget = min(CHUNK, opts.max_points - len(trace.points))
+        out = _chunk_arrays(1, budget, N)
+        kernel.trace(lane.addr_rj, lane.addr_jp, lane.lam_index, np.array([lane.omega]), lane.params[None, :],
+                     lo, hi, lam_scale, q_floor, vec, budget, state, y_last, t_last, qs_last, *out)
+        _append_points(trace, out, 0, int(state[0, 3]))
+        trace.newton = int(state[0, 2])
+        status = int(state[0, 0])
+        if trace.points:
+            bar.update(trace.points[-1].lam)
+        if status == kernel.BUDGET:
+            if opts.checkpoint is not None and len(trace.points) % CHECKPOINT_EVERY == 0:
+                _finish_batch(trace)
+                _build(trace, [], in_progress=True).save(opts.checkpoint)
+            continue
+        if status == kernel.LANDING_FAILED:
+            trace.message = (f"complete (the last point is {_name(trace.problem)} = {trace.points[-1].lam:.6g}, "
+                             "not exactly the bound)")
+        elif status == kernel.FAILED_STEP:
+            _fail(trace, trace.points[-1])
+        break
+    _finish_batch(trace)
+
+
+def _chunk_arrays(lanes, budget, N):
+    """Output arrays of one call of the compiled core: Y, T, QS, J, Jl, newton, ds, branch signs."""
+    return (np.empty((lanes, budget, N + 1)), np.empty((lanes, budget, N + 1)), np.empty((lanes, budget)),
+            np.empty((lanes, budget, N, N)), np.empty((lanes, budget, N)), np.zeros((lanes, budget), dtype=np.int64),
+            np.empty((lanes, budget)), np.zeros((lanes, budget), dtype=np.int64))
+
+
+def _append_points(trace, out, lane, count):
+    """BranchPoints of the first ``count`` new points of ``lane`` in the arrays ``out``."""
+    Y, T, QS, JJ, JL, NEWT, DS, BPS = (a[lane, :count].copy() for a in out)
+    N = trace.problem.system.size
+    scale = np.empty((count, N + 1))
+    scale[:, :N] = QS[:, None]
+    scale[:, N] = trace.lam_scale
+    for k in range(count):
+        p = BranchPoint(Y[k, :N], float(Y[k, N]), JJ[k], JL[k], T[k], scale[k], int(NEWT[k]), float(DS[k]))
+        p.tests = {"branch-point": float(BPS[k])}
+        trace.points.append(p)
+
+
+def _finish_batch(trace, points=None):
+    """Multipliers and test functions of every point that lacks them."""
+    points = [p for p in (trace.points if points is None else points) if p.tests is None or len(p.tests) <= 1]
+    if not points:
+        return
+    problem, opts = trace.problem, trace.options
+    if opts.stability:
+        Q = np.array([p.Q for p in points]).T
+        pairs = [problem.omega_params(p.lam) for p in points]
+        omega = np.array([w for w, _ in pairs])
+        params = np.array([par for _, par in pairs]).T
+        mu, methods = floquet_multipliers_batch(problem.system, Q, omega, params, np.array([p.J for p in points]))
+        for p, m, how in zip(points, mu, methods):
+            p.mu = m
+            trace.fallbacks += how != "hill"
+    signs = [p.tests["branch-point"] if p.tests else None for p in points]
+    tests = detection.test_functions_batch(points, problem, opts.dof, signs)
+    for p, t in zip(points, tests):
+        p.tests = t
+
+
+def _start(trace, finish=True):
+    """The first point: Newton at the starting value, tangent along ``direction`` (its
+    multipliers and test functions now when ``finish``, else with the others)."""
     problem, opts = trace.problem, trace.options
     N = problem.system.size
     start_lam = opts.start_lam
@@ -277,7 +457,8 @@ def _start(trace):
         border[-1] = math.copysign(1.0, opts.direction)
     t = tangent(J, Jl, scale, border / np.linalg.norm(border))
     first = BranchPoint(y[:N].copy(), y[-1], J, Jl, t, scale, it, 0.0)
-    trace.finish(first)
+    if finish:
+        trace.finish(first)
     trace.points.append(first)
 
 
@@ -519,7 +700,7 @@ def point_at(curve, omega, stable=None, which=0):
 
 def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
         max_points=5000, stability=True, progress=False, checkpoint=None, max_step=None, direction=1.0,
-        samples=None):
+        samples=None, *, engine="auto"):
     """Amplitude-frequency response curve by IHBM pseudo-arclength continuation in w.
 
     Parameters
@@ -553,6 +734,9 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
         AFT phases per period (method "aft"). Non-smooth terms (Max, abs, Piecewise) need
         many (1024 and more): with too few the residual is piecewise smooth and the branch
         zigzags, which shows as a cluster of spurious folds.
+    engine : {"auto", "compiled", "python"}
+        The continuation core (see :class:`TraceOptions`); "auto" runs the compiled one
+        whenever the closed form compiled.
 
     Returns
     -------
@@ -576,7 +760,7 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
             raise InputError(f"start frequency {start_lam:g} is outside the omega range ({lo:g}, {hi:g})")
     curve = continue_branch(Problem(system), (lo, hi), start=start, start_lam=start_lam, direction=direction, dof=dof,
                             max_points=max_points, stability=stability, progress=progress, checkpoint=checkpoint,
-                            max_step=max_step)
+                            max_step=max_step, engine=engine)
     warn_truncation(curve)
     return curve
 
@@ -585,9 +769,20 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
 TRUNCATION_WARNING = 1e-2
 
 
+def truncation_of(curve):
+    """:meth:`Curve.truncation` of ``curve`` computed from Fourier coefficients along the
+    orbits (:func:`qvsym.hb.aft.truncation_ratio`; same value, a fraction of the cost)."""
+    from qvsym.codegen.loader import time_domain
+
+    params = np.repeat(np.asarray(curve.model.parameter_vector(), dtype=float)[:, None], len(curve), axis=1)
+    if curve.parameter is not None:
+        params[list(curve.model.parameter_names).index(curve.parameter)] = curve.values
+    return truncation_ratio(time_domain(curve.model), curve.layout, curve.Q, np.asarray(curve.omega, dtype=float), params)
+
+
 def warn_truncation(curve):
     """Log a warning (and return its text) when H is too small for the response."""
-    ratio = curve.truncation()
+    ratio = truncation_of(curve)
     if ratio <= TRUNCATION_WARNING:
         return None
     text = (f"H = {curve.harmonics} may be too small: the harmonics above H are estimated at up to {ratio:.1e} of the "
@@ -598,7 +793,7 @@ def warn_truncation(curve):
 
 def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, method="closed-form", dof=0,
                        start=None, max_points=5000, stability=True, progress=False, checkpoint=None,
-                       max_step=None, direction=1.0, samples=None):
+                       max_step=None, direction=1.0, samples=None, *, engine="auto"):
     """Amplitude versus the model parameter ``name`` over ``values`` = (lo, hi), at fixed
     excitation frequency ``omega`` (rad/s); see :func:`frc` for the other arguments.
     The curve's ``values`` hold the parameter, its ``omega`` the fixed frequency."""
@@ -622,4 +817,4 @@ def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, m
         start, start_lam = start[0], float(start[1])
     return continue_branch(problem, (lo, hi), start=start, start_lam=start_lam, direction=direction, dof=dof,
                            max_points=max_points, stability=stability, progress=progress, checkpoint=checkpoint,
-                           max_step=max_step)
+                           max_step=max_step, engine=engine)

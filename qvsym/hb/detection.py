@@ -32,7 +32,7 @@ from qvsym.hb.branch import BranchPoint, correct, scale_of, tangent
 from qvsym.hb.curve import Bifurcation, Peak, max_abs
 from qvsym.hb.stability import floquet_multipliers
 
-__all__ = ["test_functions", "locate_all", "PEAK_HARMONICS"]
+__all__ = ["test_functions", "test_functions_batch", "locate_all", "PEAK_HARMONICS"]
 
 # peaks of the amplitudes of harmonics 1..PEAK_HARMONICS of theta are located (k >= 2:
 # super-harmonic resonances of v = 1 branches)
@@ -69,14 +69,77 @@ def test_functions(point, problem, dof=0):
     return out
 
 
+def test_functions_batch(points, problem, dof=0, branch_signs=None):
+    """:func:`test_functions` of many points at once (list of dicts, one per point).
+
+    ``branch_signs`` (M,), if given, are the signs of the bordered determinant computed
+    where the tangent was (the compiled tracer's); entries that are None (or all, without
+    it) are computed here.
+    """
+    system = problem.system
+    layout = system.layout
+    N = system.size
+    count = len(points)
+    if count == 0:
+        return []
+    Q = np.array([p.Q for p in points])                  # (M, N)
+    t = np.array([p.t for p in points])                  # (M, N + 1)
+    scale = np.array([p.scale for p in points])          # (M, N + 1)
+    dQ = t[:, :N] * scale[:, :N]
+    cols = {"fold": t[:, -1]}
+    for k in range(1, min(layout.harmonics, PEAK_HARMONICS) + 1):
+        ic, is_ = layout.index(dof, k, "c"), layout.index(dof, k, "s")
+        cols[f"peak{k}"] = Q[:, ic] * dQ[:, ic] + Q[:, is_] * dQ[:, is_]
+    signs = np.empty(count)
+    for k, p in enumerate(points):
+        known = branch_signs is not None and branch_signs[k] is not None
+        signs[k] = branch_signs[k] if known else _branch_det(p)[0]
+    cols["branch-point"] = signs
+    with_mu = [p.mu is not None and bool(np.all(np.isfinite(p.mu))) for p in points]
+    if any(with_mu):
+        mu = np.ones((count, 2 * layout.n_dof), dtype=complex)
+        for k, p in enumerate(points):
+            if with_mu[k]:
+                mu[k] = p.mu
+        cols["period-doubling"] = np.real(np.prod((1.0 + mu) / (1.0 + np.abs(mu)), axis=1))
+        m = mu.shape[1]
+        prod = np.ones(count, dtype=complex)
+        for i in range(m):
+            for j in range(i + 1, m):
+                pij = mu[:, i] * mu[:, j]
+                prod *= (pij - 1.0) / (1.0 + np.abs(pij))
+        cols["neimark-sacker"] = prod.real
+    out = []
+    for k in range(count):
+        d = {key: float(col[k]) for key, col in cols.items() if key not in ("period-doubling", "neimark-sacker")}
+        if with_mu[k]:
+            d["period-doubling"] = float(cols["period-doubling"][k])
+            d["neimark-sacker"] = float(cols["neimark-sacker"][k])
+        out.append(d)
+    return out
+
+
 def _branch_det(point):
     A = np.vstack([np.column_stack([point.J, point.Jl]) * point.scale, point.t])
     sign, logdet = np.linalg.slogdet(A)
     return sign, logdet
 
 
-def _point_at(problem, base, sigma, settings, with_mu):
-    """The branch point at arclength sigma from ``base`` along its tangent."""
+def _point_at(problem, base, sigma, settings, with_mu, point_at=None):
+    """The branch point at arclength sigma from ``base`` along its tangent.
+
+    ``point_at(base, sigma)``, if given, replaces the corrector and tangent below (the
+    compiled core of the standard problems passes its own; same result)."""
+    if point_at is not None:
+        p = point_at(base, sigma)
+    else:
+        p = _corrected_point(problem, base, sigma, settings)
+    if p is not None and with_mu:
+        _add_multipliers(problem, p)
+    return p
+
+
+def _corrected_point(problem, base, sigma, settings):
     N = problem.system.size
     y0 = np.concatenate([base.Q, [base.lam]])
     out = correct(problem, y0 + sigma * base.t * base.scale, y0, base.t, sigma, base.scale, settings)
@@ -86,30 +149,43 @@ def _point_at(problem, base, sigma, settings, with_mu):
     scale = scale_of(y[:N], base.scale[-1], 1e-300)
     border = base.t * base.scale / scale
     t = tangent(J, Jl, scale, border / np.linalg.norm(border))
-    p = BranchPoint(y[:N], y[-1], J, Jl, t, scale, it, sigma)
-    if with_mu:
-        w, par = problem.omega_params(p.lam)
-        p.mu = floquet_multipliers(problem.system, p.Q, w, par, J_Q=J)[0]
-    return p
+    return BranchPoint(y[:N], y[-1], J, Jl, t, scale, it, sigma)
+
+
+def _add_multipliers(problem, p):
+    w, par = problem.omega_params(p.lam)
+    p.mu = floquet_multipliers(problem.system, p.Q, w, par, J_Q=p.J)[0]
 
 
 def _value(kind, p, problem, dof, ref_logdet=0.0):
     if kind == "branch-point":
         sign, logdet = _branch_det(p)
         return sign * np.exp(np.clip(logdet - ref_logdet, -700, 700))
+    if kind == "fold":
+        return float(p.t[-1])
+    if kind.startswith("peak"):  # the one entry of test_functions that is asked for
+        layout, N = problem.system.layout, problem.system.size
+        k = int(kind[4:])
+        ic, is_ = layout.index(dof, k, "c"), layout.index(dof, k, "s")
+        dQ = p.t[:N] * p.scale[:N]
+        return float(p.Q[ic] * dQ[ic] + p.Q[is_] * dQ[is_])
     return test_functions(p, problem, dof)[kind]
 
 
-def _locate(kind, problem, a, b, dof, settings):
-    """Point where the test function ``kind`` vanishes between branch points a and b."""
+def _locate(kind, problem, a, b, dof, settings, point_at=None):
+    """Point where the test function ``kind`` vanishes between branch points a and b.
+
+    Multipliers are computed at the trial points only for the kinds whose test function
+    uses them; the located point gets them whenever the branch has them."""
     with_mu = a.mu is not None  # multipliers at the located point too
+    trial_mu = with_mu and kind in ("period-doubling", "neimark-sacker")
     ref = _branch_det(a)[1] if kind == "branch-point" else 0.0
     cache = {}
 
     def g(sigma):
         if sigma <= 0.0:
             return _value(kind, a, problem, dof, ref)
-        p = _point_at(problem, a, sigma, settings, with_mu)
+        p = _point_at(problem, a, sigma, settings, trial_mu, point_at)
         if p is None:
             raise _Failed
         cache[sigma] = p
@@ -123,7 +199,9 @@ def _locate(kind, problem, a, b, dof, settings):
         sigma = brentq(g, 0.0, ds, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=100)
     except (_Failed, ValueError, RuntimeError):
         return None
-    p = cache.get(sigma) or _point_at(problem, a, sigma, settings, with_mu)
+    p = cache.get(sigma) or _point_at(problem, a, sigma, settings, trial_mu, point_at)
+    if p is not None and with_mu and p.mu is None and not kind.startswith("peak"):
+        _add_multipliers(problem, p)  # a Peak carries no multipliers
     return p
 
 
@@ -148,8 +226,12 @@ def _accept(kind, p):
     return bool(np.count_nonzero(on_circle) >= 2)
 
 
-def locate_all(problem, points, dof, settings):
+def locate_all(problem, points, dof, settings, point_at=None):
     """Locate every bifurcation and amplitude peak along ``points``.
+
+    ``point_at(base, sigma)``: the branch point at arclength sigma from the point ``base``
+    along its tangent, corrected, with its tangent (a BranchPoint without multipliers), or
+    None; the compiled core passes its own, the default is the Python corrector.
 
     Returns
     -------
@@ -157,7 +239,7 @@ def locate_all(problem, points, dof, settings):
     """
     system = problem.system
     layout = system.layout
-    found = []
+    located = []
     # peaks of harmonics that are round-off (symmetric models: even harmonics ~1e-19) are noise
     floor = 1e-12 * max(float(np.max(np.abs(p.Q))) for p in points)
     for i in range(len(points) - 1):
@@ -170,18 +252,21 @@ def locate_all(problem, points, dof, settings):
                     continue
             elif not a.tests[kind] * b.tests[kind] < 0:
                 continue
-            p = _locate(kind, problem, a, b, dof, settings)
+            p = _locate(kind, problem, a, b, dof, settings, point_at)
             if p is None or not _accept(kind, p):
                 continue
-            w, _ = problem.omega_params(p.lam)
-            if kind.startswith("peak"):
-                k = int(kind[4:])
-                amp = float(layout.amplitudes(p.Q, dof)[k])
-                if amp <= floor:
-                    continue
-                found.append(Peak(w, float(p.lam), k, amp, max_abs(layout, p.Q, dof), i, p.Q))
-            else:
-                found.append(Bifurcation(kind, w, max_abs(layout, p.Q, dof), i, p.Q, float(p.lam), p.mu))
+            if kind.startswith("peak") and float(layout.amplitudes(p.Q, dof)[int(kind[4:])]) <= floor:
+                continue
+            located.append((kind, i, p))
+    if not located:
+        return []
+    sizes = np.atleast_1d(max_abs(layout, np.array([p.Q for _, _, p in located]).T, dof))  # one call for all
+    found = []
+    for (kind, i, p), size in zip(located, sizes):
+        w, _ = problem.omega_params(p.lam)
+        if kind.startswith("peak"):
+            k = int(kind[4:])
+            found.append(Peak(w, float(p.lam), k, float(layout.amplitudes(p.Q, dof)[k]), float(size), i, p.Q))
+        else:
+            found.append(Bifurcation(kind, w, float(size), i, p.Q, float(p.lam), p.mu))
     return found
-
-

@@ -28,7 +28,7 @@ import functools
 import numpy as np
 
 __all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "is_stable",
-           "liouville_log_product", "floquet_multipliers", "STABILITY_TOLERANCE"]
+           "liouville_log_product", "floquet_multipliers", "floquet_multipliers_batch", "STABILITY_TOLERANCE"]
 
 # |mu| above 1 + this is unstable (multipliers of a converged HB solution carry round-off).
 STABILITY_TOLERANCE = 1e-9
@@ -105,61 +105,78 @@ def hill_exponents(system, Q, omega, params=None, J_Q=None, select="symmetry"):
     -------
     ndarray, shape (2n,), complex
     """
+    if select not in ("symmetry", "imaginary"):
+        from qvsym.errors import InputError
+
+        raise InputError(f"unknown eigenvalue selection {select!r}: use 'symmetry' or 'imaginary'")
     L2, L1, J = hill_matrices(system, Q, omega, params, J_Q)
+    A = _first_order(L2, L1, J, system.layout.n_dof, system.layout.harmonics)
+    if select == "imaginary":
+        return _select(np.linalg.eigvals(A), None, system.layout, float(omega), select)
+    s, vec = np.linalg.eig(A)
+    return _select(s, vec, system.layout, float(omega), select)
+
+
+def _first_order(L2, L1, J, n, H):
+    """The 2N x 2N first-order matrix of Hill's quadratic eigenproblem."""
     N = J.shape[0]
-    n = system.layout.n_dof
-    H = system.layout.harmonics
     L2inv = np.kron(np.eye(2 * H + 1), np.linalg.inv(L2[:n, :n]))
     A = np.zeros((2 * N, 2 * N))
     A[:N, N:] = np.eye(N)
     A[N:, :N] = -L2inv @ J
     A[N:, N:] = -L2inv @ L1
+    return A
+
+
+def _select(s, vec, layout, omega, select, indices=False):
+    """The 2n Floquet exponents among the eigenvalues ``s`` of Hill's matrix (eigenvectors
+    ``vec`` for the symmetry criterion), sorted by decreasing real part (with their indices
+    into ``s`` when ``indices``)."""
+    n, N = layout.n_dof, layout.size
     if select == "imaginary":
-        s = np.linalg.eigvals(A)
         order = np.argsort(np.abs(s.imag), kind="stable")
-    elif select == "symmetry":
-        s, vec = np.linalg.eig(A)
+    else:
         # centroid of the eigenvector (a shifted copy s + i k w / v is centred on k away
         # from the true one); ties broken by a small |Im s| v / w term, which rejects the
         # low-H artefact of a DC-centred pair far off the principal strip without hurting
         # modes much faster than the excitation (|Im s| >> w, centroid 0)
-        score = np.abs(_centroids(vec[:N], system.layout.harmonics, n)) + \
-            0.01 * np.abs(s.imag) * system.layout.subharmonic / float(omega)
+        score = np.abs(_centroids(vec[:N], layout.harmonics, n)) + \
+            0.01 * np.abs(s.imag) * layout.subharmonic / omega
         order = np.argsort(score, kind="stable")
-    else:
-        from qvsym.errors import InputError
-
-        raise InputError(f"unknown eigenvalue selection {select!r}: use 'symmetry' or 'imaginary'")
     # Greedy pick in that order, skipping a candidate whose multiplier exp(s T) repeats one
     # already taken (to DUPLICATE_TOLERANCE): shifted copies s + i k w / v of one family give
     # the same multiplier. At real negative multipliers the two best candidates are
     # a + i w / 2v and its conjugate, one family: without this the multiplier comes out
     # twice. A truly double multiplier is refilled from the skipped candidates at the end,
     # so the error is bounded by the tolerance.
-    T = 2.0 * np.pi * system.layout.subharmonic / float(omega)
+    T = 2.0 * np.pi * layout.subharmonic / omega
     chosen, kept_mu, skipped = [], [], []
     for j in order:
         c = s[j]
         mu = np.exp(min(c.real * T, 300.0)) * np.exp(1j * c.imag * T)
         if any(abs(mu - m) <= DUPLICATE_TOLERANCE * max(abs(m), 1e-300) for m in kept_mu):
-            skipped.append(c)
+            skipped.append(j)
             continue
-        chosen.append(c)
+        chosen.append(j)
         kept_mu.append(mu)
         if len(chosen) == 2 * n:
             break
     chosen += skipped[:2 * n - len(chosen)]
-    chosen = np.array(chosen)
-    return chosen[np.argsort(-chosen.real, kind="stable")]
+    chosen = np.array(chosen, dtype=int)
+    chosen = chosen[np.argsort(-s[chosen].real, kind="stable")]
+    return (s[chosen], chosen) if indices else s[chosen]
+
+
+def _to_multipliers(s, subharmonic, omega):
+    sT = s * 2.0 * np.pi * subharmonic / float(omega)
+    mu = np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)  # |mu| <= e^300: no overflow
+    return mu[np.argsort(-np.abs(mu), kind="stable")]
 
 
 def hill_multipliers(system, Q, omega, params=None, J_Q=None, select="symmetry"):
     """Floquet multipliers exp(s T), T = 2 pi v / w, by Hill's method; shape (2n,) complex,
     sorted by decreasing modulus."""
-    s = hill_exponents(system, Q, omega, params, J_Q, select)
-    sT = s * 2.0 * np.pi * system.layout.subharmonic / float(omega)
-    mu = np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)  # |mu| <= e^300: no overflow
-    return mu[np.argsort(-np.abs(mu), kind="stable")]
+    return _to_multipliers(hill_exponents(system, Q, omega, params, J_Q, select), system.layout.subharmonic, omega)
 
 
 def is_stable(multipliers, tolerance=STABILITY_TOLERANCE):
@@ -295,3 +312,175 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
     except Exception:  # the orbit cannot be integrated: keep Hill's answer
         return hill_multipliers(system, Q, omega, params, J_Q), "hill"
     return mu, "monodromy"
+
+
+#: points between full eigenvalue computations when the exponents are followed along a branch
+TRACK_SYNC = 16
+#: a followed exponent whose eigenvector centroid exceeds this is handed back to the full selection
+TRACK_CENTROID = 0.5
+
+
+def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True):
+    """:func:`floquet_multipliers` at M points at once, the points being consecutive points
+    of a branch (for ``track``) or any points.
+
+    Hill's matrices of all points are built together. With ``track=False`` all of them go
+    through one stacked eigenvalue call and the selection of :func:`hill_exponents`. With
+    ``track`` (default) the full eigenproblem is solved only every :data:`TRACK_SYNC`
+    points; in between, each selected exponent is followed by Newton's method on Hill's
+    quadratic eigenproblem (:func:`qvsym.hb.kernel.track_exponents`), which converges to the
+    same eigenvalue of the same matrix. A segment whose followed exponents do not reproduce
+    the full selection at its end, or leave the principal strip (eigenvector centroid above
+    :data:`TRACK_CENTROID`), or fail to converge, is recomputed by the full path. Every point
+    then gets the Liouville check, and the per-point fallbacks (the |Im s| selection,
+    monodromy) where it fails. The multipliers equal :func:`floquet_multipliers` to
+    round-off.
+
+    Parameters
+    ----------
+    system : HarmonicSystem
+    Q : ndarray, shape (N, M)
+    omega : ndarray, shape (M,)
+        rad/s.
+    params : ndarray, shape (P, M)
+    J_Q : ndarray, shape (M, N, N)
+        dR/dQ at each point.
+    track : bool
+        Follow the exponents between full solutions (consecutive branch points only).
+
+    Returns
+    -------
+    multipliers : ndarray, shape (M, 2n), complex
+    methods : list of str
+        "hill", "hill-imaginary" or "monodromy" per point.
+    """
+    layout = system.layout
+    n, H, v = layout.n_dof, layout.harmonics, layout.subharmonic
+    Q = np.asarray(Q, dtype=float)
+    omega = np.asarray(omega, dtype=float)
+    params = np.asarray(params, dtype=float)
+    J_Q = np.asarray(J_Q, dtype=float)
+    count, N, K = Q.shape[1], Q.shape[0], 2 * H + 1
+    if count == 0:
+        return np.zeros((0, 2 * n), dtype=complex), []
+    D = np.moveaxis(np.asarray(system.velocity_jacobian(Q, omega, params), dtype=float), -1, 0)  # (M, N, N)
+    Minv = np.linalg.inv(np.moveaxis(np.asarray(system.mass(params), dtype=float).reshape(n, n, count), -1, 0))
+
+    def blockwise(X):  # (I_K kron M^-1) X for each point, X (M, N, N)
+        return np.einsum("kij,kbjc->kbic", Minv, X.reshape(count, K, n, N)).reshape(count, N, N)
+
+    # Hill's matrix A = [[0, I], [-B0, -B1]] with B0 = Lambda2^-1 J_Q, B1 = Lambda2^-1 Lambda1;
+    # (I kron M^-1)(nabla kron M) = nabla kron I: the gyroscopic part needs no inverse
+    B0 = blockwise(J_Q)
+    B1 = blockwise(D) + 2.0 * (omega / v)[:, None, None] * np.kron(_derivative_matrix(H, 1), np.eye(n))[None]
+    T = 2.0 * np.pi * v / omega
+    target = -np.einsum("kij,kji->k", Minv, D[:, :n, :n]) * T
+    exps = np.full((count, 2 * n), np.nan + 0j)
+    tracker = _tracker() if track and count > 2 else None
+    if tracker is None:
+        exps[:] = _full_exponents(B0, B1, layout, omega, np.arange(count))[0]
+    else:
+        _tracked_exponents(tracker, B0, B1, layout, omega, exps)
+    sT = exps * T[:, None]
+    mu = np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)
+    mu = np.take_along_axis(mu, np.argsort(-np.abs(mu), axis=1, kind="stable"), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        got = np.sum(np.log(np.abs(mu)), axis=1)
+    good = (np.isfinite(got) & (np.abs(got - target) <= LIOUVILLE_TOLERANCE * np.maximum(1.0, np.abs(target)))) | \
+        (~np.isfinite(got) & np.isfinite(target) & (target < -600) & ~np.isnan(got))
+    methods = ["hill"] * count
+    for k in np.flatnonzero(~good):
+        mu[k], methods[k] = floquet_multipliers(system, Q[:, k], omega[k], params[:, k], J_Q=J_Q[k])
+    return mu, methods
+
+
+def _hill_first_order(B0, B1):
+    count, N = B0.shape[:2]
+    A = np.zeros((count, 2 * N, 2 * N))
+    A[:, :N, N:] = np.eye(N)
+    A[:, N:, :N] = -B0
+    A[:, N:, N:] = -B1
+    return A
+
+
+def _full_exponents(B0, B1, layout, omega, which):
+    """Selected exponents (len(which), 2n) at the points ``which`` by one stacked eigenvalue
+    call and the symmetry selection, with their eigenvectors (len(which), 2n, N)."""
+    n, N = layout.n_dof, layout.size
+    which = np.asarray(which, dtype=int)
+    exps = np.empty((len(which), 2 * n), dtype=complex)
+    vecs = np.empty((len(which), 2 * n, N), dtype=complex)
+    if len(which) == 0:
+        return exps, vecs
+    s, vec = np.linalg.eig(_hill_first_order(B0[which], B1[which]))
+    for r, k in enumerate(which):
+        exps[r], idx = _select(s[r], vec[r], layout, float(omega[k]), "symmetry", indices=True)
+        vecs[r] = vec[r][:N, idx].T
+    return exps, vecs
+
+
+def _tracker():
+    try:
+        from qvsym.hb.kernel import track_exponents
+    except Exception:  # numba missing or broken: the full path everywhere
+        return None
+    return track_exponents
+
+
+def _partners(s):
+    """partner[j] = index of an earlier exponent whose conjugate s_j is (-1 if none)."""
+    partner = np.full(len(s), -1, dtype=np.int64)
+    for j in range(len(s)):
+        for q in range(j):
+            if partner[q] < 0 and abs(s[q].imag) > 1e-8 * max(1.0, abs(s[q])) and \
+                    abs(s[j] - np.conj(s[q])) <= 1e-10 * max(1.0, abs(s[q])) and q not in partner:
+                partner[j] = q
+                break
+    return partner
+
+
+def _same_multipliers(a, b, T):
+    """True when the exponent sets a and b give the same multipliers (to 1e-9 relative)."""
+    ma, mb = np.exp(a * T), np.exp(b * T)
+    return all(np.min(np.abs(mb - x)) <= 1e-9 * max(1.0, abs(x)) for x in ma)
+
+
+def _tracked_exponents(track, B0, B1, layout, omega, exps):
+    """Fill ``exps`` (M, 2n): full solutions every TRACK_SYNC points, exponents followed in
+    between (see :func:`floquet_multipliers_batch`)."""
+    count = B0.shape[0]
+    H, n, v = layout.harmonics, layout.n_dof, layout.subharmonic
+    sync = np.unique(np.concatenate([np.arange(0, count, TRACK_SYNC), [count - 1]]))
+    full, vecs = _full_exponents(B0, B1, layout, omega, sync)
+    exps[sync] = full
+    E = 2 * n
+    out_s = np.full((count, E), np.nan + 0j)
+    centroid = np.zeros((count, E))
+    ok = np.zeros(count, dtype=bool)
+    rate = np.ascontiguousarray(omega / v)
+    need = []
+    for r in range(len(sync) - 1):
+        a, b = int(sync[r]), int(sync[r + 1])
+        k, seed_s, seed_p = a, full[r], vecs[r]
+        while True:
+            k = int(track(B0, B1, seed_s, np.ascontiguousarray(seed_p), _partners(seed_s), H, n, rate, k + 1, b + 1,
+                          8, out_s, centroid, ok))
+            if k > b:
+                break
+            if k == b:  # gave up at the end: the full solution there is known
+                out_s[b], ok[b] = full[r + 1], True
+                break
+            # following gave up at k (three failures in a row): a full solution there, and on
+            ek, vk = _full_exponents(B0, B1, layout, omega, [k])
+            out_s[k], centroid[k], ok[k] = ek[0], 0.0, True
+            seed_s, seed_p = ek[0], vk[0]
+        inner = np.arange(a + 1, b)
+        T_b = 2.0 * np.pi * v / omega[b]
+        if not ok[b] or not _same_multipliers(out_s[b], full[r + 1], T_b):
+            need.extend(inner.tolist())     # the end does not match: recompute the segment
+            continue
+        bad = ~ok[inner] | np.any(np.abs(centroid[inner]) > TRACK_CENTROID, axis=1)
+        need.extend(inner[bad].tolist())
+        exps[inner[~bad]] = out_s[inner[~bad]]
+    if need:
+        exps[need] = _full_exponents(B0, B1, layout, omega, need)[0]

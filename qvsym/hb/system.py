@@ -14,6 +14,7 @@ import numpy as np
 from qvsym.codegen.loader import load_module
 from qvsym.errors import GenerationError, InputError
 from qvsym.hb.aft import AFTModule
+from qvsym.hb.compiled import compiled_module
 from qvsym.hb.layout import Layout
 
 __all__ = ["HarmonicSystem", "harmonic_system"]
@@ -38,6 +39,9 @@ class HarmonicSystem:
         Maps (DOF, harmonic, cos/sin) to the index of Q.
     params : ndarray, shape (P,)
         Parameter values in the order ``model.parameter_names``.
+    compiled : CompiledHarmonic or None
+        Machine code of the closed form (:mod:`qvsym.hb.compiled`), used by every method
+        when it compiled; None for AFT or where it does not (the numpy module is used).
 
     All methods take Q of shape (N, *B) and omega (rad/s) scalar or of shape (*B); an
     optional ``params`` of shape (P,) or (P, *B) overrides the bound values.
@@ -51,34 +55,41 @@ class HarmonicSystem:
     time: object = field(repr=False)
     layout: Layout = field(repr=False)
     params: np.ndarray = field(repr=False)
+    compiled: object = field(default=None, repr=False, compare=False)
 
     @property
     def size(self) -> int:
         """N = n (2H + 1), the number of unknowns."""
         return self.layout.size
 
+    def _function(self, name):
+        c = self.compiled
+        if c is not None and c.usable(name):
+            return getattr(c, name)
+        return getattr(self.module, name)
+
     def _p(self, params):
         return self.params if params is None else np.asarray(params, dtype=float)
 
     def residual(self, Q, omega, params=None):
         """R, shape (N, *B)."""
-        return self.module.residual(Q, omega, self._p(params))
+        return self._function("residual")(Q, omega, self._p(params))
 
     def jacobian(self, Q, omega, params=None):
         """(dR/dQ of shape (N, N, *B), dR/dw of shape (N, *B))."""
-        return self.module.jacobian(Q, omega, self._p(params))
+        return self._function("jacobian")(Q, omega, self._p(params))
 
     def residual_jacobian(self, Q, omega, params=None):
         """(R, dR/dQ, dR/dw) in one evaluation."""
-        return self.module.residual_jacobian(Q, omega, self._p(params))
+        return self._function("residual_jacobian")(Q, omega, self._p(params))
 
     def jacobian_params(self, Q, omega, params=None):
         """dR/dp, shape (N, P, *B), columns in ``model.parameter_names`` order."""
-        return self.module.jacobian_params(Q, omega, self._p(params))
+        return self._function("jacobian_params")(Q, omega, self._p(params))
 
     def velocity_jacobian(self, Q, omega, params=None):
         """Projection of df/dq' times the basis, shape (N, N, *B) (Hill's method)."""
-        return self.module.velocity_jacobian(Q, omega, self._p(params))
+        return self._function("velocity_jacobian")(Q, omega, self._p(params))
 
     def mass(self, params=None):
         """Mass matrix, shape (n, n)."""
@@ -137,5 +148,6 @@ def harmonic_system(model, harmonics, subharmonic=1, method="closed-form", sampl
     M = np.atleast_2d(time.mass(params))
     if not np.all(np.isfinite(M)) or np.linalg.eigvalsh((M + M.T) / 2).min() <= 0:
         raise InputError(f"the mass matrix {M.tolist()} is not positive definite: masses must be positive")
+    compiled = compiled_module(module) if method == "closed-form" else None
     return HarmonicSystem(model, int(harmonics), int(subharmonic), method, module, time,
-                          Layout(tuple(model.coordinates), int(harmonics), int(subharmonic)), params)
+                          Layout(tuple(model.coordinates), int(harmonics), int(subharmonic)), params, compiled)

@@ -1,0 +1,604 @@
+"""Machine code for the closed form: the generated harmonic functions compiled through LLVM.
+
+A generated harmonic module (:mod:`qvsym.codegen.writer`) is straight-line arithmetic on
+floats: unpack Q and p, a few thousand common subexpressions, stores into R, dR/dQ, dR/dw,
+dR/dp and the velocity Jacobian. This module reads that source with :mod:`ast` (it is the
+committed, sealed text, so nothing is regenerated), translates each function to LLVM IR with
+llvmlite (the code generator numba is built on) and compiles it to machine code in about a
+second. Compiling the same text with numba would take 10-20 s per module (its type inference
+is the bottleneck on code this long).
+
+Each function ``name`` becomes two entry points with C signatures:
+
+- ``name(double *Q, double w, double *p, double *out0, double *out1, double *out2)``, one
+  point; outputs are C-ordered arrays (N,), (N, N), (N, P) written in full (zeros included);
+- ``name_batch(double *Q, double *w, double *p, double *out0, ..., int64 B)``, B points in
+  the (N, B), (B,), (P, B) layout of the numpy functions, outputs (N, B), (N, N, B), ...
+
+The arithmetic is the generated text evaluated in its own order, without reassociation or
+fast-math, so results equal the numpy functions' to the last bit or within an ulp (integer
+powers go through ``llvm.pow``). :func:`compiled_module` returns None (and the numpy module is
+used) when llvmlite is missing, ``QVSYM_NO_NUMBA`` is set, or the text holds a construct the
+translator does not know; the reason is logged at debug level. The compiled object code is
+cached per text and CPU in the qvsym cache (``hb/``), so later processes load it.
+"""
+
+from __future__ import annotations
+
+import ast
+import ctypes
+import hashlib
+import logging
+import os
+import threading
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["compiled_module", "CompiledHarmonic", "available", "FUNCTIONS"]
+
+log = logging.getLogger(__name__)
+
+#: the generated functions with a compiled equivalent
+FUNCTIONS = ("residual", "jacobian", "residual_jacobian", "jacobian_params", "velocity_jacobian")
+
+_LOCK = threading.Lock()
+_MODULES = {}          # (file, seal) -> CompiledHarmonic or None
+_ENGINE = None         # one MCJIT engine for the process
+_LLVM = None
+
+
+class Unsupported(Exception):
+    """A construct of the generated text that the translator does not handle."""
+
+
+def available():
+    """(True, "") if llvmlite can compile here, else (False, why)."""
+    if os.environ.get("QVSYM_NO_NUMBA") or os.environ.get("QVSYM_NO_JIT"):
+        return False, "QVSYM_NO_NUMBA is set"
+    try:
+        _llvm()
+    except Exception as exc:  # ImportError or a broken LLVM
+        return False, f"llvmlite is not usable ({type(exc).__name__}: {exc})"
+    return True, ""
+
+
+def _llvm():
+    global _LLVM, _ENGINE
+    if _LLVM is None:
+        import llvmlite.binding as llvm
+
+        llvm.initialize_native_target()
+        llvm.initialize_native_asmprinter()
+        target = llvm.Target.from_default_triple()
+        # codegen level 0 (fast instruction selection and register allocation): the IR is
+        # optimized at O2 first; a higher codegen level triples the compile time of these long
+        # straight-line functions for no measurable speed
+        tm = target.create_target_machine(cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
+                                          opt=0)
+        backing = llvm.parse_assembly("")
+        _ENGINE = llvm.create_mcjit_compiler(backing, tm)
+        _LLVM = (llvm, tm)
+    return _LLVM
+
+
+# ----------------------------------------------------------------------------- translation
+
+class _Function:
+    """One generated function parsed into its parts (inputs, statements, outputs)."""
+
+    def __init__(self, fn, n_unknowns, n_params):
+        self.name = fn.name
+        self.inputs = {}      # name -> ("Q", i) | ("p", i) | ("w", 0)
+        self.arrays = {}      # array name -> (shape, fill)
+        self.outputs = []     # array names in return order
+        self.body = []        # ("let", name, expr) | ("store", array, flat index, expr)
+        self.inputs["w"] = ("w", 0)
+        self.n_unknowns, self.n_params = int(n_unknowns), int(n_params)
+        for st in fn.body:
+            if isinstance(st, ast.Expr) and isinstance(st.value, ast.Constant):
+                continue  # docstring
+            if isinstance(st, ast.Return):
+                vals = st.value.elts if isinstance(st.value, ast.Tuple) else [st.value]
+                self.outputs = [v.id for v in vals]
+                continue
+            if not isinstance(st, ast.Assign) or len(st.targets) != 1:
+                raise Unsupported(f"statement {ast.dump(st)[:60]}")
+            target, value = st.targets[0], st.value
+            if isinstance(target, ast.Tuple):
+                if isinstance(value, ast.Call):
+                    continue  # _Q, w, _p, _shape = _inputs(Q, w, p)
+                src = value.id if isinstance(value, ast.Name) else None
+                kind = {"_Q": "Q", "_p": "p"}.get(src)
+                if kind is None:
+                    raise Unsupported(f"unpacking of {src}")
+                for i, elt in enumerate(target.elts):
+                    self.inputs[elt.id] = (kind, i)
+                continue
+            if isinstance(target, ast.Name) and isinstance(value, ast.Call) and _is_allocation(value):
+                self.arrays[target.id] = (_shape_of(value), value.func.attr)
+                continue
+            if isinstance(target, ast.Name):
+                self.body.append(("let", target.id, value))
+                continue
+            if isinstance(target, ast.Subscript) and isinstance(target.value, ast.Name):
+                arr = target.value.id
+                shape = self.arrays[arr][0]
+                idx = target.slice
+                idx = [e.value for e in idx.elts] if isinstance(idx, ast.Tuple) else [idx.value]
+                flat = 0
+                for k, s in zip(idx, shape):
+                    flat = flat * s + int(k)
+                self.body.append(("store", arr, flat, value))
+                continue
+            raise Unsupported(f"assignment to {ast.dump(target)[:60]}")
+        if not self.outputs:
+            raise Unsupported("no return")
+        if len(self.outputs) > 3:
+            raise Unsupported("more than three outputs")
+
+
+def _is_allocation(call):
+    f = call.func
+    return isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "numpy" and \
+        f.attr in ("empty", "zeros")
+
+
+def _shape_of(call):
+    arg = call.args[0]
+    if isinstance(arg, ast.BinOp):  # (N, N) + _shape
+        arg = arg.left
+    if not isinstance(arg, ast.Tuple):
+        raise Unsupported("array shape")
+    return tuple(int(e.value) for e in arg.elts)
+
+
+_INTRINSICS = {"sqrt": "llvm.sqrt", "exp": "llvm.exp", "log": "llvm.log", "sin": "llvm.sin", "cos": "llvm.cos",
+               "abs": "llvm.fabs", "absolute": "llvm.fabs"}
+_LIBM = {"tan": "tan", "arctan": "atan", "arcsin": "asin", "arccos": "acos", "sinh": "sinh", "cosh": "cosh",
+         "tanh": "tanh", "log10": "log10", "arctan2": "atan2", "hypot": "hypot"}
+
+
+class _Emitter:
+    """LLVM IR of one parsed function (one point), and of its batch wrapper."""
+
+    def __init__(self, module, parsed):
+        from llvmlite import ir
+
+        self.ir = ir
+        self.dbl = ir.DoubleType()
+        self.i64 = ir.IntType(64)
+        self.module = module
+        self.parsed = parsed
+        self._decl = {}
+
+    def build(self, name):
+        """void name(double *Q, double w, double *p, double *out0, double *out1, double *out2)."""
+        ir, dbl = self.ir, self.dbl
+        dptr = dbl.as_pointer()
+        fn = ir.Function(self.module, ir.FunctionType(ir.VoidType(), [dptr, dbl, dptr, dptr, dptr, dptr]), name=name)
+        for k in (0, 2, 3, 4, 5):
+            fn.args[k].add_attribute("noalias")
+        self.fn = fn
+        self.b = ir.IRBuilder(fn.append_basic_block("entry"))
+        self._body()
+        self.b.ret_void()
+        return fn
+
+    def build_batch(self, name, point):
+        """void name(double *Q, double *w, double *p, double *out0, ..., int64 B): a loop over
+        the B points calling ``point`` on gathered copies (Q (N, B), p (P, B), outputs (..., B))."""
+        ir, dbl, i64 = self.ir, self.dbl, self.i64
+        dptr = dbl.as_pointer()
+        fn = ir.Function(self.module, ir.FunctionType(ir.VoidType(), [dptr, dptr, dptr, dptr, dptr, dptr, i64]),
+                         name=name)
+        Q, w, p, o0, o1, o2, B = fn.args
+        b = ir.IRBuilder(fn.append_basic_block("entry"))
+        N = len([1 for k, _ in self.parsed.inputs.values() if k == "Q"]) or 1
+        P = len([1 for k, _ in self.parsed.inputs.values() if k == "p"]) or 1
+        N = max(N, self.parsed.n_unknowns)
+        P = max(P, self.parsed.n_params)
+        sizes = [int(np.prod(self.parsed.arrays[a][0])) for a in self.parsed.outputs]
+        sizes += [1] * (3 - len(sizes))
+        q = b.alloca(dbl, size=N)
+        pp = b.alloca(dbl, size=P)
+        tmp = [b.alloca(dbl, size=s) for s in sizes]
+        outs = [o0, o1, o2]
+
+        def counted(builder, count, body):
+            """for i in range(count): body(builder, i)"""
+            head = builder.block
+            loop = fn.append_basic_block()
+            after = fn.append_basic_block()
+            builder.cbranch(builder.icmp_signed(">", count, ir.Constant(i64, 0)), loop, after)
+            builder.position_at_end(loop)
+            i = builder.phi(i64)
+            i.add_incoming(ir.Constant(i64, 0), head)
+            body(builder, i)
+            nxt = builder.add(i, ir.Constant(i64, 1))
+            i.add_incoming(nxt, builder.block)
+            builder.cbranch(builder.icmp_signed("<", nxt, count), loop, after)
+            builder.position_at_end(after)
+
+        def lane_body(bb, lane):
+            def gather(src, dst):
+                return lambda b2, i: b2.store(b2.load(b2.gep(src, [b2.add(b2.mul(i, B), lane)])), b2.gep(dst, [i]))
+
+            counted(bb, ir.Constant(i64, N), gather(Q, q))
+            counted(bb, ir.Constant(i64, P), gather(p, pp))
+            wl = bb.load(bb.gep(w, [lane]))
+            bb.call(point, [q, wl, pp] + tmp)
+            for k, arr in enumerate(self.parsed.outputs):
+                def scatter(b2, i, src=tmp[k], dst=outs[k]):
+                    b2.store(b2.load(b2.gep(src, [i])), b2.gep(dst, [b2.add(b2.mul(i, B), lane)]))
+
+                counted(bb, ir.Constant(i64, sizes[k]), scatter)
+
+        counted(b, B, lane_body)
+        b.ret_void()
+        return fn
+
+    # -- memory
+    def _index(self, i):
+        return self.ir.Constant(self.i64, i)
+
+    def _load(self, ptr, i):
+        return self.b.load(self.b.gep(ptr, [self._index(i)]))
+
+    def _store(self, ptr, i, value):
+        self.b.store(value, self.b.gep(ptr, [self._index(i)]))
+
+    def _body(self):
+        p = self.parsed
+        fn = self.fn
+        self.env = {}
+        for nm, (kind, i) in p.inputs.items():
+            if kind == "w":
+                self.env[nm] = fn.args[1]
+            else:
+                self.env[nm] = self._load(fn.args[0] if kind == "Q" else fn.args[2], i)
+        out_ptr = {arr: fn.args[3 + k] for k, arr in enumerate(p.outputs)}
+        written = {arr: set() for arr in p.outputs}
+        for op in p.body:
+            if op[0] == "let":
+                self.env[op[1]] = self._expr(op[2])
+            else:
+                _, arr, flat, expr = op
+                self._store(out_ptr[arr], flat, self._value(self._expr(expr)))
+                written[arr].add(flat)
+        zero = self.ir.Constant(self.dbl, 0.0)
+        for arr in p.outputs:
+            size = int(np.prod(p.arrays[arr][0]))
+            for flat in range(size):
+                if flat not in written[arr]:
+                    self._store(out_ptr[arr], flat, zero)
+
+    # -- expressions: Python floats are folded constants, others LLVM values
+    def _value(self, v):
+        if isinstance(v, float):
+            return self.ir.Constant(self.dbl, v)
+        return v
+
+    def _expr(self, node):
+        b = self.b
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise Unsupported(f"constant {node.value!r}")
+            return float(node.value)
+        if isinstance(node, ast.Name):
+            try:
+                return self.env[node.id]
+            except KeyError:
+                raise Unsupported(f"unknown name {node.id}") from None
+        if isinstance(node, ast.UnaryOp):
+            x = self._expr(node.operand)
+            if isinstance(node.op, ast.USub):
+                return -x if isinstance(x, float) else b.fneg(x)
+            if isinstance(node.op, ast.UAdd):
+                return x
+            raise Unsupported("unary operator")
+        if isinstance(node, ast.BinOp):
+            x, y = self._expr(node.left), self._expr(node.right)
+            op = type(node.op)
+            if isinstance(x, float) and isinstance(y, float):
+                return float({ast.Add: lambda: x + y, ast.Sub: lambda: x - y, ast.Mult: lambda: x * y,
+                              ast.Div: lambda: x / y, ast.Pow: lambda: x ** y}[op]())
+            x, y = self._value(x), self._value(y)
+            if op is ast.Add:
+                return b.fadd(x, y)
+            if op is ast.Sub:
+                return b.fsub(x, y)
+            if op is ast.Mult:
+                return b.fmul(x, y)
+            if op is ast.Div:
+                return b.fdiv(x, y)
+            if op is ast.Pow:
+                return b.call(self._intrinsic("llvm.pow", 2), [x, y])
+            raise Unsupported("binary operator")
+        if isinstance(node, ast.Call):
+            f = node.func
+            if not (isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "numpy"):
+                raise Unsupported("call")
+            args = [self._value(self._expr(a)) for a in node.args]
+            if f.attr in _INTRINSICS and len(args) == 1:
+                return b.call(self._intrinsic(_INTRINSICS[f.attr], 1), args)
+            if f.attr in _LIBM:
+                return b.call(self._libm(_LIBM[f.attr], len(args)), args)
+            raise Unsupported(f"numpy.{f.attr}")
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "numpy":
+            if node.attr == "pi":
+                return float(np.pi)
+            if node.attr == "e":
+                return float(np.e)
+        raise Unsupported(f"expression {type(node).__name__}")
+
+    def _intrinsic(self, name, nargs):
+        key = (name, nargs)
+        if key not in self._decl:
+            self._decl[key] = self.module.declare_intrinsic(name, [self.dbl])
+        return self._decl[key]
+
+    def _libm(self, name, nargs):
+        ir = self.ir
+        key = ("libm", name)
+        if key not in self._decl:
+            existing = self.module.globals.get(name)
+            self._decl[key] = existing or ir.Function(self.module, ir.FunctionType(self.dbl, [self.dbl] * nargs),
+                                                      name=name)
+        return self._decl[key]
+
+
+# ----------------------------------------------------------------------------- the compiled module
+
+#: bumped whenever the translation changes (part of the key of cached object code)
+TRANSLATOR_VERSION = 1
+
+#: outputs of each compiled function, as shapes in terms of N (unknowns) and P (parameters)
+_OUTPUTS = {"residual_jacobian": (("N",), ("N", "N"), ("N",)), "jacobian_params": (("N", "P"),),
+            "velocity_jacobian": (("N", "N"),)}
+#: functions served by a compiled one: name -> (compiled function, outputs kept)
+_SERVED = {"residual": ("residual_jacobian", (0,)), "jacobian": ("residual_jacobian", (1, 2)),
+           "residual_jacobian": ("residual_jacobian", (0, 1, 2)),
+           "jacobian_params": ("jacobian_params", (0,)), "velocity_jacobian": ("velocity_jacobian", (0,))}
+
+
+class CompiledHarmonic:
+    """Compiled entry points of one generated harmonic module, with the numpy functions'
+    interface: ``residual(Q, w, p)``, ``jacobian``, ``residual_jacobian``, ``jacobian_params``,
+    ``velocity_jacobian``, shapes (N, *B) as in the generated module. ``residual`` and
+    ``jacobian`` run the compiled ``residual_jacobian`` (one compilation serves all three).
+
+    Attributes
+    ----------
+    module : module
+        The generated module it was compiled from.
+    N, P : int
+        Unknowns and parameters.
+    compile_seconds : float
+        Time spent compiling (or loading cached object code) in this process.
+    """
+
+    def __init__(self, module):
+        self.module = module
+        self.N = int(module.N_UNKNOWNS)
+        self.P = len(module.PARAMETERS)
+        self._text = Path(module.__file__).read_text(encoding="utf-8")
+        self._seal = hashlib.sha256(self._text.encode()).hexdigest()[:16]
+        self._tree = None
+        self._addr = {}
+        self._cfunc = {}
+        self._broken = {}
+        self.compile_seconds = 0.0
+
+    def __repr__(self):
+        return f"CompiledHarmonic({self.module.MODEL!r}, H={self.module.HARMONICS}, v={self.module.SUBHARMONIC})"
+
+    # -- compilation
+    def parsed(self, name):
+        """The generated function ``name`` parsed for translation."""
+        if self._tree is None:
+            self._tree = {node.name: node for node in ast.parse(self._text).body if isinstance(node, ast.FunctionDef)}
+        if name not in self._tree:
+            raise Unsupported(f"the module has no function {name}")
+        return _Function(self._tree[name], self.N, self.P)
+
+    def shapes(self, name):
+        """Output shapes of compiled function ``name`` (without the batch)."""
+        dims = {"N": self.N, "P": self.P}
+        return [tuple(dims[d] for d in s) for s in _OUTPUTS[name]]
+
+    def address(self, name, batch=False):
+        """Machine-code address of compiled function ``name`` (or its batch loop), compiling
+        or loading it on first use. C signatures in the module docstring."""
+        key = (name, bool(batch))
+        if key not in self._addr:
+            self._compile(name)
+        return self._addr[key]
+
+    def _compile(self, name):
+        import time
+
+        llvm, tm = _llvm()
+        t0 = time.perf_counter()
+        symbol = f"qvsym_{self._seal}_{name}"
+        with _LOCK:
+            if _ENGINE.get_function_address(symbol) == 0:
+                key = "\n".join([str(TRANSLATOR_VERSION), self._seal, name])
+                obj = _cached_object(key, llvm)
+                if obj is None:
+                    obj = self._object(name, symbol, llvm, tm)
+                    _store_object(key, llvm, obj)
+                _ENGINE.add_object_file(llvm.ObjectFileRef.from_data(obj))
+                _ENGINE.finalize_object()
+            self._addr[(name, False)] = _ENGINE.get_function_address(symbol)
+            self._addr[(name, True)] = _ENGINE.get_function_address(symbol + "_batch")
+        if not self._addr[(name, False)] or not self._addr[(name, True)]:
+            raise Unsupported(f"{name}: symbol not found after compilation")
+        self.compile_seconds += time.perf_counter() - t0
+
+    def _object(self, name, symbol, llvm, tm):
+        from llvmlite import ir
+
+        parsed = self.parsed(name)
+        if [self.shapes(name)] != [[parsed.arrays[a][0] for a in parsed.outputs]]:
+            raise Unsupported(f"{name}: unexpected outputs")
+        mod = ir.Module(name=symbol)
+        mod.triple = tm.triple
+        em = _Emitter(mod, parsed)
+        em.build_batch(symbol + "_batch", em.build(symbol))
+        ref = llvm.parse_assembly(str(mod))
+        ref.verify()
+        _optimize(llvm, tm, ref)
+        return tm.emit_object(ref)
+
+    def usable(self, name):
+        """True when ``name`` runs compiled (compiling it now if needed); False, once and for
+        all, when its text cannot be compiled (the reason is logged at debug level)."""
+        target = _SERVED[name][0]
+        if target in self._broken:
+            return False
+        try:
+            self.address(target)
+            return True
+        except (Unsupported, SyntaxError, OSError, KeyError, ValueError, RuntimeError) as exc:
+            self._broken[target] = str(exc)
+            log.debug("qvsym: %s of %s runs in numpy (%s)", target, self.module.MODEL, exc)
+            return False
+
+    def prepare(self, names=("residual_jacobian",)):
+        """Compile ``names`` now (raises :class:`Unsupported` when the text cannot be compiled)."""
+        for n in names:
+            self.address(_SERVED[n][0])
+        return self
+
+    # -- calls from Python
+    def _function(self, name, batch):
+        key = (name, batch)
+        f = self._cfunc.get(key)
+        if f is None:
+            c = ctypes
+            if batch:
+                proto = c.CFUNCTYPE(None, c.c_void_p, c.c_void_p, c.c_void_p, c.c_void_p, c.c_void_p, c.c_void_p,
+                                    c.c_int64)
+            else:
+                proto = c.CFUNCTYPE(None, c.c_void_p, c.c_double, c.c_void_p, c.c_void_p, c.c_void_p, c.c_void_p)
+            f = self._cfunc[key] = proto(self.address(name, batch))
+        return f
+
+    def call(self, name, Q, w, p):
+        """Evaluate the generated function ``name`` (shapes as the numpy function's)."""
+        target, keep = _SERVED[name]
+        Q = np.asarray(Q, dtype=float)
+        w = np.asarray(w, dtype=float)
+        p = np.asarray(p, dtype=float)
+        if Q.ndim == 0 or Q.shape[0] != self.N:
+            raise ValueError(f"Q must have shape ({self.N}, *batch), got {Q.shape}")
+        if p.ndim == 0 or p.shape[0] != self.P:
+            raise ValueError(f"p must have shape ({self.P}, *batch) in the order {self.module.PARAMETERS}, "
+                             f"got {p.shape}")
+        shapes = self.shapes(target)
+        if Q.ndim == 1 and w.ndim == 0 and p.ndim == 1:
+            Q = np.ascontiguousarray(Q)
+            p = np.ascontiguousarray(p)
+            outs = [np.empty(s) for s in shapes]
+            ptrs = [o.ctypes.data for o in outs] + [0] * (3 - len(outs))
+            self._function(target, False)(Q.ctypes.data, float(w), p.ctypes.data, *ptrs)
+        else:
+            shape = np.broadcast_shapes(Q.shape[1:], w.shape, p.shape[1:])
+            B = int(np.prod(shape))
+            Q = Q.reshape(Q.shape + (1,) * (len(shape) + 1 - Q.ndim))
+            p = p.reshape(p.shape + (1,) * (len(shape) + 1 - p.ndim))
+            Qc = np.ascontiguousarray(np.broadcast_to(Q, (self.N,) + shape).reshape(self.N, B))
+            wc = np.ascontiguousarray(np.broadcast_to(w, shape).reshape(B))
+            pc = np.ascontiguousarray(np.broadcast_to(p, (self.P,) + shape).reshape(self.P, B))
+            outs = [np.empty(s + (B,)) for s in shapes]
+            ptrs = [o.ctypes.data for o in outs] + [0] * (3 - len(outs))
+            if B:
+                self._function(target, True)(Qc.ctypes.data, wc.ctypes.data, pc.ctypes.data, *ptrs, B)
+            outs = [o.reshape(s + shape) for o, s in zip(outs, shapes)]
+        outs = [outs[k] for k in keep]
+        return outs[0] if len(outs) == 1 else tuple(outs)
+
+    def residual(self, Q, w, p):
+        """R, shape (N, *B)."""
+        return self.call("residual", Q, w, p)
+
+    def jacobian(self, Q, w, p):
+        """(dR/dQ (N, N, *B), dR/dw (N, *B))."""
+        return self.call("jacobian", Q, w, p)
+
+    def residual_jacobian(self, Q, w, p):
+        """(R, dR/dQ, dR/dw)."""
+        return self.call("residual_jacobian", Q, w, p)
+
+    def jacobian_params(self, Q, w, p):
+        """dR/dp, shape (N, P, *B)."""
+        return self.call("jacobian_params", Q, w, p)
+
+    def velocity_jacobian(self, Q, w, p):
+        """Projection of df/dq' times the basis, shape (N, N, *B)."""
+        return self.call("velocity_jacobian", Q, w, p)
+
+
+def _optimize(llvm, tm, ref):
+    """LLVM's O2 pipeline on ``ref`` (no fast-math: the IR carries no such flags)."""
+    try:
+        pto = llvm.create_pipeline_tuning_options(speed_level=2)
+        pto.loop_vectorization = True
+        pto.slp_vectorization = True
+        pb = llvm.create_pass_builder(tm, pto)
+        pm = pb.getModulePassManager()
+        pm.run(ref, pb)
+    except AttributeError:  # an llvmlite without the new pass manager: MCJIT's codegen still optimizes
+        pass
+
+
+def _object_path(key, llvm):
+    import llvmlite
+
+    from qvsym.codegen.naming import cache_dir
+
+    digest = hashlib.sha256("\n".join([key, llvmlite.__version__, llvm.get_process_triple(), llvm.get_host_cpu_name(),
+                                       llvm.get_host_cpu_features().flatten()]).encode()).hexdigest()[:24]
+    return Path(cache_dir()) / "hb" / f"closed_form_{digest}.o"
+
+
+def _cached_object(key, llvm):
+    """Object code compiled earlier for ``key`` on this CPU (None if absent or damaged)."""
+    try:
+        data = _object_path(key, llvm).read_bytes()
+    except OSError:
+        return None
+    head, _, digest = data.rpartition(b"\nqvsym-sha256:")
+    if hashlib.sha256(head).hexdigest().encode() != digest.strip():
+        return None  # torn or edited: compile again
+    return head
+
+
+def _store_object(key, llvm, obj):
+    from qvsym.atomic import write_bytes_atomic
+
+    path = _object_path(key, llvm)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(path, obj + b"\nqvsym-sha256:" + hashlib.sha256(obj).hexdigest().encode())
+    except OSError as exc:  # a read-only cache costs the next process a compilation, nothing else
+        log.debug("qvsym: could not cache compiled closed form (%s)", exc)
+
+
+def compiled_module(module):
+    """The :class:`CompiledHarmonic` of a generated harmonic module (compiled lazily, on the
+    first call of each function), or None when nothing can be compiled here (no llvmlite,
+    ``QVSYM_NO_NUMBA``). Memoized per module file and fingerprint."""
+    key = (getattr(module, "__file__", None) or id(module), getattr(module, "FINGERPRINT", ""),
+           getattr(module, "HARMONICS", 0), getattr(module, "SUBHARMONIC", 1))
+    if key in _MODULES:
+        return _MODULES[key]
+    ok, why = available()
+    result = None
+    if not ok:
+        log.debug("qvsym: closed form not compiled (%s)", why)
+    elif getattr(module, "KIND", None) == "harmonic" and getattr(module, "__file__", None):
+        result = CompiledHarmonic(module)
+    _MODULES[key] = result
+    return result
