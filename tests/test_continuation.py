@@ -178,6 +178,7 @@ def test_failure_keeps_the_partial_curve(tmp_path, monkeypatch):
         return real(*args, **kw) if len(calls) <= 30 else None
 
     monkeypatch.setattr(cont, "correct", failing)
+    monkeypatch.setattr(cont, "_compiled_lane", lambda problem, engine: None)  # the Python loop calls correct
     with pytest.raises(ConvergenceError) as info:
         cont.frc("duffing", omega=(0.5, 2.5), harmonics=3, checkpoint=str(tmp_path / "p.npz"))
     partial = info.value.partial
@@ -221,6 +222,7 @@ def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
         return real(*args, **kw) if len(calls) <= 30 else None
 
     monkeypatch.setattr(cont, "correct", failing)
+    monkeypatch.setattr(cont, "_compiled_lane", lambda problem, engine: None)  # the Python loop calls correct
     out = tmp_path / "p.json"
     assert main(["frc", "duffing", "-H", "3", "--omega", "0.5:2.5", "--json", str(out), "--quiet"]) == 1
     data = json.loads(out.read_text())

@@ -34,7 +34,8 @@ def test_linear_oscillator_matches_exact_solution_with_transient(linear, backend
     x0, v0 = np.array([0.4, -0.2, 0.0]), np.array([0.0, 0.5, 1.0])
     errors = []
     for S in (256, 512):
-        sim = simulate(linear, omega, periods=10, steps_per_period=S, x0=x0, v0=v0, transient=0, backend=backend)
+        sim = simulate(linear, omega, record="all", periods=10, steps_per_period=S, x0=x0, v0=v0, transient=0,
+                       backend=backend)
         exact = linear_exact(sim.t, m, c, k, F, omega[None, :], x0[None, :], v0[None, :])
         errors.append(np.max(np.abs(sim.q[0] - exact), axis=0) / np.max(np.abs(exact), axis=0))
     # second order: the gap over the whole run (transient included) shrinks 4x per halving of dt
@@ -48,7 +49,7 @@ def test_period_elongation_matches_references(beta, ratios):
     # undamped unit oscillator; omega = w_n only sets dt = T / S (F = 0)
     model = qvsym.load_model("duffing").with_params(m=1.0, c=0.0, k=1.0, k3=0.0, F=0.0)
     for S, want in zip((100, 20, 10, 5), ratios):
-        sim = simulate(model, 1.0, periods=3, steps_per_period=S, x0=1.0, beta=beta, transient=0)
+        sim = simulate(model, 1.0, record="all", periods=3, steps_per_period=S, x0=1.0, beta=beta, transient=0)
         x = sim.q[0, :, 0]
         # the discrete solution obeys x_{j+1} + x_{j-1} = 2 cos(W_b) x_j exactly
         j = np.argmax(np.abs(x[1:-1])) + 1
@@ -64,7 +65,8 @@ def test_period_elongation_matches_references(beta, ratios):
 
 def test_gamma_above_half_damps_numerically():
     model = qvsym.load_model("duffing").with_params(c=0.0, k3=0.0, F=0.0)
-    sim = simulate(model, 1.0, periods=20, steps_per_period=20, x0=1.0, gamma=0.6, beta=0.3025, transient=0)
+    sim = simulate(model, 1.0, record="all", periods=20, steps_per_period=20, x0=1.0, gamma=0.6, beta=0.3025,
+                   transient=0)
     peaks = np.max(np.abs(sim.q[0].reshape(-1)[:-1].reshape(20, 20)), axis=1)
     assert peaks[-1] < 0.5 * peaks[0]
 
@@ -77,7 +79,7 @@ def test_steady_state_harmonics_of_linear_oscillator(linear, backend):
     A, Bs = F * (k - m * omega**2) / D, F * c * omega / D
     # start on the exact steady state: only the O(dt^2) mismatch is left as a transient
     sim = simulate(linear, omega, x0=A, v0=Bs * omega, periods=30, steps_per_period=512, transient=10,
-                   backend=backend, store=False)
+                   backend=backend)  # the default record: summaries only
     X = F / np.sqrt(D)
     np.testing.assert_allclose(sim.harmonics[0, 1], X, rtol=1e-4)
     assert np.all(sim.harmonics[0, 2:] < 1e-7 * X)  # leakage of the decaying O(dt^2) transient
@@ -91,17 +93,18 @@ def test_steady_state_harmonics_of_linear_oscillator(linear, backend):
 
 def test_engines_agree_and_fallback(monkeypatch):
     model = qvsym.load_model("quarter-car-2dof")
-    runs = [simulate(model, [5.0, 12.0, 40.0], periods=6, steps_per_period=64, transient=3, backend=b)
+    runs = [simulate(model, [5.0, 12.0, 40.0], record="all", periods=6, steps_per_period=64, transient=3,
+                     backend=b)
             for b in BACKENDS]
     assert [r.backend for r in runs] == BACKENDS
     np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-12 * np.max(np.abs(runs[0].q)))
     np.testing.assert_allclose(runs[0].poincare, runs[1].poincare, rtol=1e-10, atol=1e-14)
     monkeypatch.setenv("QVSYM_NO_NUMBA", "1")
-    auto = simulate(model, [5.0, 12.0, 40.0], periods=6, steps_per_period=64, transient=3)
+    auto = simulate(model, [5.0, 12.0, 40.0], record="all", periods=6, steps_per_period=64, transient=3)
     assert auto.backend == "numpy"
     np.testing.assert_array_equal(auto.q, runs[0].q)
     with pytest.raises(InputError, match="numba backend is unavailable"):
-        simulate(model, 5.0, periods=2, steps_per_period=16, backend="numba")
+        simulate(model, 5.0, record="all", periods=2, steps_per_period=16, backend="numba")
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -109,26 +112,27 @@ def test_divergence_is_reported_per_trajectory(backend):
     # softening Duffing: x0 = 2 lies beyond the potential barrier at x = 1 and escapes
     model = qvsym.load_model("duffing").with_params(k3=-1.0, F=0.0, c=0.0)
     x0 = np.array([0.5, 2.0, 0.9])
-    sim = simulate(model, 1.0, x0=x0, periods=20, steps_per_period=64, backend=backend, bound=100.0)
+    sim = simulate(model, 1.0, x0=x0, record="all", periods=20, steps_per_period=64, backend=backend, bound=100.0)
     assert sim.diverged.tolist() == [False, True, False]
     assert 0 < sim.diverged_time[1] < 2 * np.pi and np.isnan(sim.diverged_time[[0, 2]]).all()
     diverged = [m for m in sim.messages if "diverged" in m]
     assert len(diverged) == 1 and "trajectory 1" in diverged[0]
     assert np.isnan(sim.final_q[0, 1]) and np.isnan(sim.max_abs[0, 1])
     # the survivors are unaffected by their neighbour's failure
-    alone = simulate(model, 1.0, x0=x0[[0, 2]], periods=20, steps_per_period=64, backend=backend)
+    alone = simulate(model, 1.0, x0=x0[[0, 2]], record="all", periods=20, steps_per_period=64, backend=backend)
     np.testing.assert_array_equal(sim.q[:, :, [0, 2]], alone.q)
     # the undamped bounded orbits keep their amplitude
     np.testing.assert_allclose(sim.max_abs[0, [0, 2]], x0[[0, 2]], rtol=1e-5)
 
 
 def test_poincare_samples_fall_on_periods(linear):
-    sim = simulate(linear, [0.9, 1.7], periods=12, steps_per_period=32, transient=4, x0=0.1)
+    sim = simulate(linear, [0.9, 1.7], record="all", periods=12, steps_per_period=32, transient=4, x0=0.1)
     S = 32
     np.testing.assert_array_equal(sim.poincare[0], sim.q[0, 4 * S::S])
     np.testing.assert_array_equal(sim.poincare[1], sim.qd[0, 4 * S::S])
     np.testing.assert_allclose(sim.t[4 * S::S], np.arange(4, 13)[:, None] * 2 * np.pi / sim.omega, rtol=1e-14)
-    dec = simulate(linear, [0.9, 1.7], periods=12, steps_per_period=32, transient=4, x0=0.1, decimate=8)
+    dec = simulate(linear, [0.9, 1.7], record="all", periods=12, steps_per_period=32, transient=4, x0=0.1,
+                   decimate=8)
     np.testing.assert_array_equal(dec.q, sim.q[:, ::8])
 
 
@@ -150,7 +154,9 @@ def test_batch_of_parameters_and_initial_states():
     ({"omega": [1.0, 2.0], "x0": [0.1, 0.2, 0.3]}, "incompatible batch"),
     ({"omega": 1.0, "params": {"zz": 1.0}}, "unknown parameter"),
     ({"omega": 1.0, "backend": "fortran"}, "unknown backend"),
-    ({"omega": np.ones(1000), "periods": 600, "steps_per_period": 256}, "raise decimate"),
+    ({"omega": np.ones(1000), "periods": 600, "steps_per_period": 256, "record": "all"}, "raise decimate"),
+    ({"omega": 1.0, "record": "everything"}, "unknown record"),
+    ({"omega": 1.0, "gamma_": 0.5}, "unknown simulate setting"),
 ])
 def test_bad_input_is_refused(kwargs, match):
     with pytest.raises(InputError, match=match):
@@ -164,7 +170,7 @@ def test_undamped_duffing_conserves_energy_over_1000_periods():
     # at S = 128 steps per period the bound is 1e-3 relative over 1000 periods (measured
     # 6.69e-4), and the worst error of the last 100 periods equals that of the first 100.
     model = qvsym.load_model("duffing").with_params(m=1.0, c=0.0, k=1.0, k3=1.0, F=0.0)
-    sim = simulate(model, 1.0, periods=1000, steps_per_period=128, x0=1.0, transient=0)
+    sim = simulate(model, 1.0, record="all", periods=1000, steps_per_period=128, x0=1.0, transient=0)
     x, v = sim.q[0, :, 0], sim.qd[0, :, 0]
     err = np.abs((v**2 / 2 + x**2 / 2 + x**4 / 4) / 0.75 - 1)
     assert err.max() < 1e-3
@@ -191,7 +197,7 @@ def test_nonlinear_run_converges_to_dop853_at_second_order():
                     dense_output=True)
     errors = []
     for S in (128, 256, 512):
-        sim = simulate(model, w, periods=periods, steps_per_period=S, x0=0.05, transient=0)
+        sim = simulate(model, w, record="all", periods=periods, steps_per_period=S, x0=0.05, transient=0)
         exact = ref.sol(sim.t[:, 0])
         errors.append(np.max(np.abs(sim.q[0, :, 0] - exact[0])) / np.max(np.abs(exact[0])))
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
@@ -199,15 +205,19 @@ def test_nonlinear_run_converges_to_dop853_at_second_order():
     assert errors[-1] < 1e-4
 
 
-def test_model_without_numba_kernel_falls_back_to_numpy(tmp_path):
-    # Max() has no closed form and its generated scalar kernel does not compile with numba
+def test_non_smooth_model_runs_on_the_kernel(tmp_path, monkeypatch):
+    # Max() (and Min, Heaviside, sign, abs) have no closed form; their generated scalar kernel
+    # is rewritten for numba (qvsym.time.kernel.numba_source) and runs compiled
     path = tmp_path / "liftoff.toml"
     path.write_text('[model]\nname = "liftoff"\ncoordinates = ["x"]\n[parameters]\nm = 1.0\nc = 0.1\n'
                     'k = 1.0\nkc = 4.0\nF = 0.5\n[energy]\nkinetic = "m*x_dot**2/2"\npotential = "k*x**2/2"\n'
                     'dissipation = "c*x_dot**2/2"\n[forces]\nx = "F*cos(w*t) - Max(0, kc*x)"\n')
     model = qvsym.load_model(str(path))
-    sim = simulate(model, 1.0, periods=30, steps_per_period=128, x0=0.3, transient=0)
-    assert sim.backend == "numpy" and any("numpy engine used" in m for m in sim.messages)
+    sim = simulate(model, 1.0, record="all", periods=30, steps_per_period=128, x0=0.3, transient=0)
+    assert sim.backend == "numba" and not any("numpy engine used" in m for m in sim.messages)
+    ref_np = simulate(model, 1.0, record="all", periods=30, steps_per_period=128, x0=0.3, transient=0,
+                      backend="numpy")
+    np.testing.assert_allclose(sim.q, ref_np.q, rtol=0, atol=1e-12 * np.max(np.abs(ref_np.q)))
     # bilinear spring (x < 0 feels k, x > 0 feels k + kc), checked against DOP853; the kink
     # at x = 0 costs accuracy at each crossing, hence the looser 5e-3
     from scipy.integrate import solve_ivp
@@ -219,6 +229,40 @@ def test_model_without_numba_kernel_falls_back_to_numpy(tmp_path):
     ref = solve_ivp(rhs, (0, sim.t[-1, 0]), [0.3, 0.0], method="DOP853", rtol=1e-12, atol=1e-14,
                     t_eval=sim.t[:, 0])
     assert np.max(np.abs(sim.q[0, :, 0] - ref.y[0])) < 5e-3 * np.max(np.abs(ref.y[0]))
+    # a kernel that does not compile falls back to numpy with one line saying why
+    from qvsym.time import kernel
+
+    def broken(*args):
+        raise TypeError("no numba today")
+
+    monkeypatch.setattr(kernel, "_build", broken)
+    monkeypatch.setattr(kernel, "_KERNELS", {})
+    fallback = simulate(model, 1.0, periods=4, steps_per_period=64, x0=0.3)
+    assert fallback.backend == "numpy" and any("does not compile" in m for m in fallback.messages)
+
+
+def test_numba_source_rewrites_the_non_smooth_forms():
+    from qvsym.time.kernel import numba_source
+
+    src = ("def f(q, qd, t, w, p, f, K, C):\n    x = q[0]\n"
+           "    f[0] = functools.reduce(numpy.maximum, [0, x]) + functools.reduce(numpy.minimum, [1, x, 2])\n"
+           "    K[0, 0] = numpy.select([numpy.less(x, 0), numpy.equal(x, 0), True], [0, 1/2, 1], default=numpy.nan)\n")
+    out = numba_source(src)
+    assert "functools" not in out and "select" not in out and "numpy.less" not in out
+    assert "_maximum(0, x)" in out and "_minimum(_minimum(1, x), 2)" in out and "math.nan" in out
+    # the rewritten text computes what numpy computes (Heaviside at, below and above 0)
+    import functools
+    import math
+
+    def run(text, x):
+        f, K = np.zeros(1), np.zeros((1, 1))
+        ns = {"numpy": np, "functools": functools, "math": math, "_maximum": max, "_minimum": min}
+        exec(text, ns)
+        ns["f"](np.array([x]), None, 0.0, 1.0, None, f, K, None)
+        return f[0], K[0, 0]
+
+    for x in (-0.5, 0.0, 0.7, 3.0):
+        assert run(out, x) == run(src, x)
 
 
 @pytest.mark.slow  # compiles a second (threaded) kernel: 6-30 s depending on the load

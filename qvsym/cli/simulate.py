@@ -101,7 +101,7 @@ def run(args):
     sim = simulate(model, omega, periods=args.periods, steps_per_period=args.steps_per_period, x0=x0, v0=v0,
                    transient=args.transient, beta=args.beta, gamma=args.gamma, decimate=args.decimate,
                    bound=args.bound, max_harmonic=args.max_harmonic, subharmonic=args.subharmonic,
-                   store=bool(args.plot), backend=args.backend)
+                   record="all" if args.plot else "summary", backend=args.backend)
     runs = []
     for b in range(sim.batch):
         motion, period = motion_of(sim.poincare[:, :, b])

@@ -777,7 +777,8 @@ def truncation_of(curve):
     params = np.repeat(np.asarray(curve.model.parameter_vector(), dtype=float)[:, None], len(curve), axis=1)
     if curve.parameter is not None:
         params[list(curve.model.parameter_names).index(curve.parameter)] = curve.values
-    return truncation_ratio(time_domain(curve.model), curve.layout, curve.Q, np.asarray(curve.omega, dtype=float), params)
+    omega = np.asarray(curve.omega, dtype=float)
+    return truncation_ratio(time_domain(curve.model), curve.layout, curve.Q, omega, params)
 
 
 def warn_truncation(curve):

@@ -610,7 +610,8 @@ def section_time_domain(rep, ctx):
         # the chaotic orbit is strongly nonlinear (x up to 0.2 m): 512 steps per period
         spp = 512 if label == "chaotic" else (128 if ctx["quick"] else 256)
         n_periods = periods + (1500 if label in ("chaotic", "quasi-periodic") else 0)  # fill the Poincare map
-        sim = simulate(model, omega, periods=n_periods, steps_per_period=spp, transient=transient, x0=x0, v0=v0)
+        sim = simulate(model, omega, periods=n_periods, steps_per_period=spp, transient=transient, x0=x0, v0=v0,
+                       record="steady")
         cls = classify(model, omega, x0=x0, v0=v0, periods=(400 if label == "chaotic" else 200) if ctx["quick"] else 1000,
                        transient=100 if ctx["quick"] else 200, steps_per_period=256 if label == "chaotic" else 128)
         lam = ", ".join(f"{v:.4f}" for v in cls.lyapunov)

@@ -18,6 +18,7 @@ to force the numpy engine.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 import sys
@@ -26,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["available", "get_kernel", "run", "compile_seconds"]
+__all__ = ["available", "get_kernel", "run", "compile_seconds", "numba_source"]
 
 _KERNELS = {}
 _COMPILE = {}
@@ -97,6 +98,70 @@ def _purge_cache(model):
     return removed
 
 
+_COMPARE = {"less": ast.Lt, "less_equal": ast.LtE, "greater": ast.Gt, "greater_equal": ast.GtE, "equal": ast.Eq,
+            "not_equal": ast.NotEq}
+
+
+class _ForNumba(ast.NodeTransformer):
+    """Rewrite the numpy forms SymPy prints for non-smooth terms into scalar code numba
+    compiles: ``functools.reduce(numpy.maximum, [a, b])`` (Max, Min) into nested
+    ``_maximum(a, b)``, ``numpy.select(conditions, values, default)`` (Heaviside,
+    Piecewise) into nested conditional expressions, ``numpy.less(a, b)`` and the other
+    comparison ufuncs into comparisons. Everything else (abs, numpy.sign, numpy.cos, ...) is
+    left as it is: numba compiles it."""
+
+    @staticmethod
+    def _numpy(node, name=None):
+        return (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "numpy"
+                and (name is None or node.attr == name))
+
+    def visit_Call(self, node):
+        node = self.generic_visit(node)
+        f = node.func
+        if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "functools" and \
+                f.attr == "reduce" and len(node.args) == 2 and isinstance(node.args[1], (ast.List, ast.Tuple)):
+            op = node.args[0]
+            if self._numpy(op) and op.attr in ("maximum", "minimum") and node.args[1].elts:
+                helper = "_maximum" if op.attr == "maximum" else "_minimum"
+                items = list(node.args[1].elts)
+                out = items[0]
+                for item in items[1:]:
+                    out = ast.Call(func=ast.Name(id=helper, ctx=ast.Load()), args=[out, item], keywords=[])
+                return out
+        if self._numpy(f, "select") and len(node.args) >= 2 and all(isinstance(a, (ast.List, ast.Tuple))
+                                                                    for a in node.args[:2]):
+            default = node.args[2] if len(node.args) > 2 else next(
+                (k.value for k in node.keywords if k.arg == "default"), ast.Constant(0.0))
+            out = default
+            for cond, value in reversed(list(zip(node.args[0].elts, node.args[1].elts))):
+                out = ast.IfExp(test=cond, body=value, orelse=out)
+            return out
+        if self._numpy(f) and f.attr in _COMPARE and len(node.args) == 2:
+            return ast.Compare(left=node.args[0], ops=[_COMPARE[f.attr]()], comparators=[node.args[1]])
+        if self._numpy(f, "heaviside") and len(node.args) == 2:
+            x, h = node.args
+            return ast.IfExp(test=ast.Compare(left=x, ops=[ast.Lt()], comparators=[ast.Constant(0.0)]),
+                             body=ast.Constant(0.0),
+                             orelse=ast.IfExp(test=ast.Compare(left=x, ops=[ast.Eq()], comparators=[ast.Constant(0.0)]),
+                                              body=h, orelse=ast.Constant(1.0)))
+        return node
+
+    def visit_Attribute(self, node):
+        if self._numpy(node, "nan"):
+            return ast.Attribute(value=ast.Name(id="math", ctx=ast.Load()), attr="nan", ctx=ast.Load())
+        return self.generic_visit(node)
+
+
+def numba_source(source):
+    """The generated scalar kernel ``force_and_tangents_into`` rewritten for numba (see
+    :class:`_ForNumba`); for a polynomial model the text is unchanged in meaning."""
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(source))
+    tree = ast.fix_missing_locations(_ForNumba().visit(tree))
+    return ast.unparse(tree) + "\n"
+
+
 def _build(model, tm, parallel):
     """Write (once) and import the kernel module of ``model``; numba caches its machine code
     next to it, so later processes load instead of compiling."""
@@ -106,10 +171,10 @@ def _build(model, tm, parallel):
     from qvsym.atomic import write_text_atomic
     from qvsym.codegen.naming import cache_dir
 
-    force = inspect.getsource(tm.force_and_tangents_into)
+    force = numba_source(inspect.getsource(tm.force_and_tangents_into))
     text = _MODULE_TEMPLATE.format(model=model.name, fingerprint=model.fingerprint, force=force,
                                    parallel=bool(parallel), prange="numba.prange" if parallel else "range",
-                                   kernel=_KERNEL_SOURCE)
+                                   kernel=_KERNEL_SOURCE.replace("N_DOF", str(int(model.n_dof))))
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     folder = Path(cache_dir()) / "newmark"
     path = folder / f"{model.module_stem}_newmark_{digest}.py"
@@ -134,6 +199,20 @@ import numpy as np
 
 PARALLEL = {parallel}
 prange = {prange}
+
+
+@numba.njit(cache=True)
+def _maximum(a, b):  # numpy.maximum on floats: NaN wins
+    if a != a or b != b:
+        return math.nan
+    return a if a >= b else b
+
+
+@numba.njit(cache=True)
+def _minimum(a, b):  # numpy.minimum on floats: NaN wins
+    if a != a or b != b:
+        return math.nan
+    return a if a <= b else b
 
 
 {force}
@@ -182,12 +261,13 @@ def lin_solve(A, r, x, n):
 
 @numba.njit(cache=True, parallel=PARALLEL)
 def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, tol, max_iter,
-           decimate, n_stored, dft_first, n_dft, vS, H, cos_t, sin_t,
+           decimate, n_stored, store_first, dft_first, n_dft, vS, H, cos_t, sin_t,
            out_q, out_v, poincare, coef, max_abs, dense_q, dense_qd, fail_step, failure,
            iters, steps):
-    n = q0.shape[0]
+    n = N_DOF  # a literal, written per model: the loops over coordinates unroll
     B = q0.shape[1]
     P = p.shape[0]
+    dft_last = dft_first + n_dft
     for b in prange(B):
         q = np.empty(n)
         v = np.empty(n)
@@ -205,6 +285,7 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
         Kt = np.empty((n, n))
         Mb = np.empty((n, n))
         pb = np.empty(P)
+        acc = np.zeros((n, 2 * H + 1))
         for i in range(P):
             pb[i] = p[i, b]
         for i in range(n):
@@ -216,60 +297,78 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
         dt = 2.0 * np.pi / (w * S)
         c0 = 1.0 / (beta * dt * dt)
         c1 = gamma / (beta * dt)
+        h1 = dt * dt * (0.5 - beta)
+        h2 = dt * (1.0 - gamma)
+        h3 = 0.5 * dt * dt
+        h4 = gamma * dt
         fat(q, v, 0.0, w, pb, f, K, C)
         for i in range(n):
             r[i] = -f[i]
         lin_solve(Mb, r, a, n)
         # step 0 records
-        if n_stored > 0:
+        sidx = 0                 # next dense sample, stored at step next_store
+        next_store = store_first
+        if n_stored > 0 and store_first == 0:
             for i in range(n):
                 dense_q[i, 0, b] = q[i]
                 dense_qd[i, 0, b] = v[i]
+            sidx = 1
+            next_store = decimate
         if transient_step == 0:
             for i in range(n):
                 poincare[i, 0, b] = q[i]
                 poincare[n + i, 0, b] = v[i]
         if dft_first == 0:
             for i in range(n):
-                coef[i, 0, b] += q[i]
+                acc[i, 0] += q[i]
                 for k in range(1, H + 1):
-                    coef[i, 2 * k - 1, b] += q[i] * cos_t[0, k]
-                    coef[i, 2 * k, b] += q[i] * sin_t[0, k]
+                    acc[i, 2 * k - 1] += q[i] * cos_t[0, k]
+                    acc[i, 2 * k] += q[i] * sin_t[0, k]
         nit = 0
         mx = np.zeros(n)
         code = 0
         last = 0
+        phase = 0       # s mod S, kept by counting (no division per step)
+        period = 0      # s // S
+        jdft = 0        # s mod vS
         for s in range(1, total + 1):
             t = s * dt
+            phase += 1
+            if phase == S:
+                phase = 0
+                period += 1
+            jdft += 1
+            if jdft == vS:
+                jdft = 0
             for i in range(n):
-                qs[i] = q[i] + dt * v[i] + dt * dt * (0.5 - beta) * a[i]
-                vs[i] = v[i] + dt * (1.0 - gamma) * a[i]
-                qn[i] = q[i] + dt * v[i] + 0.5 * dt * dt * a[i]
+                qs[i] = q[i] + dt * v[i] + h1 * a[i]
+                vs[i] = v[i] + h2 * a[i]
+                qn[i] = q[i] + dt * v[i] + h3 * a[i]
             conv = False
             for it in range(max_iter):
                 for i in range(n):
                     an[i] = (qn[i] - qs[i]) * c0
-                    vn[i] = vs[i] + gamma * dt * an[i]
+                    vn[i] = vs[i] + h4 * an[i]
                 fat(qn, vn, t, w, pb, f, K, C)
                 for i in range(n):
-                    acc = f[i]
+                    res = f[i]
                     for j in range(n):
-                        acc += Mb[i, j] * an[j]
+                        res += Mb[i, j] * an[j]
                         Kt[i, j] = K[i, j] + c1 * C[i, j] + c0 * Mb[i, j]
-                    r[i] = -acc
-                lin_solve(Kt, r, dq, n)
+                    r[i] = -res
+                if n == 1:
+                    dq[0] = r[0] / Kt[0, 0]
+                else:
+                    lin_solve(Kt, r, dq, n)
                 nit += 1
                 dmax = 0.0
                 qmax = 0.0
                 vmax = 0.0
                 for i in range(n):
                     qn[i] += dq[i]
-                    if abs(dq[i]) > dmax:
-                        dmax = abs(dq[i])
-                    if abs(qn[i]) > qmax:
-                        qmax = abs(qn[i])
-                    if abs(vn[i]) > vmax:
-                        vmax = abs(vn[i])
+                    dmax = max(dmax, abs(dq[i]))
+                    qmax = max(qmax, abs(qn[i]))
+                    vmax = max(vmax, abs(vn[i]))
                 if dmax <= tol * (qmax + dt * vmax):
                     conv = True
                     break
@@ -279,7 +378,7 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
             big = 0.0
             for i in range(n):
                 an[i] = (qn[i] - qs[i]) * c0
-                vn[i] = vs[i] + gamma * dt * an[i]
+                vn[i] = vs[i] + h4 * an[i]
                 q[i] = qn[i]
                 v[i] = vn[i]
                 a[i] = an[i]
@@ -300,22 +399,26 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
                 for i in range(n):
                     if abs(q[i]) > mx[i]:
                         mx[i] = abs(q[i])
-            if s >= dft_first and s < dft_first + n_dft:
-                j = s % vS
+            if s >= dft_first and s < dft_last:
                 for i in range(n):
-                    coef[i, 0, b] += q[i]
+                    acc[i, 0] += q[i]
                     for k in range(1, H + 1):
-                        coef[i, 2 * k - 1, b] += q[i] * cos_t[j, k]
-                        coef[i, 2 * k, b] += q[i] * sin_t[j, k]
-            if n_stored > 0 and s % decimate == 0:
+                        acc[i, 2 * k - 1] += q[i] * cos_t[jdft, k]
+                        acc[i, 2 * k] += q[i] * sin_t[jdft, k]
+            if s == next_store and sidx < n_stored:
                 for i in range(n):
-                    dense_q[i, s // decimate, b] = q[i]
-                    dense_qd[i, s // decimate, b] = v[i]
-            if s % S == 0 and s >= transient_step:
-                kk = s // S - transient_step // S
+                    dense_q[i, sidx, b] = q[i]
+                    dense_qd[i, sidx, b] = v[i]
+                sidx += 1
+                next_store += decimate
+            if phase == 0 and s >= transient_step:
+                kk = period - transient_step // S
                 for i in range(n):
                     poincare[i, kk, b] = q[i]
                     poincare[n + i, kk, b] = v[i]
+        for i in range(n):
+            for k in range(2 * H + 1):
+                coef[i, k, b] = acc[i, k]
         iters[b] = nit
         steps[b] = last
         if code != 0:
@@ -336,7 +439,7 @@ def _warm_up(kernel, tm, model):
     from qvsym.time.plan import NewmarkPlan
 
     n = model.n_dof
-    plan = NewmarkPlan(4, 1, 0, 0.25, 0.5, 1e6, 1e-10, 5, 1, True, 1, 1)
+    plan = NewmarkPlan(4, 1, 0, 0.25, 0.5, 1e6, 1e-10, 5, 1, "all", 1, 1)
     p = np.array(model.parameter_vector(), dtype=float)[:, None]
     run(kernel, tm, plan, np.ones(1), np.zeros((n, 1)), np.zeros((n, 1)), p)
 
@@ -358,7 +461,8 @@ def run(kernel, tm, plan, omega, q0, v0, p):
         return np.require(x, dtype=float, requirements=["C", "W"])
 
     kernel(c(q0), c(v0), c(omega), c(p), c(M), S, plan.total_steps, plan.transient * S, plan.beta, plan.gamma,
-           plan.bound, plan.tol, plan.max_iter, plan.decimate, plan.n_stored, plan.dft_start * S, n_dft,
+           plan.bound, plan.tol, plan.max_iter, plan.decimate, plan.n_stored, plan.store_first, plan.dft_start * S,
+           n_dft,
            plan.subharmonic * S, plan.max_harmonic, cos_t, sin_t, out["q"], out["qd"], out["poincare"],
            coef, out["max_abs"], out["dense_q"], out["dense_qd"], out["fail_step"], out["failure"],
            iters, steps)

@@ -33,9 +33,9 @@ import numpy as np
 
 from qvsym.errors import ConvergenceError, InputError
 from qvsym.results import COMPLETE, FAILED, PARTIAL, StatusMixin
-from qvsym.time.plan import NewmarkPlan, empty_outputs
+from qvsym.time.plan import RECORDS, NewmarkPlan, empty_outputs
 
-__all__ = ["Simulation", "simulate", "integrate", "NewmarkPlan", "BACKENDS"]
+__all__ = ["Simulation", "simulate", "integrate", "NewmarkPlan", "NewmarkSettings", "BACKENDS", "RECORDS"]
 
 log = logging.getLogger(__name__)
 
@@ -157,7 +157,7 @@ class Simulation(StatusMixin):
     def steady_state(self, b=0, dof=None):
         """Stored steady-state samples of trajectory ``b``: (t (S'',), q (n, S'') or (S'',))."""
         if self.t.shape[0] == 0:
-            raise InputError("no samples were stored; run simulate with store=True")
+            raise InputError("no samples were stored; run simulate with record='all' or 'steady'")
         keep = self.t[:, b] >= self.transient * self.period[b] - 0.5 * self.period[b] / self.steps_per_period
         q = self.q[:, keep, b]
         return self.t[keep, b], (q if dof is None else q[self.model.dof_index(dof)])
@@ -191,10 +191,47 @@ class Simulation(StatusMixin):
 
 # ----------------------------------------------------------------------------- front door
 
-def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, params=None,
-             transient=None, beta=0.25, gamma=0.5, decimate=1, bound=None, progress=False, *,
-             store=True, max_harmonic=None, subharmonic=1, tol=1e-10, max_iter=20,
-             backend="auto", parallel=False, raise_on_divergence=False) -> Simulation:
+@dataclass(frozen=True)
+class NewmarkSettings:
+    """Settings of :func:`simulate` beyond the batch (all keyword arguments of it).
+
+    Attributes
+    ----------
+    beta, gamma : float
+        Newmark parameters (0 < beta <= 1/2, gamma >= 1/2); 1/4, 1/2 is average acceleration.
+    tol, max_iter : float, int
+        Newton stops when |dq|_inf <= tol (|q|_inf + dt |q'|_inf); failing after max_iter is
+        divergence.
+    bound : float, optional
+        |q| above this is divergence (default 1e6 in the model's units).
+    decimate : int
+        With a recorded history: keep every ``decimate``-th step.
+    max_harmonic : int, optional
+        Hmax of ``harmonics``/``coefficients`` (default 10, fewer if S is small; 0 keeps
+        only the mean).
+    subharmonic : int
+        v: the DFT is taken at k w / v over a whole multiple of v periods.
+    parallel : bool
+        Spread the trajectories of the kernel over all cores (numba threads; a separate
+        compiled kernel). Leave False inside process pools.
+    progress : bool
+        Show a progress bar (numpy engine).
+    """
+
+    beta: float = 0.25
+    gamma: float = 0.5
+    tol: float = 1e-10
+    max_iter: int = 20
+    bound: float | None = None
+    decimate: int = 1
+    max_harmonic: int | None = None
+    subharmonic: int = 1
+    parallel: bool = False
+    progress: bool = False
+
+
+def simulate(model, omega, *, periods=300, steps_per_period=256, transient=None, x0=None, v0=None, params=None,
+             record="summary", backend="auto", raise_on_divergence=False, store=None, **settings) -> Simulation:
     """Integrate a batch of trajectories of ``model`` by the Newmark-beta method.
 
     Parameters
@@ -207,39 +244,28 @@ def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, 
         Number of forcing periods T = 2 pi / w to integrate.
     steps_per_period : int
         S, the integer number of steps per period (dt = T / S).
+    transient : int, optional
+        Periods discarded before steady-state results (default periods // 2).
     x0, v0 : None, float or array_like, shape (n,), (n, B) or, for n = 1, (B,)
         Initial coordinates and velocities at t = 0 (default rest).
     params : dict, optional
         Parameter overrides, name -> scalar or (B,) array.
-    transient : int, optional
-        Periods discarded before steady-state results (default periods // 2).
-    beta, gamma : float
-        Newmark parameters (0 < beta <= 1/2, gamma >= 1/2).
-    decimate : int
-        Store every ``decimate``-th step.
-    bound : float, optional
-        |q| above this is divergence (default 1e6 in the model's units).
-    progress : bool
-        Show a progress bar (numpy engine).
-    store : bool
-        Keep the dense time history (t, q, qd); False keeps only the summaries (saves memory
-        on large batches).
-    max_harmonic : int, optional
-        Hmax of ``harmonics``/``coefficients`` (default 10, fewer if S is small; 0 keeps
-        only the mean).
-    subharmonic : int
-        v: the DFT is taken at k w / v over a whole multiple of v periods.
-    tol, max_iter : float, int
-        Newton stops when |dq|_inf <= tol (|q|_inf + dt |q'|_inf); failing after max_iter is
-        divergence.
+    record : {"summary", "all", "steady"}
+        What is kept of the time history. "summary" (default): nothing but what the result
+        reports (Poincare samples, harmonics and coefficients of the steady state, max |q|,
+        final states), so memory grows with the outputs, not with the steps; "all": every
+        ``decimate``-th step from t = 0 in ``t``, ``q``, ``qd``; "steady": the same from the end
+        of the transient on.
     backend : {"auto", "numba", "numpy"}
         Engine: the compiled kernel ("auto" uses it when numba is available and the model's
         force kernel compiles) or the batched numpy loop.
-    parallel : bool
-        Spread the trajectories of the kernel over all cores (numba threads; a separate
-        compiled kernel). Leave False inside process pools.
     raise_on_divergence : bool
         Raise ConvergenceError (with the Simulation in ``partial``) if any trajectory diverged.
+    store : bool, optional
+        Older spelling of ``record``: True is "all", False is "summary".
+    **settings
+        The fields of :class:`NewmarkSettings` (beta, gamma, tol, max_iter, bound, decimate,
+        max_harmonic, subharmonic, parallel, progress).
 
     Returns
     -------
@@ -248,12 +274,14 @@ def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, 
     from qvsym.codegen.loader import time_domain
     from qvsym.model.catalog import load_model
 
+    opts = _settings(settings)
+    if store is not None:
+        record = "all" if store else "summary"
     model = load_model(model)
     tm = time_domain(model)
-    plan, omega, q0, v0, p = _prepare(model, tm, omega, periods, steps_per_period, x0, v0, params,
-                                      transient, beta, gamma, decimate, bound, store, max_harmonic,
-                                      subharmonic, tol, max_iter)
-    raw, used, note = _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress, bool(parallel))
+    plan = _plan(periods, steps_per_period, transient, record, opts)
+    omega, q0, v0, p = _batch(model, omega, x0, v0, params, plan)
+    raw, used, note = _dispatch(model, tm, plan, omega, q0, v0, p, backend, opts.progress, bool(opts.parallel))
     sim = _assemble(model, plan, omega, p, raw, used)
     if note:
         sim.messages.append(note)
@@ -264,23 +292,29 @@ def simulate(model, omega, periods=300, steps_per_period=256, x0=None, v0=None, 
 
 
 def integrate(model, omega, x0=None, v0=None, params=None, *, periods, steps_per_period=128,
-              transient=0, beta=0.25, gamma=0.5, bound=None, tol=1e-10, max_iter=20,
-              max_harmonic=0, subharmonic=1, backend="auto", parallel=False) -> Simulation:
+              transient=0, max_harmonic=0, backend="auto", **settings) -> Simulation:
     """Summary-only Newmark run: Poincare samples, final states, max |q|, divergence.
 
-    The same engine and arguments as :func:`simulate`, with no dense history stored and no
+    The same engine and arguments as :func:`simulate` (``record="summary"``), with no
     harmonics beyond the mean by default (``max_harmonic=0``), for sweeps, bifurcation
     diagrams and basins where B is large. A sweep continues from ``final_q``/``final_qd``
     (they are at a forcing phase of 0). Returns a :class:`Simulation` whose ``t``, ``q``,
     ``qd`` are empty.
     """
-    return simulate(model, omega, periods=periods, steps_per_period=steps_per_period, x0=x0, v0=v0,
-                    params=params, transient=transient, beta=beta, gamma=gamma, bound=bound,
-                    store=False, max_harmonic=max_harmonic, subharmonic=subharmonic, tol=tol,
-                    max_iter=max_iter, backend=backend, parallel=parallel)
+    return simulate(model, omega, periods=periods, steps_per_period=steps_per_period, x0=x0, v0=v0, params=params,
+                    transient=transient, record="summary", max_harmonic=max_harmonic, backend=backend, **settings)
 
 
 # ----------------------------------------------------------------------------- input checks
+
+def _settings(settings):
+    try:
+        return NewmarkSettings(**settings)
+    except TypeError:
+        known = ", ".join(NewmarkSettings.__dataclass_fields__)
+        bad = ", ".join(sorted(set(settings) - set(NewmarkSettings.__dataclass_fields__)))
+        raise InputError(f"unknown simulate setting(s) {bad}; the settings are {known}") from None
+
 
 def _int_arg(value, name, low):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
@@ -309,17 +343,18 @@ def _state(value, n, what):
     return a
 
 
-def _prepare(model, tm, omega, periods, steps_per_period, x0, v0, params, transient, beta, gamma,
-             decimate, bound, store, max_harmonic, subharmonic, tol, max_iter):
+def _plan(periods, steps_per_period, transient, record, opts):
+    """The checked NewmarkPlan of a run."""
     periods = _int_arg(periods, "periods", 1)
     S = _int_arg(steps_per_period, "steps_per_period", 2)
-    decimate = _int_arg(decimate, "decimate", 1)
-    subharmonic = _int_arg(subharmonic, "subharmonic", 1)
-    if max_harmonic is None:
-        max_harmonic = min(10, (S * subharmonic - 1) // 2)
+    decimate = _int_arg(opts.decimate, "decimate", 1)
+    subharmonic = _int_arg(opts.subharmonic, "subharmonic", 1)
+    max_harmonic = min(10, (S * subharmonic - 1) // 2) if opts.max_harmonic is None else opts.max_harmonic
     max_harmonic = _int_arg(max_harmonic, "max_harmonic", 0)
-    max_iter = _int_arg(max_iter, "max_iter", 1)
+    max_iter = _int_arg(opts.max_iter, "max_iter", 1)
     transient = periods // 2 if transient is None else _int_arg(transient, "transient", 0)
+    if record not in RECORDS:
+        raise InputError(f"unknown record {record!r}: use one of {', '.join(RECORDS)}")
     if transient >= periods:
         raise InputError(f"transient = {transient} must be below periods = {periods}")
     if periods - transient < subharmonic:
@@ -327,15 +362,21 @@ def _prepare(model, tm, omega, periods, steps_per_period, x0, v0, params, transi
     if 2 * max_harmonic >= S * subharmonic:
         raise InputError(f"max_harmonic = {max_harmonic} needs more than {2 * max_harmonic} "
                          f"steps per period of theta; raise steps_per_period")
-    beta, gamma = float(beta), float(gamma)
+    beta, gamma = float(opts.beta), float(opts.gamma)
     if not (0 < beta <= 0.5) or gamma < 0.5 or not math.isfinite(gamma):
         raise InputError(f"Newmark needs 0 < beta <= 1/2 and gamma >= 1/2, got beta={beta}, gamma={gamma}")
-    tol = float(tol)
+    tol = float(opts.tol)
     if not (0 < tol < 1):
         raise InputError(f"tol must be in (0, 1), got {tol}")
-    bound = 1e6 if bound is None else float(bound)
+    bound = 1e6 if opts.bound is None else float(opts.bound)
     if not bound > 0:
         raise InputError(f"bound must be positive, got {bound}")
+    return NewmarkPlan(S, periods, transient, beta, gamma, bound, tol, max_iter, decimate, record, max_harmonic,
+                       subharmonic)
+
+
+def _batch(model, omega, x0, v0, params, plan):
+    """(omega (B,), q0 (n, B), v0 (n, B), p (P, B)) of a run, broadcast and checked."""
     n = model.n_dof
     om = np.atleast_1d(np.asarray(omega, dtype=float))
     if om.ndim != 1:
@@ -355,23 +396,20 @@ def _prepare(model, tm, omega, periods, steps_per_period, x0, v0, params, transi
             raise InputError(f"parameter {name} must be a finite scalar or 1-D array")
         cols[name] = a
     try:
-        B = np.broadcast_shapes(om.shape, q0.shape[1:], v0.shape[1:], *[a.shape for a in cols.values()])
+        B = np.broadcast_shapes(om.shape, q0.shape[1:], v0.shape[1:], *[a.shape for a in cols.values()])[0]
     except ValueError:
         raise InputError("omega, x0, v0 and parameter arrays have incompatible batch sizes "
                          f"({om.shape[0]}, {q0.shape[1]}, {v0.shape[1]}, "
                          f"{', '.join(str(a.shape[0]) for a in cols.values())})") from None
-    B = B[0]
     p = np.repeat(base[:, None], B, axis=1)
     for name, a in cols.items():
         p[names.index(name)] = np.broadcast_to(a, (B,))
-    plan = NewmarkPlan(S, periods, transient, beta, gamma, bound, tol, max_iter, decimate, bool(store),
-                       max_harmonic, subharmonic)
     gigabytes = plan.n_stored * B * (2 * n + 1) * 8 / 1e9
     if gigabytes > MAX_STORE_GB:
-        raise InputError(f"storing {plan.n_stored} samples of {B} trajectories needs {gigabytes:.1f} GB; "
-                         f"raise decimate, or pass store=False (summaries only, see integrate)")
-    return (plan, np.array(np.broadcast_to(om, (B,))), np.array(np.broadcast_to(q0, (n, B))),
-            np.array(np.broadcast_to(v0, (n, B))), np.array(p))
+        raise InputError(f"recording {plan.n_stored} samples of {B} trajectories needs {gigabytes:.1f} GB; "
+                         f"raise decimate, or record='steady' or 'summary'")
+    return (np.array(np.broadcast_to(om, (B,))), np.array(np.broadcast_to(q0, (n, B))),
+            np.array(np.broadcast_to(v0, (n, B))), p)
 
 
 # ----------------------------------------------------------------------------- engines
@@ -394,140 +432,158 @@ def _dispatch(model, tm, plan, omega, q0, v0, p, backend, progress, parallel=Fal
     return _run_numpy(tm, plan, omega, q0, v0, p, progress), "numpy", note
 
 
-# long: the batched numpy engine, one loop over the steps; reworked with the lean simulate
 def _run_numpy(tm, plan, omega, q0, v0, p, progress=False):
-    """The batched numpy engine: all live trajectories advance together."""
-    n, B = q0.shape
-    out = empty_outputs(n, B, plan)
-    S, beta, gamma = plan.steps_per_period, plan.beta, plan.gamma
-    cos_t, sin_t = plan.trig_table()
-    vS = plan.subharmonic * S
-    H = plan.max_harmonic
-    alive = np.arange(B)
-    q, v = q0.copy(), v0.copy()
-    w = omega.copy()
-    pp = p.copy()
-    dt = 2 * np.pi / (w * S)
-    M = tm.mass(pp)
-    f = tm.force(q, v, np.zeros(B), w, pp)
-    a = _solve(M, -f)
-    c0 = 1.0 / (beta * dt * dt)
-    c1 = gamma / (beta * dt)
-    coef = np.zeros((n, 2 * H + 1, B))
-    mx = np.zeros((n, B))
-    iters = 0
-    steps = 0
-    dft_first = plan.dft_start * S
-    n_dft = (plan.periods - plan.dft_start) * S
-    trans_step = plan.transient * S
-
-    def record_dense(s):
-        if plan.store and s % plan.decimate == 0:
-            out["dense_q"][:, s // plan.decimate, alive] = q
-            out["dense_qd"][:, s // plan.decimate, alive] = v
-
-    def record(s):
-        if s % S == 0 and s >= trans_step:
-            k = s // S - plan.transient
-            out["poincare"][:n, k, alive] = q
-            out["poincare"][n:, k, alive] = v
-
-    record_dense(0)
-    record(0)
+    """The batched numpy engine: all live trajectories advance together, step by step."""
+    run = _NumpyRun(tm, plan, omega, q0, v0, p)
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=plan.total_steps, desc="Newmark", unit="step", leave=False)
     for s in range(1, plan.total_steps + 1):
-        t = s * dt
+        run.step(s)
+        if run.alive.size == 0:
+            break
+        run.record(s)
+        if bar is not None and s % 64 == 0:
+            bar.update(64)
+    if bar is not None:
+        bar.close()
+    return run.finish(q0)
+
+
+class _NumpyRun:
+    """State of the numpy engine: the live trajectories, their Newmark state and the
+    accumulated outputs (the arrays of :func:`qvsym.time.plan.empty_outputs`)."""
+
+    def __init__(self, tm, plan, omega, q0, v0, p):
+        n, B = q0.shape
+        self.tm, self.plan = tm, plan
+        self.out = empty_outputs(n, B, plan)
+        self.cos_t, self.sin_t = plan.trig_table()
+        self.alive = np.arange(B)
+        self.q, self.v = q0.copy(), v0.copy()
+        self.w, self.p = omega.copy(), p.copy()
+        S, beta, gamma = plan.steps_per_period, plan.beta, plan.gamma
+        self.dt = 2 * np.pi / (self.w * S)
+        self.M = tm.mass(self.p)
+        f = tm.force(self.q, self.v, np.zeros(B), self.w, self.p)
+        self.a = _solve(self.M, -f)
+        self.c0 = 1.0 / (beta * self.dt * self.dt)
+        self.c1 = gamma / (beta * self.dt)
+        self.coef = np.zeros((n, 2 * plan.max_harmonic + 1, B))
+        self.mx = np.zeros((n, B))
+        self.iters = self.steps = 0
+        self.record(0)
+
+    def step(self, s):
+        """Advance every live trajectory to step s; retire the ones that fail."""
+        plan, beta, gamma = self.plan, self.plan.beta, self.plan.gamma
+        q, v, a, dt, c0 = self.q, self.v, self.a, self.dt, self.c0
         qs = q + dt * v + (dt * dt * (0.5 - beta)) * a
         vs = v + (dt * (1 - gamma)) * a
-        qn = q + dt * v + 0.5 * dt * dt * a  # predictor: constant acceleration
-        conv = np.zeros(q.shape[1], dtype=bool)
+        qn, conv = self._newton(q + dt * v + 0.5 * dt * dt * a, qs, vs, s * dt)  # predictor: constant acceleration
+        an = (qn - qs) * c0
+        vn = vs + (gamma * dt) * an
+        self.q, self.v, self.a = qn, vn, an
+        self.steps += qn.shape[1]
+        finite = np.all(np.isfinite(qn), axis=0) & np.all(np.isfinite(vn), axis=0)
+        code = np.where(~finite, NONFINITE, np.where(~conv, NEWTON,
+                        np.where(np.max(np.abs(np.where(finite, qn, 0.0)), axis=0) > plan.bound, BOUND, OK)))
+        if s > plan.transient * plan.steps_per_period:
+            self.mx = np.maximum(self.mx, np.abs(qn))
+        if np.any(code != OK):
+            self._retire(s, code)
+
+    def _newton(self, qn, qs, vs, t):
+        """Newton on the step equation from the predictor ``qn``; returns (q, converged)."""
+        plan, tm, gamma = self.plan, self.tm, self.plan.gamma
+        n = qn.shape[0]
+        conv = np.zeros(qn.shape[1], dtype=bool)
         act = None  # indices still iterating (None: all of them, no gathering)
-        for it in range(plan.max_iter):
+        for _ in range(plan.max_iter):
             if act is None:
-                qa, qsa, vsa, c0a, c1a, dta, wa, pa, Ma, ta = qn, qs, vs, c0, c1, dt, w, pp, M, t
+                qa, qsa, vsa, c0a, c1a, dta, wa, pa, Ma, ta = qn, qs, vs, self.c0, self.c1, self.dt, self.w, self.p, \
+                    self.M, t
             else:
                 qa, qsa, vsa = qn[:, act], qs[:, act], vs[:, act]
-                c0a, c1a, dta, wa, ta = c0[act], c1[act], dt[act], w[act], t[act]
-                pa, Ma = pp[:, act], M[..., act]
+                c0a, c1a, dta, wa, ta = self.c0[act], self.c1[act], self.dt[act], self.w[act], t[act]
+                pa, Ma = self.p[:, act], self.M[..., act]
             an = (qa - qsa) * c0a
             vn = vsa + (gamma * dta) * an
             f, K, C = tm.force_and_tangents(qa, vn, ta, wa, pa)
             r = np.einsum("ijb,jb->ib", Ma, an) + f if n > 1 else Ma[0] * an + f
             dq = _solve(K + c1a * C + c0a * Ma, -r)
             qa = qa + dq
-            iters += qa.shape[1]
+            self.iters += qa.shape[1]
             scale = np.max(np.abs(qa), axis=0) + dta * np.max(np.abs(vn), axis=0)
             ok = np.max(np.abs(dq), axis=0) <= plan.tol * scale
             # a NaN stops only its own trajectory (reported as non-finite / Newton failure)
             done = ok | ~np.all(np.isfinite(dq), axis=0)
             if act is None:
-                qn = qa
-                conv = ok
-                act = np.flatnonzero(~done)
+                qn, conv, act = qa, ok, np.flatnonzero(~done)
             else:
                 qn[:, act] = qa
                 conv[act] = ok
                 act = act[~done]
             if act.size == 0:
                 break
-        an = (qn - qs) * c0
-        vn = vs + (gamma * dt) * an
-        q, v, a = qn, vn, an
-        steps += q.shape[1]
-        finite = np.all(np.isfinite(q), axis=0) & np.all(np.isfinite(v), axis=0)
-        code = np.where(~finite, NONFINITE, np.where(~conv, NEWTON,
-                        np.where(np.max(np.abs(np.where(finite, q, 0.0)), axis=0) > plan.bound, BOUND, OK)))
-        if s > trans_step:
-            mx = np.maximum(mx, np.abs(q))
+        return qn, conv
+
+    def _retire(self, s, code):
         bad = code != OK
-        if bad.any():
-            gone = alive[bad]
-            out["fail_step"][gone] = s
-            out["failure"][gone] = code[bad]
-            out["max_abs"][:, gone] = np.nan
-            keep = ~bad
-            alive = alive[keep]
-            q, v, a, w, pp, dt, c0, c1 = (x[..., keep] for x in (q, v, a, w, pp, dt, c0, c1))
-            M = M[..., keep]
-            coef = coef[..., keep]
-            mx = mx[..., keep]
-            if alive.size == 0:
-                break
-        # DFT over [dft_first, dft_first + n_dft): sample at step index s
-        if dft_first <= s < dft_first + n_dft:
-            j = s % vS
-            coef[:, 0] += q * cos_t[j, 0]
+        gone = self.alive[bad]
+        self.out["fail_step"][gone] = s
+        self.out["failure"][gone] = code[bad]
+        self.out["max_abs"][:, gone] = np.nan
+        keep = ~bad
+        self.alive = self.alive[keep]
+        for name in ("q", "v", "a", "w", "p", "dt", "c0", "c1", "M", "coef", "mx"):
+            setattr(self, name, getattr(self, name)[..., keep])
+
+    def record(self, s):
+        """The DFT sum, the dense history and the Poincare samples at step s."""
+        plan, out, q = self.plan, self.out, self.q
+        S, n = plan.steps_per_period, q.shape[0]
+        dft_first = plan.dft_start * S
+        if 0 < s and dft_first <= s < dft_first + (plan.periods - plan.dft_start) * S:  # s = 0: see finish
+            j = s % (plan.subharmonic * S)
+            self.coef[:, 0] += q * self.cos_t[j, 0]
+            if plan.max_harmonic:
+                self.coef[:, 1::2] += q[:, None, :] * self.cos_t[j, 1:, None]
+                self.coef[:, 2::2] += q[:, None, :] * self.sin_t[j, 1:, None]
+        if plan.store and s >= plan.store_first and (s - plan.store_first) % plan.decimate == 0:
+            k = (s - plan.store_first) // plan.decimate
+            out["dense_q"][:, k, self.alive] = q
+            out["dense_qd"][:, k, self.alive] = self.v
+        if s % S == 0 and s >= plan.transient * S:
+            k = s // S - plan.transient
+            out["poincare"][:n, k, self.alive] = q
+            out["poincare"][n:, k, self.alive] = self.v
+
+    def finish(self, q0):
+        """The raw output dict (coefficients scaled, final states)."""
+        plan, out, alive = self.plan, self.out, self.alive
+        H, B = plan.max_harmonic, q0.shape[1]
+        n_dft = (plan.periods - plan.dft_start) * plan.steps_per_period
+        coef = self.coef
+        if plan.dft_start == 0:  # the sample at s = 0 belongs to the window too, added last as before
+            coef0 = np.zeros_like(coef)
+            q0a = q0[:, alive]
+            coef0[:, 0] = q0a
             if H:
-                coef[:, 1::2] += q[:, None, :] * cos_t[j, 1:, None]
-                coef[:, 2::2] += q[:, None, :] * sin_t[j, 1:, None]
-        record_dense(s)
-        record(s)
-        if bar is not None and s % 64 == 0:
-            bar.update(64)
-    if bar is not None:
-        bar.close()
-    if dft_first == 0:  # the sample at s = 0 belongs to the window too
-        j = 0
-        coef0 = np.zeros_like(coef)
-        q0a = q0[:, alive]
-        coef0[:, 0] = q0a
-        if H:
-            coef0[:, 1::2] = q0a[:, None, :] * cos_t[j, 1:, None]
-        coef = coef + coef0
-    scale = np.full(2 * H + 1, 2.0 / n_dft)
-    scale[0] = 1.0 / n_dft
-    out["coef"][:, :, alive] = coef * scale[None, :, None]
-    out["coef"][:, :, np.setdiff1d(np.arange(B), alive)] = np.nan
-    out["max_abs"][:, alive] = mx
-    out["q"][:, alive] = q
-    out["qd"][:, alive] = v
-    out["iterations"] = iters
-    out["steps"] = steps
-    return out
+                coef0[:, 1::2] = q0a[:, None, :] * self.cos_t[0, 1:, None]
+            coef = coef + coef0
+        scale = np.full(2 * H + 1, 2.0 / n_dft)
+        scale[0] = 1.0 / n_dft
+        out["coef"][:, :, alive] = coef * scale[None, :, None]
+        out["coef"][:, :, np.setdiff1d(np.arange(B), alive)] = np.nan
+        out["max_abs"][:, alive] = self.mx
+        out["q"][:, alive] = self.q
+        out["qd"][:, alive] = self.v
+        out["iterations"] = self.iters
+        out["steps"] = self.steps
+        return out
 
 
 def _solve(A, b):
@@ -586,7 +642,7 @@ def _assemble(model, plan, omega, p, raw, backend):
         kk = np.arange(poincare.shape[1])
         poincare[:, (kk + plan.transient) * S >= s, b] = np.nan
         if plan.store:
-            dense = np.arange(plan.n_stored) * plan.decimate >= s
+            dense = plan.store_first + np.arange(plan.n_stored) * plan.decimate >= s
             raw["dense_q"][:, dense, b] = np.nan
             raw["dense_qd"][:, dense, b] = np.nan
     coef = raw["coef"]
@@ -595,7 +651,7 @@ def _assemble(model, plan, omega, p, raw, backend):
     amp[:, 0] = np.abs(coef[:, 0])
     amp[:, 1:] = np.hypot(coef[:, 1::2], coef[:, 2::2])
     if plan.store:
-        t = np.arange(plan.n_stored)[:, None] * plan.decimate * dt[None, :]
+        t = (plan.store_first + np.arange(plan.n_stored) * plan.decimate)[:, None] * dt[None, :]
     else:
         t = np.zeros((0, B))
     for arr in (raw["q"], raw["qd"], raw["max_abs"], amp, coef):

@@ -7,12 +7,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["NewmarkPlan", "empty_outputs"]
+__all__ = ["NewmarkPlan", "empty_outputs", "RECORDS"]
+
+#: what :func:`qvsym.time.newmark.simulate` keeps of the time history: nothing but the
+#: summaries, every ``decimate``-th step of the whole run, or of the steady state only
+RECORDS = ("summary", "all", "steady")
 
 
 @dataclass(frozen=True)
 class NewmarkPlan:
-    """Everything an engine needs besides the batch arrays (see :func:`simulate`)."""
+    """Everything an engine needs besides the batch arrays (see :func:`simulate`).
+
+    ``record`` says which steps are stored densely: none ("summary"), every ``decimate``-th
+    step from t = 0 ("all") or from the end of the transient ("steady").
+    """
 
     steps_per_period: int
     periods: int
@@ -23,7 +31,7 @@ class NewmarkPlan:
     tol: float
     max_iter: int
     decimate: int
-    store: bool
+    record: str
     max_harmonic: int
     subharmonic: int
 
@@ -32,8 +40,21 @@ class NewmarkPlan:
         return self.periods * self.steps_per_period
 
     @property
+    def store(self) -> bool:
+        """True when a dense history is kept."""
+        return self.record != "summary"
+
+    @property
+    def store_first(self) -> int:
+        """First stored step (0, or the end of the transient for record "steady")."""
+        return self.transient * self.steps_per_period if self.record == "steady" else 0
+
+    @property
     def n_stored(self) -> int:
-        return self.total_steps // self.decimate + 1 if self.store else 0
+        """Stored samples per trajectory: steps store_first, store_first + decimate, ..."""
+        if not self.store:
+            return 0
+        return (self.total_steps - self.store_first) // self.decimate + 1
 
     @property
     def dft_start(self) -> int:
