@@ -69,7 +69,7 @@ def run(args):
     dof = args.dof if args.dof is None or not args.dof.isdigit() else int(args.dof)
     try:
         if args.kind == "frc":
-            study = frc_family(model, name, values, omega=(lo, hi), harmonics=args.harmonics,
+            study = frc_family(model, vary={name: values}, omega=(lo, hi), harmonics=args.harmonics,
                                progress=progress, dof=0 if dof is None else dof)
         else:
             study = bifurcation_family(model, name, values, "omega", np.linspace(lo, hi, args.points),

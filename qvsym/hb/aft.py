@@ -169,7 +169,7 @@ class AFTModule:
         return self._out(D.reshape(self.N_UNKNOWNS, self.N_UNKNOWNS, -1), 2, shape)
 
 
-def truncation_ratio(time_module, layout, Q, omega, params, extra=None):
+def truncation_ratio(time_module, layout, Q, omega, params, extra=None, per_point=False):
     """The estimate of :meth:`qvsym.hb.curve.Curve.truncation` without building the
     (3H + 2)-harmonic system: what the harmonics above H would be, relative to the response.
 
@@ -191,10 +191,13 @@ def truncation_ratio(time_module, layout, Q, omega, params, extra=None):
     params : ndarray, shape (P, M)
     extra : int, optional
         Highest harmonic of the estimate (default 3H + 2).
+    per_point : bool
+        Return the ratio of every point (M,) (nan where Q has no harmonic content; inf
+        everywhere when J_hh is singular somewhere) instead of the largest.
 
     Returns
     -------
-    float
+    float or ndarray (M,)
         max over points of max_{k>H} |dQ_k| / max_{1<=k<=H} |Q_k|, where J_hh dQ_h = -R_h
         (inf when J_hh is singular).
     """
@@ -203,7 +206,7 @@ def truncation_ratio(time_module, layout, Q, omega, params, extra=None):
     Q = np.asarray(Q, dtype=float)
     count = Q.shape[1]
     if count == 0:
-        return 0.0
+        return np.zeros(0) if per_point else 0.0
     omega = np.asarray(omega, dtype=float)
     params = np.asarray(params, dtype=float)
     Ms = default_samples(Hx, v, getattr(time_module, "STATE_DEGREE", None),
@@ -232,6 +235,27 @@ def truncation_ratio(time_module, layout, Q, omega, params, extra=None):
     AC, BC = coefficients(Ct)
     ks = np.arange(H + 1, Hx + 1)
     nh = len(ks)
+    Nh = 2 * n * nh
+    J = _neglected_jacobian(AK, BK, AC, BC, M, ks, Om)
+    R = np.stack([Af[:, ks, :], Bf[:, ks, :]], axis=0).transpose(2, 0, 1, 3).reshape(Nh, count)
+    try:
+        dQ = np.linalg.solve(np.moveaxis(J, -1, 0), np.moveaxis(R, -1, 0)[..., None])[..., 0]  # (M, Nh)
+    except np.linalg.LinAlgError:
+        return np.full(count, np.inf) if per_point else float("inf")
+    high = dQ.T.reshape(nh, 2, n, count)
+    est = np.max(np.hypot(high[:, 0], high[:, 1]), axis=(0, 1))                          # (M,)
+    low = C[1:].reshape(H, 2, n, count)
+    top = np.max(np.hypot(low[:, 0], low[:, 1]), axis=(0, 1))
+    ok = top > 0
+    if per_point:
+        return np.where(ok, est / np.where(ok, top, 1.0), np.nan)
+    return float(np.max(est[ok] / top[ok])) if np.any(ok) else 0.0
+
+
+def _neglected_jacobian(AK, BK, AC, BC, M, ks, Om):
+    """J_hh (Nh, Nh, M) of :func:`truncation_ratio` from the cos/sin coefficients (A~, B) of
+    df/dq (AK, BK) and df/dq' (AC, BC), each (n, n, 2Hx + 1, M), and the mass (n, n, M)."""
+    n, count, nh = AK.shape[0], AK.shape[-1], len(ks)
     kk, ll = np.meshgrid(ks, ks, indexing="ij")
     X = np.stack([AK, BK, AC, BC])                             # (4, n, n, 2Hx+1, M)
     dif, tot = X[:, :, :, np.abs(kk - ll), :], X[:, :, :, kk + ll, :]   # (4, n, n, nh, nh, M)
@@ -245,24 +269,10 @@ def truncation_ratio(time_module, layout, Q, omega, params, extra=None):
     Ccc, Css = 0.5 * (dif[2] + tot[2]), 0.5 * (dif[2] - tot[2])
     Ccs, Csc = 0.5 * (tot[3] + sgn * dif[3]), 0.5 * (tot[3] - sgn * dif[3])
     mass = (np.eye(nh)[None, None] * (ks[None, :] * 1.0) ** 2)[..., None] * (Om ** 2) * M[:, :, None, None, :]
-    Jcc = Acc - lOm * Ccs - mass
-    Jcs = Bcs + lOm * Ccc
-    Jsc = Bsc - lOm * Css
-    Jss = Ass + lOm * Csc - mass
-    # assemble (rows: harmonic, c/s, equation i; columns: harmonic, c/s, DOF j) as the layout
+    blocks = {(0, 0): Acc - lOm * Ccs - mass, (0, 1): Bcs + lOm * Ccc, (1, 0): Bsc - lOm * Css,
+              (1, 1): Ass + lOm * Csc - mass}
+    # rows: harmonic, c/s, equation i; columns: harmonic, c/s, DOF j (the layout of Q)
     J = np.empty((nh, 2, n, nh, 2, n, count))
-    for (a, b), blk in (((0, 0), Jcc), ((0, 1), Jcs), ((1, 0), Jsc), ((1, 1), Jss)):
+    for (a, b), blk in blocks.items():
         J[:, a, :, :, b, :, :] = blk.transpose(2, 0, 3, 1, 4)
-    Nh = 2 * n * nh
-    J = J.reshape(Nh, Nh, count)
-    R = np.stack([Af[:, ks, :], Bf[:, ks, :]], axis=0).transpose(2, 0, 1, 3).reshape(Nh, count)
-    try:
-        dQ = np.linalg.solve(np.moveaxis(J, -1, 0), np.moveaxis(R, -1, 0)[..., None])[..., 0]  # (M, Nh)
-    except np.linalg.LinAlgError:
-        return float("inf")
-    high = dQ.T.reshape(nh, 2, n, count)
-    est = np.max(np.hypot(high[:, 0], high[:, 1]), axis=(0, 1))                          # (M,)
-    low = C[1:].reshape(H, 2, n, count)
-    top = np.max(np.hypot(low[:, 0], low[:, 1]), axis=(0, 1))
-    ok = top > 0
-    return float(np.max(est[ok] / top[ok])) if np.any(ok) else 0.0
+    return J.reshape(2 * n * nh, 2 * n * nh, count)

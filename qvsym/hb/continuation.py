@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -46,8 +46,8 @@ from qvsym.hb.system import harmonic_system
 from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, FAILED, STOPPED
 
-__all__ = ["frc", "continue_parameter", "continue_branch", "TraceOptions", "solve_at", "point_at", "free_periodic",
-           "warn_truncation", "truncation_of", "TRUNCATION_WARNING"]
+__all__ = ["frc", "frc_many", "continue_parameter", "continue_branch", "continue_branches", "TraceOptions", "solve_at",
+           "point_at", "free_periodic", "warn_truncation", "truncation_of", "TRUNCATION_WARNING"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -419,23 +419,124 @@ def _append_points(trace, out, lane, count):
 
 def _finish_batch(trace, points=None):
     """Multipliers and test functions of every point that lacks them."""
-    points = [p for p in (trace.points if points is None else points) if p.tests is None or len(p.tests) <= 1]
-    if not points:
-        return
-    problem, opts = trace.problem, trace.options
-    if opts.stability:
-        Q = np.array([p.Q for p in points]).T
-        pairs = [problem.omega_params(p.lam) for p in points]
+    _finish_traces([trace], None if points is None else [points])
+
+
+def _finish_traces(traces, selections=None):
+    """:func:`_finish_batch` for several traces of one system layout at once: one call of
+    :func:`floquet_multipliers_batch` for all their new points (a branch each)."""
+    chosen = []
+    for k, trace in enumerate(traces):
+        pts = trace.points if selections is None else selections[k]
+        chosen.append([p for p in pts if p.tests is None or len(p.tests) <= 1])
+    opts = traces[0].options
+    if opts.stability and any(chosen):
+        flat = [(trace, p) for trace, pts in zip(traces, chosen) for p in pts]
+        starts = np.cumsum([0] + [len(pts) for pts in chosen[:-1]])
+        Q = np.array([p.Q for _, p in flat]).T
+        pairs = [trace.problem.omega_params(p.lam) for trace, p in flat]
         omega = np.array([w for w, _ in pairs])
         params = np.array([par for _, par in pairs]).T
-        mu, methods = floquet_multipliers_batch(problem.system, Q, omega, params, np.array([p.J for p in points]))
-        for p, m, how in zip(points, mu, methods):
+        mu, methods = floquet_multipliers_batch(traces[0].problem.system, Q, omega, params,
+                                                np.array([p.J for _, p in flat]), branches=starts)
+        for (trace, p), m, how in zip(flat, mu, methods):
             p.mu = m
             trace.fallbacks += how != "hill"
-    signs = [p.tests["branch-point"] if p.tests else None for p in points]
-    tests = detection.test_functions_batch(points, problem, opts.dof, signs)
-    for p, t in zip(points, tests):
-        p.tests = t
+    for trace, pts in zip(traces, chosen):
+        signs = [p.tests["branch-point"] if p.tests else None for p in pts]
+        for p, t in zip(pts, detection.test_functions_batch(pts, trace.problem, trace.options.dof, signs)):
+            p.tests = t
+
+
+def continue_branches(problems, lam_range, **options):
+    """:func:`continue_branch` for several problems over the same range at once.
+
+    With the compiled core (standard problems of one closed-form module, as the members of
+    a family of frequency responses that differ in parameter values), one call advances
+    every branch, each with its own step control, the multipliers of all points come from
+    one batched computation, and each branch gets exactly the points, bifurcations and peaks
+    it gets alone. Otherwise the branches are traced one after the other.
+
+    Returns
+    -------
+    list of Curve or ConvergenceError
+        One entry per problem: its curve, or the error of a branch whose corrector failed
+        (its ``partial`` holds the traced part). A failed start raises at once, as
+        :func:`continue_branch` does.
+    """
+    opts = TraceOptions(**options)
+    lanes = [_compiled_lane(p, opts.engine) for p in problems]
+    same = len({(id(getattr(p.system, "compiled", None)), lane.lam_index if lane else None)
+                for p, lane in zip(problems, lanes)}) == 1
+    if not problems or any(lane is None for lane in lanes) or not same or opts.checkpoint is not None:
+        out = []
+        for p in problems:
+            try:
+                out.append(continue_branch(p, lam_range, **options))
+            except ConvergenceError as exc:
+                if exc.partial is None:
+                    raise
+                out.append(exc)
+        return out
+    settings = ContinuationSettings()
+    if opts.max_step is not None:
+        settings.ds_max = float(opts.max_step)
+    traces = [_Trace(p, float(lam_range[0]), float(lam_range[1]), opts, settings) for p in problems]
+    for trace in traces:
+        _start(trace, finish=False)
+    with _progress_bar(traces[0]) as bar:
+        _trace_lanes(traces, lanes, bar)
+    _finish_traces(traces)
+    out = []
+    for trace, lane in zip(traces, lanes):
+        found = detection.locate_all(trace.problem, trace.points, opts.dof, settings, lane.point_at(settings)) \
+            if opts.locate else []
+        curve = _build(trace, found)
+        out.append(ConvergenceError(trace.message, partial=curve) if trace.status == FAILED else curve)
+    return out
+
+
+def _trace_lanes(traces, lanes, bar):
+    """The compiled core on several traces (lanes) at once, in chunks of up to CHUNK points."""
+    from qvsym.hb import kernel
+
+    opts, settings = traces[0].options, traces[0].settings
+    N = traces[0].problem.system.size
+    L = len(traces)
+    firsts = [t.points[-1] for t in traces]
+    state = np.array([[kernel.BUDGET, settings.ds0, t.newton, 0] for t in traces], dtype=float)
+    y_last = np.array([np.concatenate([p.Q, [p.lam]]) for p in firsts])
+    t_last = np.array([p.t for p in firsts])
+    qs_last = np.array([p.scale[0] for p in firsts])
+    omega = np.array([lane.omega for lane in lanes])
+    params = np.ascontiguousarray(np.array([lane.params for lane in lanes]))
+    lo, hi = np.array([t.lo for t in traces]), np.array([t.hi for t in traces])
+    lam_scale, q_floor = np.array([t.lam_scale for t in traces]), np.array([t.q_floor for t in traces])
+    vec = _settings_vector(settings)
+    lane = lanes[0]
+    while True:
+        for b, trace in enumerate(traces):
+            if state[b, 0] == kernel.BUDGET and len(trace.points) >= opts.max_points:
+                _stopped(trace)
+                state[b, 0] = -1
+        active = [b for b in range(L) if state[b, 0] == kernel.BUDGET]
+        if not active:
+            break
+        budget = min(CHUNK, min(opts.max_points - len(traces[b].points) for b in active))
+        out = _chunk_arrays(L, budget, N)
+        kernel.trace(lane.addr_rj, lane.addr_jp, lane.lam_index, omega, params, lo, hi, lam_scale, q_floor, vec, budget,
+                     state, y_last, t_last, qs_last, *out)
+        for b in active:
+            trace = traces[b]
+            _append_points(trace, out, b, int(state[b, 3]))
+            trace.newton = int(state[b, 2])
+            status = int(state[b, 0])
+            if status == kernel.LANDING_FAILED:
+                trace.message = (f"complete (the last point is {_name(trace.problem)} = "
+                                 f"{trace.points[-1].lam:.6g}, not exactly the bound)")
+            elif status == kernel.FAILED_STEP:
+                _fail(trace, trace.points[-1])
+        bar.update(traces[active[0]].points[-1].lam)
 
 
 def _start(trace, finish=True):
@@ -781,15 +882,82 @@ def truncation_of(curve):
     return truncation_ratio(time_domain(curve.model), curve.layout, curve.Q, omega, params)
 
 
-def warn_truncation(curve):
-    """Log a warning (and return its text) when H is too small for the response."""
-    ratio = truncation_of(curve)
+def warn_truncation(curve, ratio=None):
+    """Log a warning (and return its text) when H is too small for the response
+    (``ratio``: the :func:`truncation_of` the curve if already computed)."""
+    ratio = truncation_of(curve) if ratio is None else ratio
     if ratio <= TRUNCATION_WARNING:
         return None
     text = (f"H = {curve.harmonics} may be too small: the harmonics above H are estimated at up to {ratio:.1e} of the "
             f"response on this curve; raise the harmonics (for example to {2 * curve.harmonics + 1})")
     logging.getLogger(__name__).warning("qvsym: %s", text)
     return text
+
+
+def frc_many(models, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
+             max_points=5000, stability=True, progress=False, max_step=None, direction=1.0, samples=None, *,
+             engine="auto"):
+    """:func:`frc` for several models that differ only in parameter values (a family), traced
+    together: one generated module, every branch advanced in the same compiled calls with
+    its own step control, the multipliers and the truncation estimate of all points in
+    batched calls. Each curve equals what :func:`frc` gives for its model alone.
+
+    Parameters
+    ----------
+    models : sequence of Model
+        The members; they must share the equations (``Model.with_params`` of one model).
+    omega, harmonics, ... : see :func:`frc` (applied to every member).
+
+    Returns
+    -------
+    list of Curve or ConvergenceError
+        Per member: its curve, or the error of a member whose corrector failed (with the
+        traced part in ``partial``).
+    """
+    lo, hi = _check_range(omega, "omega range")
+    models = [load_model(m) for m in models]
+    if not models:
+        raise InputError("give at least one model")
+    if len({m.fingerprint for m in models}) != 1:
+        raise InputError("the members of a family must share their equations (use Model.with_params of one model)")
+    base = harmonic_system(models[0], harmonics, subharmonic, method, samples)
+    _check_options(base, dof, max_points)
+    systems = [replace(base, model=m, params=np.array(m.parameter_vector(), dtype=float)) for m in models]
+    for system in systems:
+        _check_forced(system, (lo, 0.5 * (lo + hi), hi))
+    start_lam = None
+    if isinstance(start, tuple) and len(start) == 2 and np.ndim(start[1]) == 0:
+        start, start_lam = start[0], float(start[1])
+    results = continue_branches([Problem(s) for s in systems], (lo, hi), start=start, start_lam=start_lam,
+                                direction=direction, dof=dof, max_points=max_points, stability=stability,
+                                progress=progress, max_step=max_step, engine=engine)
+    curves = [r.partial if isinstance(r, ConvergenceError) else r for r in results]
+    ratios = _truncations(curves)
+    for curve, ratio, r in zip(curves, ratios, results):
+        if not isinstance(r, ConvergenceError):
+            warn_truncation(curve, ratio)
+    return results
+
+
+def _truncations(curves):
+    """:func:`truncation_of` of several curves of one model in one batched computation."""
+    from qvsym.codegen.loader import time_domain
+
+    if not curves:
+        return []
+    first = curves[0]
+    Q = np.concatenate([c.Q for c in curves], axis=1)
+    omega = np.concatenate([np.asarray(c.omega, dtype=float) for c in curves])
+    params = np.concatenate([np.repeat(np.asarray(c.model.parameter_vector(), dtype=float)[:, None], len(c), axis=1)
+                             for c in curves], axis=1)
+    per = truncation_ratio(time_domain(first.model), first.layout, Q, omega, params, per_point=True)
+    out, a = [], 0
+    for c in curves:
+        chunk = per[a:a + len(c)]
+        a += len(c)
+        finite = chunk[~np.isnan(chunk)]
+        out.append(float(np.max(finite)) if finite.size else 0.0)
+    return out
 
 
 def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, method="closed-form", dof=0,

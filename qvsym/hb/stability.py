@@ -320,7 +320,7 @@ TRACK_SYNC = 16
 TRACK_CENTROID = 0.5
 
 
-def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True):
+def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branches=None):
     """:func:`floquet_multipliers` at M points at once, the points being consecutive points
     of a branch (for ``track``) or any points.
 
@@ -347,6 +347,9 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True):
         dR/dQ at each point.
     track : bool
         Follow the exponents between full solutions (consecutive branch points only).
+    branches : sequence of int, optional
+        Indices where a new branch starts (several branches in one call, as a family of
+        curves; exponents are never followed across them). Default: one branch.
 
     Returns
     -------
@@ -380,7 +383,8 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True):
     if tracker is None:
         exps[:] = _full_exponents(B0, B1, layout, omega, np.arange(count))[0]
     else:
-        _tracked_exponents(tracker, B0, B1, layout, omega, exps)
+        starts = np.unique(np.concatenate([[0], np.asarray([] if branches is None else branches, dtype=int)]))
+        _tracked_exponents(tracker, B0, B1, layout, omega, exps, starts)
     sT = exps * T[:, None]
     mu = np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)
     mu = np.take_along_axis(mu, np.argsort(-np.abs(mu), axis=1, kind="stable"), axis=1)
@@ -445,12 +449,16 @@ def _same_multipliers(a, b, T):
     return all(np.min(np.abs(mb - x)) <= 1e-9 * max(1.0, abs(x)) for x in ma)
 
 
-def _tracked_exponents(track, B0, B1, layout, omega, exps):
-    """Fill ``exps`` (M, 2n): full solutions every TRACK_SYNC points, exponents followed in
-    between (see :func:`floquet_multipliers_batch`)."""
+def _tracked_exponents(track, B0, B1, layout, omega, exps, starts):
+    """Fill ``exps`` (M, 2n): full solutions every TRACK_SYNC points of each branch (branch
+    k covers points starts[k] .. starts[k+1] - 1), exponents followed in between (see
+    :func:`floquet_multipliers_batch`)."""
     count = B0.shape[0]
     H, n, v = layout.harmonics, layout.n_dof, layout.subharmonic
-    sync = np.unique(np.concatenate([np.arange(0, count, TRACK_SYNC), [count - 1]]))
+    ends = np.concatenate([starts[1:], [count]])
+    sync = np.unique(np.concatenate([np.concatenate([np.arange(a, e, TRACK_SYNC), [e - 1]])
+                                     for a, e in zip(starts, ends) if e > a]))
+    last = set((ends - 1).tolist())
     full, vecs = _full_exponents(B0, B1, layout, omega, sync)
     exps[sync] = full
     E = 2 * n
@@ -461,6 +469,8 @@ def _tracked_exponents(track, B0, B1, layout, omega, exps):
     need = []
     for r in range(len(sync) - 1):
         a, b = int(sync[r]), int(sync[r + 1])
+        if a in last:
+            continue  # the next sync point starts another branch
         k, seed_s, seed_p = a, full[r], vecs[r]
         while True:
             k = int(track(B0, B1, seed_s, np.ascontiguousarray(seed_p), _partners(seed_s), H, n, rate, k + 1, b + 1,

@@ -75,27 +75,62 @@ def _values(model, parameter, values):
     return model, values
 
 
-def frc_family(model, parameter, values, omega=(0.5, 25.0), harmonics=7, progress=None, **kw) -> Study:
-    """Amplitude-frequency curves of ``model`` for each value of ``parameter``.
+def frc_family(model, parameter=None, values=None, omega=(0.5, 25.0), harmonics=7, progress=None, *, vary=None,
+               **kw) -> Study:
+    """Amplitude-frequency curves of ``model`` for each value of one parameter, traced together.
 
-    ``progress``: optional callable(done, total). A member whose continuation stops early is
-    kept with its computed part, and named in ``Study.messages``.
+    Call as ``frc_family(model, vary={"c1": [150, 250, 400]}, omega=(0.5, 25))`` (or with the
+    older ``frc_family(model, "c1", [150, 250, 400], ...)``). All members run on one generated
+    module through :func:`qvsym.hb.continuation.frc_many`: each keeps its own step control
+    and gets exactly the curve :func:`qvsym.frc` gives for it alone, at a fraction of the
+    cost of one call per member.
+
+    Parameters
+    ----------
+    model : Model or str
+    vary : dict, optional
+        {parameter name: values}, one parameter.
+    parameter, values : optional
+        The same as two arguments (the older form).
+    omega, harmonics
+        As :func:`qvsym.frc`.
+    progress : callable, optional
+        progress(done, total) as members are finished.
+    **kw
+        Further keyword arguments of :func:`qvsym.frc` (dof, max_points, stability, engine, ...).
+
+    A member whose continuation stops early is kept with its computed part, and named in
+    ``Study.messages``.
     """
-    from qvsym.hb.continuation import frc
+    from qvsym.hb.continuation import frc_many
 
+    parameter, values = _vary(parameter, values, vary)
     model, values = _values(model, parameter, values)
+    members = [model.with_params(**{parameter: v}) for v in values]
+    results = frc_many(members, omega=omega, harmonics=harmonics, **kw)
     items, messages = [], []
-    for k, v in enumerate(values):
-        try:
-            items.append(frc(model.with_params(**{parameter: v}), omega=omega, harmonics=harmonics, **kw))
-        except ConvergenceError as exc:
-            if exc.partial is None:
-                raise
-            items.append(exc.partial)
-            messages.append(f"{parameter} = {v:g}: {exc}")
+    for k, (v, r) in enumerate(zip(values, results)):
+        if isinstance(r, ConvergenceError):
+            items.append(r.partial)
+            messages.append(f"{parameter} = {v:g}: {r}")
+        else:
+            items.append(r)
         if progress:
             progress(k + 1, len(values))
     return Study(model, parameter, values, "frc", items, messages)
+
+
+def _vary(parameter, values, vary):
+    if vary is None:
+        if parameter is None or values is None:
+            raise InputError("give the family as vary={name: values} (or parameter and values)")
+        return parameter, values
+    if parameter is not None or values is not None:
+        raise InputError("give either vary={name: values} or parameter and values, not both")
+    if not isinstance(vary, dict) or len(vary) != 1:
+        raise InputError(f"vary must name one parameter and its values, as vary={{'c1': [200, 400]}}; got {vary!r}")
+    (parameter, values), = vary.items()
+    return parameter, values
 
 
 def bifurcation_family(model, parameter, values, sweep="omega", sweep_values=None, progress=None, store=None,
