@@ -1,13 +1,17 @@
-"""Bench group "newmark": Newmark throughput, numpy engine against the compiled kernel.
+"""Bench group "newmark": Newmark throughput of the public ``qvsym.simulate``.
 
 Rows (steps/s = trajectory-steps per second, each step a full Newton solve):
 
 - scalar (B = 1), batch 100 and batch 1000 on quarter-vehicle, numpy and numba, in one run;
   the ratio of each numba row is numba / numpy;
-- the issue's floor case: 1000 frequencies x 300 periods x 128 steps per period (3.84e7 steps)
-  with the kernel, wall time in s (the floor is 20 s), compile time reported separately;
-- a plain C -O2 loop of the same scheme and Newton test (hand-written quarter-vehicle force),
-  compiled and run here when a C compiler is on PATH: the issue's goal is a quarter of its speed.
+- the issue's case: ``qvsym.simulate`` with its defaults on 1000 frequencies x 300 periods x
+  128 steps per period (3.84e7 steps), run in a fresh process so that its peak resident
+  memory (``resource.getrusage``) is its own; against a plain C -O2 loop of the same scheme
+  and Newton test (hand-written quarter-vehicle force, compiled here when a C compiler is on
+  PATH) in the same run: issue goal at least 0.5 of the C speed and under 300 MB; the same
+  batch with ``record="all"`` is reported by the memory it needs (not run: about 1 GB);
+- the public path against the kernel alone on the same prepared batch (issue: as fast);
+- a bump-stop (Max) model on the compiled kernel against the numpy engine.
 """
 
 from __future__ import annotations
@@ -91,9 +95,49 @@ def _throughput(model, B, periods, S, backend):
     return sim.steps / dt, sim.newton_iterations / max(sim.steps, 1), dt
 
 
+_SUBPROCESS = r"""
+import json, resource, sys, time
+import numpy as np
+import qvsym
+from qvsym.time.newmark import simulate
+B, periods, S = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+model = qvsym.load_model("quarter-vehicle")
+simulate(model, [5.0, 7.0], periods=2, steps_per_period=S)  # load the kernel (warm disk cache)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t0 = time.perf_counter()
+sim = simulate(model, np.linspace(2.0, 30.0, B), periods=periods, steps_per_period=S)
+seconds = time.perf_counter() - t0
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"seconds": seconds, "steps": sim.steps, "iterations": sim.newton_iterations,
+                  "maxrss_mb": peak / 1024, "maxrss_before_mb": before / 1024, "backend": sim.backend}))
+"""
+
+
+def _simulate_in_fresh_process(B, periods, S):
+    """qvsym.simulate with its defaults in a new interpreter: (seconds, steps, peak RSS MB, ...)."""
+    import json
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _SUBPROCESS, str(B), str(periods), str(S)], check=True,
+                         capture_output=True, text=True, timeout=3600).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _bump_stop():
+    """A quarter-vehicle with a one-sided bump stop (Max): kernel against numpy engine."""
+    import qvsym
+
+    return qvsym.Model(
+        "quarter-vehicle-bumpstop-max", ("x",),
+        (("m", 365.0), ("c1", 250.0), ("k1", 17.9e3), ("kb", 2.0e5), ("gap", 0.02), ("me", 5.5)),
+        kinetic="m*x_dot**2/2", potential="k1*x**2/2", dissipation="c1*x_dot**2/2",
+        forces=(("x", "me*w**2*cos(w*t) - kb*Max(x - gap, 0)"),))
+
+
 def run(quick=False):
     import qvsym
     from qvsym.time import kernel as newmark_kernel
+    from qvsym.time.newmark import simulate
 
     model = qvsym.load_model("quarter-vehicle")
     tm = qvsym.time_domain(model)
@@ -133,21 +177,68 @@ def run(quick=False):
                             baseline_name=f"numpy engine, batch {B}", ratio=nb_rate / np_rate,
                             extra={"newton_per_step": nb_it, "periods": nb_periods, "steps_per_period": S}))
     B, periods = (1000, 300) if not quick else (200, 300)
-    if kernel is not None:
-        rate, it, wall = _throughput(model, B, periods, S, "numba")
-        base = c_baseline(B, periods, S)
-        rows.append(Row(GROUP, f"floor: {B} freq x {periods} periods x {S} steps, numba", wall, "s",
-                        baseline=20.0 * B / 1000, baseline_name="floor (20 s per 1000 frequencies)",
-                        ratio=20.0 * B / 1000 / wall,
-                        extra={"steps_per_s": rate, "newton_per_step": it, "compile_s": compile_s}))
-        if base is not None:
-            c_rate, c_it = base
-            rows.append(Row(GROUP, "numba kernel vs plain C -O2 loop (same scheme)", rate, "steps/s",
-                            baseline=c_rate, baseline_name="C -O2 loop", ratio=rate / c_rate,
-                            extra={"c_newton_per_step": c_it, "numba_newton_per_step": it,
-                                   "goal_ratio": 0.25}))
-    else:
+    if kernel is None:
         rate, it, wall = _throughput(model, 100, 30, S, "numpy")
         rows.append(Row(GROUP, "floor case extrapolated from numpy (no numba)", B * periods * S / rate, "s",
                         baseline=20.0, baseline_name="floor", ratio=20.0 / (B * periods * S / rate)))
+        return rows
+    fresh = _simulate_in_fresh_process(B, periods, S)
+    rate = fresh["steps"] / fresh["seconds"]
+    base = c_baseline(B, periods, S)
+    stored_gb = (periods * S + 1) * B * 3 * 8 / 1e9
+    extra = {"wall_s": round(fresh["seconds"], 3), "peak_rss_mb": round(fresh["maxrss_mb"], 1),
+             "rss_before_call_mb": round(fresh["maxrss_before_mb"], 1), "memory_goal_mb": 300,
+             "record_all_would_store_gb": round(stored_gb, 3), "backend": fresh["backend"],
+             "newton_per_step": fresh["iterations"] / max(fresh["steps"], 1), "goal_ratio": 0.5}
+    if base is not None:
+        c_rate, c_it = base
+        extra["c_newton_per_step"] = c_it
+        rows.append(Row(GROUP, f"qvsym.simulate {B} freq x {periods} periods x {S} steps vs plain C -O2 loop", rate,
+                        "steps/s", baseline=c_rate, baseline_name="C -O2 loop (same scheme)", ratio=rate / c_rate,
+                        extra=extra))
+    else:
+        rows.append(Row(GROUP, f"qvsym.simulate {B} freq x {periods} periods x {S} steps (no C compiler)", rate,
+                        "steps/s", extra=extra))
+    rows.append(_public_vs_kernel(model, tm, kernel, 200 if quick else 1000, 30 if quick else 100, S))
+    rows.append(_bump_stop_row(quick))
     return rows
+
+
+def _public_vs_kernel(model, tm, kernel, B, periods, S):
+    """qvsym.simulate against the kernel alone on the same batch (the overhead of the front door)."""
+    from qvsym.time import kernel as newmark_kernel
+    from qvsym.time.newmark import simulate
+    from qvsym.time.plan import NewmarkPlan
+
+    omega = np.linspace(2.0, 30.0, B)
+    # the plan and batch simulate builds from its defaults (average acceleration, H = 10)
+    plan = NewmarkPlan(S, periods, periods // 2, 0.25, 0.5, 1e6, 1e-10, 20, 1, "summary", 10, 1)
+    n = model.n_dof
+    p = np.repeat(np.asarray(model.parameter_vector(), dtype=float)[:, None], B, axis=1)
+    t0 = time.perf_counter()
+    newmark_kernel.run(kernel, tm, plan, omega, np.zeros((n, B)), np.zeros((n, B)), p)
+    t_kernel = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    simulate(model, omega, periods=periods, steps_per_period=S)
+    t_public = time.perf_counter() - t0
+    return Row(GROUP, f"qvsym.simulate vs the kernel alone, batch {B} x {periods} periods", t_public, "s",
+               baseline=t_kernel, baseline_name="kernel on the prepared batch", ratio=t_kernel / t_public)
+
+
+def _bump_stop_row(quick):
+    from qvsym.time.newmark import simulate
+
+    model = _bump_stop()
+    B, periods, S = (20, 40, 128) if quick else (50, 100, 128)
+    omega = np.linspace(3.0, 20.0, B)
+    simulate(model, omega[:2], periods=2, steps_per_period=S)  # compile the kernel
+    t0 = time.perf_counter()
+    sim = simulate(model, omega, periods=periods, steps_per_period=S)
+    t_kernel = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ref = simulate(model, omega, periods=periods, steps_per_period=S, backend="numpy")
+    t_numpy = time.perf_counter() - t0
+    gap = float(np.nanmax(np.abs(sim.poincare - ref.poincare)) / np.nanmax(np.abs(ref.poincare)))
+    return Row(GROUP, f"bump-stop (Max) model, batch {B} x {periods} periods: kernel vs numpy engine", t_kernel, "s",
+               baseline=t_numpy, baseline_name="numpy engine", ratio=t_numpy / t_kernel,
+               extra={"backend": sim.backend, "poincare_max_rel_difference": gap})

@@ -46,6 +46,7 @@ _LOCK = threading.Lock()
 _MODULES = {}          # (file, seal) -> CompiledHarmonic or None
 _ENGINE = None         # one MCJIT engine for the process
 _LLVM = None
+_CALLERS = None        # (point, batch, numba?) callers of compiled addresses
 
 
 class Unsupported(Exception):
@@ -387,6 +388,7 @@ class CompiledHarmonic:
         self._tree = None
         self._addr = {}
         self._cfunc = {}
+        self._shapes = {}
         self._broken = {}
         self.compile_seconds = 0.0
 
@@ -472,7 +474,20 @@ class CompiledHarmonic:
         return self
 
     # -- calls from Python
-    def _function(self, name, batch):
+    def _callers(self):
+        """(point, batch) callers of a compiled address: numba trampolines (about a
+        microsecond a call) or, without numba, ctypes."""
+        global _CALLERS
+        if _CALLERS is None:
+            try:
+                from qvsym.hb.kernel import closed_form_batch, closed_form_point
+
+                _CALLERS = (closed_form_point, closed_form_batch, True)
+            except Exception:  # numba missing or broken: ctypes (slower per call, same result)
+                _CALLERS = (None, None, False)
+        return _CALLERS
+
+    def _ctypes_function(self, name, batch):
         key = (name, batch)
         f = self._cfunc.get(key)
         if f is None:
@@ -496,13 +511,20 @@ class CompiledHarmonic:
         if p.ndim == 0 or p.shape[0] != self.P:
             raise ValueError(f"p must have shape ({self.P}, *batch) in the order {self.module.PARAMETERS}, "
                              f"got {p.shape}")
-        shapes = self.shapes(target)
+        shapes = self._shapes.get(target)
+        if shapes is None:
+            shapes = self._shapes[target] = self.shapes(target)
+        point, batch, fast = self._callers()
         if Q.ndim == 1 and w.ndim == 0 and p.ndim == 1:
             Q = np.ascontiguousarray(Q)
             p = np.ascontiguousarray(p)
             outs = [np.empty(s) for s in shapes]
-            ptrs = [o.ctypes.data for o in outs] + [0] * (3 - len(outs))
-            self._function(target, False)(Q.ctypes.data, float(w), p.ctypes.data, *ptrs)
+            pad = outs + [outs[0]] * (3 - len(outs))
+            if fast:
+                point(self.address(target), Q, float(w), p, *pad)
+            else:
+                self._ctypes_function(target, False)(Q.ctypes.data, float(w), p.ctypes.data,
+                                                     *[o.ctypes.data for o in pad])
         else:
             shape = np.broadcast_shapes(Q.shape[1:], w.shape, p.shape[1:])
             B = int(np.prod(shape))
@@ -512,9 +534,12 @@ class CompiledHarmonic:
             wc = np.ascontiguousarray(np.broadcast_to(w, shape).reshape(B))
             pc = np.ascontiguousarray(np.broadcast_to(p, (self.P,) + shape).reshape(self.P, B))
             outs = [np.empty(s + (B,)) for s in shapes]
-            ptrs = [o.ctypes.data for o in outs] + [0] * (3 - len(outs))
-            if B:
-                self._function(target, True)(Qc.ctypes.data, wc.ctypes.data, pc.ctypes.data, *ptrs, B)
+            pad = outs + [outs[0]] * (3 - len(outs))
+            if B and fast:
+                batch(self.address(target, True), Qc, wc, pc, *pad, B)
+            elif B:
+                self._ctypes_function(target, True)(Qc.ctypes.data, wc.ctypes.data, pc.ctypes.data,
+                                                    *[o.ctypes.data for o in pad], B)
             outs = [o.reshape(s + shape) for o, s in zip(outs, shapes)]
         outs = [outs[k] for k in keep]
         return outs[0] if len(outs) == 1 else tuple(outs)

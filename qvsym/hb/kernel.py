@@ -759,3 +759,35 @@ def track_exponents(B0, B1, s0, p0, partner, H, n, rate, start, stop, max_iter, 
             for i in range(N):
                 p_cur[j, i] = p_new[j, i]
     return stop
+
+
+@intrinsic
+def _call_closed_form_batch(typingctx, addr, Q, w, p, out0, out1, out2, count):
+    """void f(double *Q, double *w, double *p, double *out0..2, int64 B) at ``addr``."""
+    sig = types.void(addr, Q, w, p, out0, out1, out2, count)
+
+    def codegen(context, builder, signature, args):
+        dbl = ir.DoubleType()
+        dptr = dbl.as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [dptr, dptr, dptr, dptr, dptr, dptr, ir.IntType(64)])
+        fptr = builder.inttoptr(args[0], fnty.as_pointer())
+
+        def data(k):
+            return context.make_array(signature.args[k])(context, builder, args[k]).data
+
+        builder.call(fptr, [data(1), data(2), data(3), data(4), data(5), data(6), args[7]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def closed_form_point(addr, Q, w, p, out0, out1, out2):
+    """Call the compiled closed form at ``addr`` on one point (C-contiguous float arrays)."""
+    _call_closed_form(addr, Q, w, p, out0, out1, out2)
+
+
+@numba.njit(cache=True)
+def closed_form_batch(addr, Q, w, p, out0, out1, out2, count):
+    """Call the compiled batch loop at ``addr`` on ``count`` points (layouts of the numpy module)."""
+    _call_closed_form_batch(addr, Q, w, p, out0, out1, out2, count)
