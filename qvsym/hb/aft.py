@@ -236,7 +236,7 @@ def truncation_ratio(time_module, layout, Q, omega, params, extra=None, per_poin
     ks = np.arange(H + 1, Hx + 1)
     nh = len(ks)
     Nh = 2 * n * nh
-    J = _neglected_jacobian(AK, BK, AC, BC, M, ks, Om)
+    J = _neglected_jacobian_fast(AK, BK, AC, BC, M, ks, Om)
     R = np.stack([Af[:, ks, :], Bf[:, ks, :]], axis=0).transpose(2, 0, 1, 3).reshape(Nh, count)
     try:
         dQ = np.linalg.solve(np.moveaxis(J, -1, 0), np.moveaxis(R, -1, 0)[..., None])[..., 0]  # (M, Nh)
@@ -250,6 +250,19 @@ def truncation_ratio(time_module, layout, Q, omega, params, extra=None, per_poin
     if per_point:
         return np.where(ok, est / np.where(ok, top, 1.0), np.nan)
     return float(np.max(est[ok] / top[ok])) if np.any(ok) else 0.0
+
+
+def _neglected_jacobian_fast(AK, BK, AC, BC, M, ks, Om):
+    """:func:`_neglected_jacobian` in compiled loops when numba is there (no temporaries)."""
+    try:
+        from qvsym.hb.kernel import neglected_jacobian
+    except Exception:  # numba missing or broken
+        return _neglected_jacobian(AK, BK, AC, BC, M, ks, Om)
+    n, count, nh = AK.shape[0], AK.shape[-1], len(ks)
+    J = np.empty((2 * n * nh, 2 * n * nh, count))
+    c = np.ascontiguousarray
+    neglected_jacobian(c(AK), c(BK), c(AC), c(BC), c(M), c(ks, dtype=np.int64), c(Om, dtype=float), J)
+    return J
 
 
 def _neglected_jacobian(AK, BK, AC, BC, M, ks, Om):

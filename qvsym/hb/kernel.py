@@ -500,16 +500,16 @@ def point_on_branch(addr_rj, addr_jp, lam_index, omega, params, base_y, base_t, 
 
 @numba.njit(cache=True)
 def _lu_solve_complex(A, b, x, W, m):
-    """x = A^-1 b (complex, m x m, partial pivoting); False when a pivot is exactly zero."""
+    """x = A^-1 b (complex, m x m, partial pivoting on |a|^2); False when a pivot is zero."""
     for i in range(m):
         for j in range(m):
             W[i, j] = A[i, j]
         x[i] = b[i]
     for c in range(m):
         p = c
-        big = abs(W[c, c])
+        big = _abs2(W[c, c])
         for i in range(c + 1, m):
-            v = abs(W[i, c])
+            v = _abs2(W[i, c])
             if v > big:
                 big = v
                 p = i
@@ -524,8 +524,9 @@ def _lu_solve_complex(A, b, x, W, m):
             x[c] = x[p]
             x[p] = tmp
         d = W[c, c]
+        inv = np.conj(d) / big   # 1 / d
         for i in range(c + 1, m):
-            f = W[i, c] / d
+            f = W[i, c] * inv
             if f != 0.0:
                 for j in range(c + 1, m):
                     W[i, j] -= f * W[c, j]
@@ -791,3 +792,43 @@ def closed_form_point(addr, Q, w, p, out0, out1, out2):
 def closed_form_batch(addr, Q, w, p, out0, out1, out2, count):
     """Call the compiled batch loop at ``addr`` on ``count`` points (layouts of the numpy module)."""
     _call_closed_form_batch(addr, Q, w, p, out0, out1, out2, count)
+
+
+@numba.njit(cache=True)
+def neglected_jacobian(AK, BK, AC, BC, M, ks, Om, J):
+    """J_hh of :func:`qvsym.hb.aft.truncation_ratio` into J (Nh, Nh, count): the Galerkin
+    products of df/dq and df/dq' with cos l theta, sin l theta on the harmonics ``ks`` from
+    their coefficient tables AK, BK, AC, BC (n, n, 2Hx + 1, count), mass M (n, n, count),
+    Om = w / v (count,). The same formulas as the numpy path (qvsym.hb.aft._neglected_jacobian)."""
+    n = AK.shape[0]
+    count = AK.shape[3]
+    nh = ks.shape[0]
+    for kh in range(nh):
+        k = ks[kh]
+        for lh in range(nh):
+            l_ = ks[lh]
+            d = abs(k - l_)
+            t = k + l_
+            sg = 1.0 if l_ > k else (-1.0 if l_ < k else 0.0)
+            diag = 1.0 if k == l_ else 0.0
+            for i in range(n):
+                for j in range(n):
+                    rc = (kh * 2) * n + i
+                    rs = (kh * 2 + 1) * n + i
+                    cc = (lh * 2) * n + j
+                    cs = (lh * 2 + 1) * n + j
+                    for b in range(count):
+                        lOm = l_ * Om[b]
+                        mass = diag * (l_ * 1.0) ** 2 * Om[b] ** 2 * M[i, j, b]
+                        Acc = 0.5 * (AK[i, j, d, b] + AK[i, j, t, b])
+                        Ass = 0.5 * (AK[i, j, d, b] - AK[i, j, t, b])
+                        Bcs = 0.5 * (BK[i, j, t, b] + sg * BK[i, j, d, b])
+                        Bsc = 0.5 * (BK[i, j, t, b] - sg * BK[i, j, d, b])
+                        Ccc = 0.5 * (AC[i, j, d, b] + AC[i, j, t, b])
+                        Css = 0.5 * (AC[i, j, d, b] - AC[i, j, t, b])
+                        Ccs = 0.5 * (BC[i, j, t, b] + sg * BC[i, j, d, b])
+                        Csc = 0.5 * (BC[i, j, t, b] - sg * BC[i, j, d, b])
+                        J[rc, cc, b] = Acc - lOm * Ccs - mass
+                        J[rc, cs, b] = Bcs + lOm * Ccc
+                        J[rs, cc, b] = Bsc - lOm * Css
+                        J[rs, cs, b] = Ass + lOm * Csc - mass

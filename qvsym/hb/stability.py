@@ -417,10 +417,40 @@ def _full_exponents(B0, B1, layout, omega, which):
     if len(which) == 0:
         return exps, vecs
     s, vec = np.linalg.eig(_hill_first_order(B0[which], B1[which]))
+    idx = _select_many(s, vec[:, :N], layout, omega[which])
     for r, k in enumerate(which):
-        exps[r], idx = _select(s[r], vec[r], layout, float(omega[k]), "symmetry", indices=True)
-        vecs[r] = vec[r][:N, idx].T
+        if idx[r, 0] < 0:  # the greedy pick skips a duplicate here: the per-point selection
+            idx[r] = _select(s[r], vec[r], layout, float(omega[k]), "symmetry", indices=True)[1]
+        exps[r] = s[r, idx[r]]
+        vecs[r] = vec[r][:N, idx[r]].T
     return exps, vecs
+
+
+def _select_many(s, vec, layout, omega):
+    """Indices (M, 2n) into the eigenvalues ``s`` (M, 2N) of the symmetry selection of
+    :func:`_select` for M eigenproblems at once (``vec``: the first N rows of the
+    eigenvectors); rows of -1 where the greedy pick has to skip a duplicate."""
+    n, H, v = layout.n_dof, layout.harmonics, layout.subharmonic
+    count, twoN = s.shape
+    p = vec.reshape(count, 2 * H + 1, n, twoN)
+    c, sn = p[:, 1::2], p[:, 2::2]
+    plus = np.sum(np.abs(c - 1j * sn) ** 2, axis=2) / 4              # (M, H, 2N)
+    minus = np.sum(np.abs(c + 1j * sn) ** 2, axis=2) / 4
+    k = np.arange(1, H + 1)[None, :, None]
+    total = np.sum(np.abs(p[:, 0]) ** 2, axis=1) + plus.sum(axis=1) + minus.sum(axis=1)
+    centroid = np.sum(k * (plus - minus), axis=1) / np.maximum(total, 1e-300)
+    score = np.abs(centroid) + 0.01 * np.abs(s.imag) * v / omega[:, None]
+    order = np.argsort(score, axis=1, kind="stable")[:, :2 * n]
+    cand = np.take_along_axis(s, order, axis=1)                        # (M, 2n) in pick order
+    T = (2.0 * np.pi * v / omega)[:, None]
+    mu = np.exp(np.minimum(cand.real * T, 300.0)) * np.exp(1j * cand.imag * T)
+    ok = np.ones(count, dtype=bool)
+    for j in range(1, 2 * n):
+        for i in range(j):
+            ok &= ~(np.abs(mu[:, j] - mu[:, i]) <= DUPLICATE_TOLERANCE * np.maximum(np.abs(mu[:, i]), 1e-300))
+    idx = np.take_along_axis(order, np.argsort(-cand.real, axis=1, kind="stable"), axis=1)
+    idx[~ok] = -1
+    return idx
 
 
 def _tracker():
@@ -485,10 +515,23 @@ def _tracked_exponents(track, B0, B1, layout, omega, exps, starts):
             out_s[k], centroid[k], ok[k] = ek[0], 0.0, True
             seed_s, seed_p = ek[0], vk[0]
         inner = np.arange(a + 1, b)
-        T_b = 2.0 * np.pi * v / omega[b]
-        if not ok[b] or not _same_multipliers(out_s[b], full[r + 1], T_b):
-            need.extend(inner.tolist())     # the end does not match: recompute the segment
-            continue
+        T = 2.0 * np.pi * v / omega
+        if not ok[b] or not _same_multipliers(out_s[b], full[r + 1], T[b]):
+            # the end does not match: the followed exponents left the selection somewhere in
+            # between; find where by bisection (full solutions at the midpoints) and take the
+            # full selection from there on
+            good, off, known = a, b, {}
+            while off - good > 1:
+                mid = (good + off) // 2
+                e_mid = _full_exponents(B0, B1, layout, omega, [mid])[0][0]
+                if ok[mid] and _same_multipliers(out_s[mid], e_mid, T[mid]):
+                    good = mid
+                else:
+                    off, known[mid] = mid, e_mid
+            for m, e in known.items():   # every midpoint that disagreed lies at or after off
+                exps[m] = e
+            need.extend(m for m in range(off, b) if m not in known)
+            inner = np.arange(a + 1, off)
         bad = ~ok[inner] | np.any(np.abs(centroid[inner]) > TRACK_CENTROID, axis=1)
         need.extend(inner[bad].tolist())
         exps[inner[~bad]] = out_s[inner[~bad]]

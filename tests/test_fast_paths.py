@@ -1,0 +1,306 @@
+"""Every fast path equals the reference path it replaces.
+
+- the compiled closed form (qvsym.hb.compiled) against the generated numpy functions;
+- the compiled continuation core (engine="compiled") against the Python loop (engine="python");
+- the batched multipliers (stacked eigenvalues, exponents followed between full solutions)
+  against floquet_multipliers point by point;
+- the truncation estimate from Fourier coefficients against Curve.truncation (3H + 2 AFT);
+- batched families against single traces.
+"""
+
+import logging
+
+import numpy as np
+import pytest
+
+import qvsym
+from qvsym.bench.frc import differences
+from qvsym.errors import ConvergenceError, InputError
+from qvsym.hb.branch import Problem
+from qvsym.hb.continuation import continue_branch, continue_branches, truncation_of
+from qvsym.hb.stability import floquet_multipliers, floquet_multipliers_batch
+from qvsym.hb.system import harmonic_system
+
+FUNCTIONS = ("residual", "jacobian", "residual_jacobian", "jacobian_params", "velocity_jacobian")
+
+
+def _outputs(x):
+    return x if isinstance(x, tuple) else (x,)
+
+
+@pytest.mark.parametrize("name,H,v", [("duffing", 7, 1), ("quarter-vehicle", 5, 1), ("quarter-vehicle", 6, 2),
+                                      ("quarter-car-2dof", 3, 1), ("half-car-4dof", 1, 1)])
+def test_compiled_closed_form_equals_the_numpy_module(name, H, v, rng):
+    hs = harmonic_system(name, H, v)
+    assert hs.compiled is not None
+    N, P = hs.size, len(hs.params)
+    Q1 = rng.normal(size=N) * 0.03
+    QB = rng.normal(size=(N, 3, 4)) * 0.03
+    wB = rng.uniform(0.5, 20.0, size=(3, 4))
+    pB = hs.params[:, None, None] * rng.uniform(0.5, 1.5, size=(P, 3, 4))
+    for fn in FUNCTIONS:
+        for args in ((Q1, 1.7, hs.params), (QB, wB, hs.params), (QB, 2.0, pB), (Q1, wB, pB)):
+            fast = _outputs(hs.compiled.call(fn, *args))
+            ref = _outputs(getattr(hs.module, fn)(*args))
+            assert len(fast) == len(ref)
+            for a, b in zip(fast, ref):
+                assert a.shape == b.shape
+                # the same operations in the same order: equal to the last bit or an ulp
+                np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14 * max(1.0, float(np.max(np.abs(b)))))
+
+
+def test_system_methods_run_compiled_and_refuse_bad_shapes():
+    hs = harmonic_system("quarter-vehicle", 3)
+    assert hs.compiled.usable("residual_jacobian")
+    R, J, Jw = hs.residual_jacobian(np.zeros(hs.size), 7.0)
+    assert R.shape == (7,) and J.shape == (7, 7) and Jw.shape == (7,)
+    with pytest.raises(ValueError, match="Q must have shape"):
+        hs.residual(np.zeros(5), 7.0)
+
+
+def test_object_code_is_cached_and_reused(tmp_path, monkeypatch):
+    from qvsym.hb import compiled
+
+    monkeypatch.setenv("QVSYM_CACHE_DIR", str(tmp_path))
+    module = harmonic_system("duffing", 3).module
+    first = compiled.CompiledHarmonic(module)
+    first.address("velocity_jacobian")
+    cached = list((tmp_path / "hb").glob("closed_form_*.o"))
+    assert len(cached) == 1
+    # a damaged entry is detected by its checksum and compiled again
+    cached[0].write_bytes(cached[0].read_bytes()[:-40])
+    assert compiled._cached_object("\n".join([str(compiled.TRANSLATOR_VERSION), first._seal, "velocity_jacobian"]),
+                                   compiled._llvm()[0]) is None
+
+
+def test_untranslatable_text_falls_back_to_numpy(tmp_path, monkeypatch):
+    from qvsym.hb import compiled
+
+    module = harmonic_system("duffing", 1).module
+    c = compiled.CompiledHarmonic(module)
+    monkeypatch.setattr(compiled._Emitter, "_expr", lambda self, node: (_ for _ in ()).throw(
+        compiled.Unsupported("a construct the translator does not know")))
+    monkeypatch.setattr(compiled, "_cached_object", lambda key, llvm: None)
+    c._seal = "untranslatable"
+    assert c.usable("jacobian_params") is False and "translator" in c._broken["jacobian_params"]
+
+
+def test_no_numba_means_no_compiled_closed_form(monkeypatch):
+    from qvsym.hb import compiled
+
+    monkeypatch.setenv("QVSYM_NO_NUMBA", "1")
+    monkeypatch.setattr(compiled, "_MODULES", {})
+    hs = harmonic_system("duffing", 3)
+    assert hs.compiled is None
+    curve = qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, stability=False)  # the Python loop
+    assert curve.success
+    with pytest.raises(InputError, match="engine='compiled' is unavailable"):
+        qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, engine="compiled")
+
+
+@pytest.fixture(scope="module")
+def pyharm_pair():
+    logging.getLogger("qvsym.hb.continuation").setLevel(logging.ERROR)
+    kw = dict(omega=(0.01, 2.5), harmonics=7)
+    return qvsym.frc("duffing", engine="compiled", **kw), qvsym.frc("duffing", engine="python", **kw)
+
+
+def test_compiled_core_equals_the_reference_path(pyharm_pair):
+    # the issue's case: same points, same located folds and peak to 1e-9 (measured: 1e-15),
+    # multipliers of every point to 1e-9 (the full selection and the followed exponents)
+    fast, ref = pyharm_pair
+    d = differences(fast, ref)
+    assert len(fast) == len(ref) == 164 and fast.newton_iterations == ref.newton_iterations
+    assert d["points"] < 1e-12 and d["bifurcations"] < 1e-9 and d["peaks"] < 1e-9
+    assert d["multipliers"] < 1e-9 and d["stable_flags_differ"] == 0
+    folds = sorted(b.omega for b in fast.bifurcations if b.kind == "fold")
+    assert folds == pytest.approx([1.616438, 1.862976], abs=1e-6)   # docs/references.md (pyHarm case)
+    assert fast.peak(1).amplitude == pytest.approx(1.781521, abs=1e-6)
+
+
+@pytest.mark.parametrize("case", ["parameter", "downwards", "stopped", "aft-free"])
+def test_compiled_core_on_the_other_standard_problems(case):
+    model = qvsym.load_model("quarter-vehicle").with_params(me=1.5)
+    if case == "parameter":
+        call = dict(fn=qvsym.continue_parameter, args=(model, "c1", (150.0, 700.0), 9.0), kw=dict(harmonics=3))
+    elif case == "downwards":
+        call = dict(fn=qvsym.frc, args=(model,), kw=dict(omega=(4.0, 14.0), harmonics=3, direction=-1))
+    elif case == "stopped":
+        call = dict(fn=qvsym.frc, args=(model,), kw=dict(omega=(4.0, 14.0), harmonics=3, max_points=57))
+    else:  # AFT has no machine code: auto runs the Python loop, and says nothing
+        call = dict(fn=qvsym.frc, args=(model,), kw=dict(omega=(4.0, 14.0), harmonics=3, method="aft"))
+    fast = call["fn"](*call["args"], engine="auto", **call["kw"])
+    ref = call["fn"](*call["args"], engine="python", **call["kw"])
+    d = differences(fast, ref)
+    assert fast.status == ref.status and fast.message == ref.message
+    assert d["points"] < 1e-12 and d["bifurcations"] < 1e-9 and d["peaks"] < 1e-9 and d["multipliers"] < 1e-9
+    if case == "stopped":
+        assert len(fast) == 57 and fast.status == qvsym.results.STOPPED
+
+
+def test_compiled_core_fails_where_the_reference_fails(tmp_path):
+    # a forcing term with a pole at w = wp: Newton cannot pass it; both paths stop there with
+    # the same message and the same partial curve
+    model = qvsym.Model("duffing-pole", ("x",), (("m", 1.0), ("c", 0.3), ("k", 1.0), ("k3", 1.0), ("F", 1.0),
+                                                  ("wp", 2.0)),
+                        kinetic="m*x_dot**2/2", potential="k*x**2/2 + k3*x**4/4", dissipation="c*x_dot**2/2",
+                        forces=(("x", "F*cos(w*t) - 0.1*x/(wp - w)**2"),))
+    errors = []
+    for engine in ("compiled", "python"):
+        with pytest.raises(ConvergenceError) as info:
+            qvsym.frc(model, omega=(0.5, 2.5), harmonics=3, engine=engine)
+        errors.append(info.value)
+    assert str(errors[0]) == str(errors[1]) and "did not converge" in str(errors[0])
+    assert differences(errors[0].partial, errors[1].partial)["points"] < 1e-12
+
+
+def test_any_problem_still_runs_on_the_generic_loop():
+    # a Problem subclass (as augmented fold systems and backbones are written) goes through
+    # the Python loop with its own evaluate: here R scaled by 2, which has the same branch
+    class Doubled(Problem):
+        def evaluate(self, Q, lam):
+            R, J, Jl = super().evaluate(Q, lam)
+            return 2 * R, 2 * J, 2 * Jl
+
+    hs = harmonic_system("duffing", 3)
+    plain = continue_branch(Problem(hs), (0.5, 2.5), stability=False)
+    doubled = continue_branch(Doubled(hs), (0.5, 2.5), stability=False)
+    assert len(doubled) == len(plain)
+    np.testing.assert_allclose(doubled.Q, plain.Q, rtol=0, atol=1e-9 * np.max(np.abs(plain.Q)))
+    with pytest.raises(InputError, match="engine='compiled' is unavailable"):
+        continue_branch(Doubled(hs), (0.5, 2.5), engine="compiled")
+
+
+@pytest.mark.parametrize("name,H,omega,params", [("quarter-vehicle", 5, (0.5, 25.0), {"me": 1.5}),
+                                                  ("quarter-car-2dof", 5, (60.0, 90.0), {"cs": 200.0, "me": 2.0})])
+def test_batched_multipliers_equal_the_point_by_point_ones(name, H, omega, params):
+    # the second case crosses both Neimark-Sacker points of NEIMARK_SACKER_EXAMPLE (four
+    # multipliers, complex pairs on and off the unit circle)
+    model = qvsym.load_model(name).with_params(**params)
+    curve = qvsym.frc(model, omega=omega, harmonics=H, stability=False, engine="python")
+    hs = harmonic_system(model, H)
+    J = np.array([hs.jacobian(curve.Q[:, k], curve.omega[k])[0] for k in range(len(curve))])
+    P = np.repeat(hs.params[:, None], len(curve), axis=1)
+    ref = np.array([floquet_multipliers(hs, curve.Q[:, k], curve.omega[k], J_Q=J[k])[0] for k in range(len(curve))])
+    for track in (False, True):
+        mu, _ = floquet_multipliers_batch(hs, curve.Q, curve.omega, P, J, track=track)
+        worst = max(max(float(np.min(np.abs(r - x))) for x in m) for m, r in zip(mu, ref))
+        assert worst < 1e-9, (track, worst)
+
+
+@pytest.mark.parametrize("name,H,v,method", [("duffing", 7, 1, "closed-form"), ("quarter-vehicle", 6, 2, "closed-form"),
+                                             ("quarter-car-2dof", 3, 1, "closed-form"), ("duffing", 3, 1, "aft")])
+def test_truncation_estimate_equals_curve_truncation(name, H, v, method):
+    omega = {"duffing": (0.5, 2.5), "quarter-vehicle": (24.0, 34.0), "quarter-car-2dof": (5.0, 90.0)}[name]
+    curve = qvsym.frc(name, omega=omega, harmonics=H, subharmonic=v, method=method, stability=False)
+    assert truncation_of(curve) == pytest.approx(curve.truncation(), rel=1e-10)
+
+
+def test_family_members_equal_single_traces():
+    model = qvsym.load_model("quarter-vehicle").with_params(me=1.5)
+    values = [150.0, 250.0, 400.0, 800.0]
+    study = qvsym.frc_family(model, vary={"c1": values}, omega=(0.5, 25.0), harmonics=5)
+    assert study.parameter == "c1" and study.values == tuple(values) and study.success
+    for v, member in zip(values, study.items):
+        alone = qvsym.frc(model.with_params(c1=v), omega=(0.5, 25.0), harmonics=5)
+        d = differences(member, alone)
+        assert d["points"] == 0.0 and d["multipliers"] < 1e-12 and d["bifurcations"] == 0.0 and d["peaks"] == 0.0
+    # c1 = 250 at me = 1.5 folds at 8.088 and 9.927 rad/s (docs/design.md, H = 5)
+    folds = sorted(b.omega for b in study.items[1].bifurcations if b.kind == "fold")
+    assert folds == pytest.approx([8.0880, 9.9267], abs=1e-3)
+    older = qvsym.frc_family(model, "c1", values[:2], omega=(0.5, 25.0), harmonics=5)  # the older call
+    assert differences(older.items[1], study.items[1])["points"] == 0.0
+
+
+def test_family_input_errors():
+    with pytest.raises(InputError, match="one parameter"):
+        qvsym.frc_family("duffing", vary={"c": [0.1], "F": [1.0]})
+    with pytest.raises(InputError, match="vary="):
+        qvsym.frc_family("duffing")
+    with pytest.raises(InputError, match="unknown parameter"):
+        qvsym.frc_family("duffing", vary={"zeta": [0.1]})
+
+
+def test_continue_branches_keeps_failures_per_member():
+    # the member with the pole fails, the other completes; each as it would alone
+    model = qvsym.Model("duffing-pole", ("x",), (("m", 1.0), ("c", 0.3), ("k", 1.0), ("k3", 1.0), ("F", 1.0),
+                                                  ("g", 0.1), ("wp", 2.0)),
+                        kinetic="m*x_dot**2/2", potential="k*x**2/2 + k3*x**4/4", dissipation="c*x_dot**2/2",
+                        forces=(("x", "F*cos(w*t) - g*x/(wp - w)**2"),))
+    base = harmonic_system(model, 3)
+    problems = [Problem(base.with_params(g=0.1)), Problem(base.with_params(g=0.0))]
+    out = continue_branches(problems, (0.5, 2.5))
+    assert isinstance(out[0], ConvergenceError) and out[1].success
+    alone = continue_branch(problems[1], (0.5, 2.5))
+    assert differences(out[1], alone)["points"] == 0.0
+
+
+def test_compiled_neglected_jacobian_equals_the_numpy_one(rng):
+    # the numba loops of the truncation estimate against the numpy formulas they replace
+    from qvsym.hb import aft
+    from qvsym.hb.kernel import neglected_jacobian
+
+    for n, H, Hx, count in ((1, 3, 11, 4), (2, 5, 17, 3), (3, 1, 5, 2)):
+        AK, BK, AC, BC = (rng.normal(size=(n, n, 2 * Hx + 1, count)) for _ in range(4))
+        M = rng.normal(size=(n, n, count))
+        ks, Om = np.arange(H + 1, Hx + 1), rng.uniform(0.3, 30.0, size=count)
+        ref = aft._neglected_jacobian(AK, BK, AC, BC, M, ks, Om)
+        J = np.empty_like(ref)
+        neglected_jacobian(AK, BK, AC, BC, M, ks.astype(np.int64), Om, J)
+        np.testing.assert_allclose(J, ref, rtol=1e-13, atol=1e-13 * float(np.max(np.abs(ref))))
+        np.testing.assert_array_equal(aft._neglected_jacobian_fast(AK, BK, AC, BC, M, ks, Om), J)
+
+
+def test_batched_selection_equals_the_per_point_selection(rng):
+    # _select_many picks the same eigenvalue indices as _select on every eigenproblem, and
+    # marks with -1 exactly where the greedy pick has to skip a repeated multiplier
+    from qvsym.hb.stability import _full_exponents, _hill_first_order, _select, _select_many
+
+    hs = harmonic_system("quarter-vehicle", 3)
+    layout, N, count = hs.layout, hs.size, 6
+    omega = rng.uniform(2.0, 20.0, size=count)
+    B0 = rng.normal(size=(count, N, N))
+    B1 = rng.normal(size=(count, N, N))
+    s, vec = np.linalg.eig(_hill_first_order(B0, B1))
+    idx = _select_many(s, vec[:, :N], layout, omega)
+    assert np.all(idx[:, 0] >= 0)
+    for r in range(count):
+        np.testing.assert_array_equal(idx[r], _select(s[r], vec[r], layout, float(omega[r]), "symmetry",
+                                                      indices=True)[1])
+    assert np.all(idx[:, 0] >= 0)
+
+
+def test_batched_selection_hands_repeated_multipliers_to_the_per_point_one(rng, monkeypatch):
+    # synthetic eigenproblems: 2n eigenvectors on the constant harmonic (centroid 0), the
+    # rest on e^(+iH theta) (centroid H); in row 0 a shifted copy s0 + i w of the first one
+    # (the same multiplier) ranks among the first 2n: the batched pick gives that row up (-1)
+    # and _full_exponents takes the per-point selection there, which skips the copy
+    from qvsym.hb import stability
+
+    hs = harmonic_system("quarter-vehicle", 3)
+    layout, N, n, H = hs.layout, hs.size, hs.layout.n_dof, hs.layout.harmonics
+    count = 3
+    omega = rng.uniform(2.0, 20.0, size=count)
+    s = np.empty((count, 2 * N), dtype=complex)
+    vec = np.zeros((count, 2 * N, 2 * N), dtype=complex)
+    for r in range(count):
+        s[r] = rng.normal(size=2 * N) + 1j * rng.uniform(0.0, 0.1, size=2 * N) * omega[r]
+        s[r, 2 * n - 1] = -0.5 + 1.5j * omega[r]          # ranks after the copy below
+        vec[r, :n, :2 * n + 1] = rng.normal(size=(n, 2 * n + 1))
+        c = rng.normal(size=(n, 2 * N - 2 * n - 1))
+        vec[r, (2 * H - 1) * n:2 * H * n, 2 * n + 1:] = c
+        vec[r, 2 * H * n:(2 * H + 1) * n, 2 * n + 1:] = 1j * c   # c - i s = 2c, c + i s = 0
+    s[0, 2 * n] = s[0, 0] + 1j * omega[0]
+    s[1:, 2 * n] = 3.0 + 0.5j * omega[1:]                 # a distinct multiplier elsewhere
+    idx = stability._select_many(s, vec[:, :N], layout, omega)
+    assert idx[0, 0] == -1 and np.all(idx[1:] >= 0)
+    per_point = [stability._select(s[r], vec[r], layout, float(omega[r]), "symmetry", indices=True)[1]
+                 for r in range(count)]
+    assert 2 * n not in per_point[0] and 2 * n - 1 in per_point[0]
+    for r in (1, 2):
+        np.testing.assert_array_equal(idx[r], per_point[r])
+    monkeypatch.setattr(stability.np.linalg, "eig", lambda A: (s, vec))
+    exps = stability._full_exponents(np.zeros((count, N, N)), np.zeros((count, N, N)), layout, omega,
+                                     np.arange(count))[0]
+    for r in range(count):
+        np.testing.assert_array_equal(exps[r], s[r, per_point[r]])
