@@ -304,3 +304,43 @@ def test_batched_selection_hands_repeated_multipliers_to_the_per_point_one(rng, 
                                      np.arange(count))[0]
     for r in range(count):
         np.testing.assert_array_equal(exps[r], s[r, per_point[r]])
+
+
+def test_a_problem_subclass_gets_its_own_answer_not_the_fast_path():
+    # the compiled core knows only Problem and FixedParamsProblem exactly: a subclass that
+    # changes the residual (R - d) runs on the Python loop and its branch solves R = d
+    hs = harmonic_system("duffing", 3)
+    d = np.zeros(hs.size)
+    d[1] = 0.5                              # an extra forcing of 0.5 in the first cosine row
+
+    class Shifted(Problem):
+        def evaluate(self, Q, lam):
+            R, J, Jl = super().evaluate(Q, lam)
+            return R - d, J, Jl
+
+    for engine in ("auto", "python"):
+        curve = continue_branch(Shifted(hs), (0.5, 2.5), stability=False, engine=engine)
+        R = np.array([Problem(hs).evaluate(curve.Q[:, k], curve.omega[k])[0] for k in range(len(curve))])
+        np.testing.assert_allclose(R, np.broadcast_to(d, R.shape), rtol=0, atol=1e-9)
+    plain = continue_branch(Problem(hs), (0.5, 2.5), stability=False)
+    assert np.max(np.abs(curve.Q)) > 1.2 * np.max(np.abs(plain.Q))   # not the base problem's branch
+    with pytest.raises(InputError, match="Shifted is not a standard problem"):
+        continue_branch(Shifted(hs), (0.5, 2.5), engine="compiled")
+
+
+def test_first_step_is_clamped_to_max_step():
+    # max_step below the default first step ds0: no step, the first included, exceeds it.
+    # Far below resonance the branch is nearly straight in lam, so each step in scaled
+    # unknowns is about its change of lam / (width of the range)
+    from qvsym.hb.branch import ContinuationSettings
+
+    hs = harmonic_system("duffing", 3)
+    lo, hi = 0.5, 0.52
+    max_step = 0.2 * ContinuationSettings().ds0
+    for engine in ("compiled", "python"):
+        curve = continue_branch(Problem(hs), (lo, hi), stability=False, locate=False, max_step=max_step,
+                                engine=engine)
+        steps = np.diff(curve.omega) / (hi - lo)
+        assert len(curve) > 1 / max_step
+        assert steps[0] == pytest.approx(max_step, rel=1e-2), engine
+        assert np.max(steps) <= max_step * 1.01, engine

@@ -256,7 +256,7 @@ def continue_branch(problem, lam_range, **options):
 def _trace_python(trace, bar):
     """The reference loop: one step at a time, multipliers and test functions per point."""
     opts, settings, problem = trace.options, trace.settings, trace.problem
-    ds = settings.ds0
+    ds = _first_step(settings)
     while True:
         if len(trace.points) >= opts.max_points:
             _stopped(trace)
@@ -277,6 +277,13 @@ def _trace_python(trace, bar):
             _build(trace, [], in_progress=True).save(opts.checkpoint)
         if leaving:
             break
+
+
+def _first_step(settings):
+    """The first arclength step: ``ds0``, but never above ``ds_max`` (a ``max_step`` below
+    ``ds0`` would otherwise give a first step, and every later one, bigger than asked:
+    step control only grows a step that is below ``ds_max``)."""
+    return min(settings.ds0, settings.ds_max)
 
 
 def _stopped(trace):
@@ -363,7 +370,7 @@ def _trace_compiled(trace, lane, bar):
     opts, settings = trace.options, trace.settings
     N = trace.problem.system.size
     first = trace.points[-1]
-    state = np.array([[kernel.BUDGET, settings.ds0, trace.newton, 0]], dtype=float)
+    state = np.array([[kernel.BUDGET, _first_step(settings), trace.newton, 0]], dtype=float)
     y_last = np.concatenate([first.Q, [first.lam]])[None, :].copy()
     t_last = first.t[None, :].copy()
     qs_last = np.array([first.scale[0]])
@@ -504,7 +511,7 @@ def _trace_lanes(traces, lanes, bar):
     N = traces[0].problem.system.size
     L = len(traces)
     firsts = [t.points[-1] for t in traces]
-    state = np.array([[kernel.BUDGET, settings.ds0, t.newton, 0] for t in traces], dtype=float)
+    state = np.array([[kernel.BUDGET, _first_step(settings), t.newton, 0] for t in traces], dtype=float)
     y_last = np.array([np.concatenate([p.Q, [p.lam]]) for p in firsts])
     t_last = np.array([p.t for p in firsts])
     qs_last = np.array([p.scale[0] for p in firsts])
