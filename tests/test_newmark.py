@@ -205,6 +205,7 @@ def test_nonlinear_run_converges_to_dop853_at_second_order():
     assert errors[-1] < 1e-4
 
 
+@pytest.mark.slow  # compiles a kernel for a new model: 60-90 s under load
 def test_non_smooth_model_runs_on_the_kernel(tmp_path, monkeypatch):
     # Max() (and Min, Heaviside, sign, abs) have no closed form; their generated scalar kernel
     # is rewritten for numba (qvsym.time.kernel.numba_source) and runs compiled
@@ -239,6 +240,24 @@ def test_non_smooth_model_runs_on_the_kernel(tmp_path, monkeypatch):
     monkeypatch.setattr(kernel, "_KERNELS", {})
     fallback = simulate(model, 1.0, periods=4, steps_per_period=64, x0=0.3)
     assert fallback.backend == "numpy" and any("does not compile" in m for m in fallback.messages)
+
+
+@pytest.mark.slow  # compiles a kernel for a new model: 60-90 s under load
+def test_min_heaviside_sign_abs_compile_on_the_kernel(tmp_path):
+    # the other non-smooth functions of the issue in one continuous restoring force; the
+    # compiled kernel against the numpy engine (the same generated expressions evaluated by numpy)
+    path = tmp_path / "kinks.toml"
+    path.write_text('[model]\nname = "kinks"\ncoordinates = ["x"]\n[parameters]\nm = 1.0\nc = 0.1\n'
+                    'k = 1.0\nkc = 2.0\nk2 = 0.5\nk3 = 0.3\nk4 = 0.2\nF = 0.5\n[energy]\nkinetic = "m*x_dot**2/2"\n'
+                    'potential = "k*x**2/2"\ndissipation = "c*x_dot**2/2"\n[forces]\n'
+                    'x = "F*cos(w*t) - kc*x*Heaviside(x) + k2*Min(0, x) - k3*sign(x)*x**2 - k4*Abs(x)*x"\n')
+    model = qvsym.load_model(str(path))
+    kw = dict(record="all", periods=20, steps_per_period=128, x0=0.3, transient=0)
+    sim = simulate(model, [0.8, 1.3], **kw)
+    assert sim.backend == "numba" and not any("numpy engine used" in m for m in sim.messages)
+    ref = simulate(model, [0.8, 1.3], backend="numpy", **kw)
+    assert not np.any(sim.diverged) and np.max(np.abs(ref.q)) > 0.1
+    np.testing.assert_allclose(sim.q, ref.q, rtol=0, atol=1e-12 * np.max(np.abs(ref.q)))
 
 
 def test_numba_source_rewrites_the_non_smooth_forms():
