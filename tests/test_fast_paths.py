@@ -61,10 +61,16 @@ def test_system_methods_run_compiled_and_refuse_bad_shapes():
 def test_object_code_is_cached_and_reused(tmp_path, monkeypatch):
     from qvsym.hb import compiled
 
+    import subprocess
+    import sys
+
     monkeypatch.setenv("QVSYM_CACHE_DIR", str(tmp_path))
+    # a fresh process: this one may have loaded the same object code already (one LLVM engine per process)
+    code = ("from qvsym.hb import compiled; from qvsym import harmonic_system\n"
+            "compiled.CompiledHarmonic(harmonic_system('duffing', 3).module).address('velocity_jacobian')\n")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=600)
     module = harmonic_system("duffing", 3).module
     first = compiled.CompiledHarmonic(module)
-    first.address("velocity_jacobian")
     cached = list((tmp_path / "hb").glob("closed_form_*.o"))
     assert len(cached) == 1
     # a damaged entry is detected by its checksum and compiled again
@@ -172,7 +178,7 @@ def test_any_problem_still_runs_on_the_generic_loop():
 
 
 @pytest.mark.parametrize("name,H,omega,params", [("quarter-vehicle", 5, (0.5, 25.0), {"me": 1.5}),
-                                                  ("quarter-car-2dof", 5, (60.0, 90.0), {"cs": 200.0, "me": 2.0})])
+                                                  ("quarter-car-2dof-exciter", 5, (60.0, 90.0), {"cs": 200.0, "me": 2.0})])
 def test_batched_multipliers_equal_the_point_by_point_ones(name, H, omega, params):
     # the second case crosses both Neimark-Sacker points of NEIMARK_SACKER_EXAMPLE (four
     # multipliers, complex pairs on and off the unit circle)
