@@ -1,4 +1,4 @@
-"""qvsym classify: is the steady motion period-N, quasi-periodic, chaotic or unbounded?"""
+"""qvsym classify: is the steady motion period-N, quasi-periodic, chaotic, unbounded or still unsettled?"""
 
 from __future__ import annotations
 
@@ -15,10 +15,12 @@ from .common import (
     write_json,
 )
 
-HELP = "classify the steady motion at one exciter frequency (period-N, quasi-periodic, chaotic, unbounded)"
-DESCRIPTION = (HELP + ". Integrates the motion and its variational equations (RK4), then decides from "
-               "the Poincare returns, the Lyapunov exponents and the 0-1 test. Writes motion, period, "
-               "lyapunov (exponents, 1/s), zero_one_K and the evidence to --json.")
+HELP = ("classify the steady motion at one exciter frequency (period-N, quasi-periodic, chaotic, unbounded, "
+        "unsettled)")
+DESCRIPTION = (HELP + ". Settles the motion (RK4, confirmed at twice the steps), accepts a period only for a "
+               "Newton-confirmed stable orbit (exact Floquet exponents), and otherwise measures the Lyapunov "
+               "spectrum with error bars and tests for a torus. Writes motion, period, lyapunov (exponents, "
+               "1/s), lyapunov_error, zero_one_K and the evidence (the checks that decided) to --json.")
 
 
 def add_arguments(p):
@@ -30,8 +32,12 @@ def add_arguments(p):
     p.add_argument("--periods", type=int, default=500, metavar="N",
                    help="forcing periods of the measuring window (default 500)")
     p.add_argument("--transient", type=int, default=200, metavar="N",
-                   help="forcing periods discarded first; grows automatically while the motion "
-                        "is still converging (default 200)")
+                   help="forcing periods integrated before settling is judged; settling goes on while "
+                        "the Poincare samples still move (default 200)")
+    p.add_argument("--max-transient", type=int, metavar="N",
+                   help="periods settling may take at most (default max(20 x transient, 20000))")
+    p.add_argument("--no-step-check", action="store_true",
+                   help="do not confirm the attractor at twice the steps per period (faster, less safe)")
     p.add_argument("--steps-per-period", type=int, default=128, metavar="S",
                    help="RK4 steps per forcing period, a multiple of 32 (default 128)")
     p.add_argument("--max-period", type=int, default=16, metavar="N",
@@ -65,17 +71,22 @@ def run(args):
         if isinstance(vec, list) and len(vec) != n:
             raise InputError(f"{what}: give one value or {n} values ({', '.join(model.coordinates)})")
     c = classify(model, omega, x0=x0, v0=v0, periods=args.periods, transient=args.transient,
-                 steps_per_period=args.steps_per_period, max_period=args.max_period)
+                 steps_per_period=args.steps_per_period, max_period=args.max_period,
+                 max_transient=args.max_transient, step_check=not args.no_step_check)
     if args.json:
         write_json(args.json, c.to_json())
     if args.plot:
         _plot(c, model, args.plot)
     if not args.quiet:
         ev = c.evidence
-        lam = ", ".join(f"{v:.4g}" for v in c.lyapunov)
+        how = {"floquet": "Floquet multipliers of the orbit", "qr-slope": "QR, least-squares slope"}
+        lam = ", ".join(c.exponent_text(i) for i in range(len(c.lyapunov)))
         print(f"{model.name} at w = {omega:g} rad/s: {c.motion}", file=sys.stdout)
-        print(f"  Lyapunov exponents (1/s): {lam}  (largest +- {ev.get('lyapunov_error', float('nan')):.2g})")
-        print(f"  0-1 test K = {c.zero_one_K:.3f}; transient {ev.get('transient')} periods")
+        if len(c.lyapunov):
+            print(f"  Lyapunov exponents ({how.get(ev.get('lyapunov_method'), 'n/a')}): {lam}")
+            print(f"  0-1 test K = {c.zero_one_K:.3f}; settled after {ev.get('transient')} periods")
+        for steps, what in ev.get("attractor_by_step", {}).items():
+            print(f"  S = {steps} steps per period: {what}")
         for note in ev.get("notes", []):
             print(f"  note: {note}")
     return 0

@@ -2,10 +2,14 @@
 
 A grid of initial displacements and velocities of one coordinate (the others start from
 ``base``) is integrated in one batched Newmark run (:func:`qvsym.newmark.integrate`). After
-the transient, each trajectory's Poincare samples are tested for a period (relative tolerance
-``rtol``); periodic trajectories are grouped into attractors whose Poincare points coincide
-(the same orbit reached at any of its phases), non-periodic ones form one "non-periodic"
-class, diverged ones another. The map is drawn with one colour per attractor.
+the transient, the trajectories are sorted onto periodic attractors by the rules of
+:func:`qvsym.classify` (:func:`qvsym.dynamics.cycles.settled_cycle`): a trajectory whose
+return distances propose a candidate period is examined by Newton shooting on the Newmark
+map, and the stable orbit of minimal period found becomes an attractor; every other
+trajectory whose samples have reached that orbit or are converging to it (within ``gate`` of
+its size, not moving away) belongs to it. Trajectories on no confirmed periodic attractor
+form one "non-periodic" class (chaotic, quasi-periodic or not yet settled), diverged ones
+another. The map is drawn with one colour per attractor.
 """
 
 from __future__ import annotations
@@ -14,7 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qvsym.dynamics.poincare import detect_period
+from qvsym.dynamics.cycles import GATE, return_distances, settled_cycle
+from qvsym.dynamics.shooting import NewmarkMap
 from qvsym.errors import InputError
 from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
 
@@ -87,9 +92,46 @@ class BasinMap(StatusMixin):
         return plot_basins(self, ax=ax)
 
 
+def _members(orbit, P, idx, scale, gate, rtol):
+    """Trajectories idx (of P (2n, K, B)) that have reached or converge to ``orbit``."""
+    K = P.shape[1]
+    out = []
+    for b in idx:
+        dist = orbit.distance(P[:, :, b], scale)
+        if dist[-1] <= rtol or (dist[-1] <= gate and np.max(dist[K // 2:]) <= np.max(dist[:K // 2]) * (1 + 1e-6)):
+            out.append(b)
+    return np.array(out, dtype=int)
+
+
+def _attractors(P, finite, pmap, max_period, gate, rtol, dof):
+    """Label (B,) and the list of confirmed periodic attractors of the samples P (2n, K, B)."""
+    B = P.shape[2]
+    labels = np.full(B, NON_PERIODIC, dtype=int)
+    labels[~finite] = DIVERGED
+    proposing = np.array([b for b in np.nonzero(finite)[0]
+                          if np.min(return_distances(P[:, :, b], max_period)) <= gate], dtype=int)
+    attractors, tried = [], 0
+    while proposing.size and tried < 4 * max_period:
+        b = proposing[0]
+        tried += 1
+        test = settled_cycle(P[:, :, b], pmap, max_period=max_period, gate=gate, rtol=rtol)
+        if not test.accepted:
+            proposing = proposing[1:]
+            continue
+        orbit = test.orbit
+        member = _members(orbit, P, proposing, test.scale, gate, rtol)
+        member = member if b in member else np.append(member, b)
+        k = len(attractors)
+        labels[member] = k
+        attractors.append(Attractor(label=k, period=int(orbit.period), points=orbit.cycle.copy(),
+                                    count=int(member.size), max_abs=float(np.max(np.abs(orbit.cycle[dof])))))
+        proposing = np.setdiff1d(proposing, member, assume_unique=True)
+    return labels, attractors
+
+
 def basins_of_attraction(model, omega, x_range, v_range, grid=(100, 100), dof=0, base=None,
                          params=None, transient=150, samples=32, steps_per_period=128, max_period=8,
-                         rtol=1e-3, bound=None, backend="auto"):
+                         rtol=1e-5, bound=None, backend="auto", gate=GATE):
     """Basins of attraction over a grid of initial conditions of coordinate ``dof``.
 
     Parameters
@@ -107,8 +149,9 @@ def basins_of_attraction(model, omega, x_range, v_range, grid=(100, 100), dof=0,
         Parameter overrides.
     transient, samples, steps_per_period : int
         Newmark periods discarded, Poincare samples kept, steps per period.
-    max_period, rtol : int, float
-        Period test of each trajectory (tolerance relative to the attractor size).
+    max_period, rtol, gate : int, float, float
+        The period decision of :func:`qvsym.dynamics.cycles.settled_cycle` (largest period,
+        settled distance and candidate gate, relative to the attractor size).
 
     Returns
     -------
@@ -140,29 +183,9 @@ def basins_of_attraction(model, omega, x_range, v_range, grid=(100, 100), dof=0,
                     periods=int(transient) + samples - 1, transient=int(transient) - 1,
                     steps_per_period=int(steps_per_period), bound=bound, backend=backend)
     P = sim.poincare[:, -samples:, :]  # (2n, K, B)
-    labels = np.full(B, NON_PERIODIC, dtype=int)
-    labels[np.asarray(sim.diverged)] = DIVERGED
     finite = np.all(np.isfinite(P), axis=(0, 1)) & ~np.asarray(sim.diverged)
-    labels[~finite] = DIVERGED
-    scale = np.max(np.abs(P[:, :, finite]), axis=(1, 2)) if finite.any() else np.ones(2 * n)
-    scale = np.where(scale > 0, scale, 1.0)
-    period = np.zeros(B, dtype=int)
-    for b in np.nonzero(finite)[0]:
-        period[b] = detect_period(P[:, :, b], max_period, rtol, scale).period or 0
-    last = P[:, -1, :] / scale[:, None]
-    attractors = []
-    todo = np.nonzero(period > 0)[0]
-    while todo.size:
-        b = todo[0]
-        p = period[b]
-        pts = P[:, -p:, b] / scale[:, None]  # (2n, p)
-        d = np.min(np.max(np.abs(last[:, todo, None] - pts[:, None, :]), axis=0), axis=1)
-        member = todo[(period[todo] == p) & (d <= 50 * rtol)]
-        k = len(attractors)
-        labels[member] = k
-        attractors.append(Attractor(label=k, period=int(p), points=P[:, -p:, b].copy(), count=int(member.size),
-                                    max_abs=float(np.max(np.abs(P[dof, -p:, b])))))
-        todo = np.setdiff1d(todo, member, assume_unique=True)
+    pmap = NewmarkMap(model, float(omega), int(steps_per_period), bound=bound, backend=backend)
+    labels, attractors = _attractors(P, finite, pmap, int(max_period), float(gate), float(rtol), dof)
     order = sorted(range(len(attractors)), key=lambda i: -attractors[i].count)
     remap = {old: new for new, old in enumerate(order)}
     labels = np.array([remap.get(int(lab), int(lab)) for lab in labels])

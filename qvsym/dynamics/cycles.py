@@ -190,6 +190,13 @@ def settled_cycle(points, pmap, *, max_period=16, longest=None, gate=GATE, rtol=
         if orbit is None:
             notes.append(f"candidate {p}: Newton shooting on P^{p} did not converge")
             continue
+        if orbit.period < p and not orbit.stable:
+            # Just past a period doubling the p-cycle lies close to the unstable p/2-cycle and
+            # Newton from a sample between them falls onto the unstable one; a start pushed
+            # outwards (twice the sample's offset from it) reaches the p-cycle.
+            outward = periodic_orbit(pmap, orbit.point + 2.0 * (P[:, -1] - orbit.point), p, s)
+            if outward is not None and outward.period == p:
+                orbit = outward
         status, dist, first, second = _judge(orbit, P, s, gate, rtol)
         last_seen = (status, orbit, dist, first, second)
         if status in ("settled", "converging"):

@@ -155,7 +155,7 @@ def settle(model, omega, y0, steps_per_period, *, transient=200, max_transient=2
                         "best_return": float(np.min(test.distances))})
         if test.accepted:
             return Settled("periodic", test.status, S, y, done, test, P, history)
-        if prev is not None and drift <= drift_tol and prev.shape[1] >= STATIONARY_WINDOW and test.status in ("none", "unstable"):
+        if prev is not None and drift <= drift_tol and prev.shape[1] >= STATIONARY_WINDOW and test.status == "none":
             return Settled("non-periodic", "stationary", S, y, done, test, P, history)
         if done >= max_transient:
             return Settled("non-periodic", "budget", S, y, done, test, P, history)

@@ -14,6 +14,7 @@ from qvsym.sweep.quantities import (
     MAIN_FIELD,
     QUASI_PERIODIC,
     UNBOUNDED,
+    UNSETTLED,
     axis_label,
     field_label,
     motion_label,
@@ -22,7 +23,7 @@ from qvsym.sweep.quantities import (
 __all__ = ["plot_map"]
 
 
-_MOTION_COLOURS = {UNBOUNDED: "#000000", CHAOTIC: "#d62728", QUASI_PERIODIC: "#ff7f0e"}
+_MOTION_COLOURS = {UNBOUNDED: "#000000", CHAOTIC: "#d62728", QUASI_PERIODIC: "#ff7f0e", UNSETTLED: "#c7c7c7"}
 _PERIOD_COLOURS = ["#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"]
 
 
@@ -54,7 +55,7 @@ def plot_map(result, path=None, ax=None):
         ax.set_ylabel(f"{coord}(kT) ({spec.model.coordinate_unit(coord)})")
         ax.set_title(f"{spec.model.name}: bifurcation diagram (Poincare samples, fresh start at each value)")
     elif spec.quantity == "motion":
-        # legend order: period-1, period-2, ..., then quasi-periodic, chaotic, unbounded
+        # legend order: period-1, period-2, ..., then quasi-periodic, chaotic, unbounded, unsettled
         codes = sorted(set(np.unique(z).tolist()), key=lambda c: (c < 1, abs(c)))
         colours = [_motion_colour(c) for c in codes]
         handles = [Patch(facecolor=_motion_colour(c), label=motion_label(c)) for c in codes]

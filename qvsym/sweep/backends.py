@@ -8,7 +8,14 @@ specification and its index alone, so they are bit-for-bit identical everywhere.
 - ``"serial"``: one chunk after another in this process (no start-up cost).
 - ``"processes"``: a :class:`concurrent.futures.ProcessPoolExecutor` with the ``spawn``
   start method (safe with numpy threads and numba) over ``workers`` processes (default: all
-  cores).
+  cores). Every worker runs :func:`worker_initializer`, so it exits when the process that
+  started it dies, even by SIGKILL: a killed ``qvsym map`` leaves nothing running. On Linux
+  the kernel delivers SIGKILL to the worker at once (``prctl(PR_SET_PDEATHSIG)``; it fires
+  when the *thread* that started the worker ends, which for the pool here is the thread
+  that submits the chunks); everywhere a watcher thread also checks the parent twice a
+  second (the compiled kernels release the GIL, so it runs during long calls too). A pool
+  passed in as ``executor`` should be made with :func:`process_pool` (or with
+  ``initializer=worker_initializer, initargs=(os.getpid(),)``) to get the same guarantee.
 - ``"dask"``: a running ``dask.distributed`` scheduler at ``scheduler`` (for example
   ``tcp://10.0.0.5:8786``), or a ``distributed.Client`` object. The workers need qvsym
   installed (same version); they do not need the store folder, which only this process
@@ -18,10 +25,13 @@ specification and its index alone, so they are bit-for-bit identical everywhere.
 from __future__ import annotations
 
 import os
+import sys
+import threading
+import time
 
 from qvsym.errors import InputError
 
-__all__ = ["BACKENDS", "run_chunks", "default_workers"]
+__all__ = ["BACKENDS", "run_chunks", "default_workers", "worker_initializer", "process_pool"]
 
 BACKENDS = ("serial", "processes", "dask")
 #: seconds to wait for a Dask scheduler to answer
@@ -33,6 +43,54 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover (not Linux)
         return max(1, os.cpu_count() or 1)
+
+
+#: seconds between two checks of the parent by a worker's watcher thread
+WATCH_INTERVAL = 0.5
+
+
+def _die_with_parent_linux():
+    """Ask the kernel to SIGKILL this process when its parent thread ends (Linux only)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(1, int(signal.SIGKILL), 0, 0, 0) == 0  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+        return False
+
+
+def _watch_parent(parent_pid, interval):
+    while True:
+        time.sleep(interval)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def worker_initializer(parent_pid, interval=WATCH_INTERVAL):
+    """Initializer of sweep pool workers: exit as soon as the process ``parent_pid`` is gone.
+
+    Sets the Linux parent-death signal, checks at once that the parent still lives (it may
+    have died before the signal was set), then starts a daemon thread that polls the parent
+    every ``interval`` seconds and ends the worker with ``os._exit`` when it is gone.
+    """
+    _die_with_parent_linux()
+    if os.getppid() != int(parent_pid):
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(int(parent_pid), float(interval)), daemon=True,
+                     name="qvsym-parent-watch").start()
+
+
+def process_pool(workers):
+    """A spawn-based process pool whose workers exit when this process dies."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=int(workers), mp_context=multiprocessing.get_context("spawn"),
+                               initializer=worker_initializer, initargs=(os.getpid(),))
 
 
 def run_chunks(fn, spec, indices, backend="processes", workers=None, scheduler=None, executor=None):
@@ -53,7 +111,8 @@ def run_chunks(fn, spec, indices, backend="processes", workers=None, scheduler=N
         Scheduler address (or client) for ``"dask"``.
     executor : concurrent.futures.Executor, optional
         A running pool to use for ``"processes"`` instead of starting one (its workers stay
-        warm between sweeps; ``workers`` is then its size).
+        warm between sweeps; ``workers`` is then its size). Make it with :func:`process_pool`
+        so that its workers exit with this process.
     """
     indices = [int(i) for i in indices]
     if not indices:
@@ -70,8 +129,7 @@ def run_chunks(fn, spec, indices, backend="processes", workers=None, scheduler=N
 
 
 def _processes(fn, spec, indices, workers, executor=None):
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
 
     workers = int(workers or getattr(executor, "_max_workers", 0) or default_workers())
     if workers < 1:
@@ -81,7 +139,7 @@ def _processes(fn, spec, indices, workers, executor=None):
         for i in indices:
             yield i, fn(spec, i)
         return
-    pool = executor or ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    pool = executor or process_pool(workers)
     # Keep a bounded number of chunks in flight, so that a huge sweep does not pickle every
     # task up front and an interrupt loses little queued work.
     pending = {}

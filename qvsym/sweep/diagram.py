@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvsym.dynamics.diagram import BifurcationDiagram, blocks_agree
+from qvsym.dynamics.diagram import BifurcationDiagram, steady_period, value_map
 from qvsym.model.catalog import load_model
 from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
 
@@ -12,7 +12,7 @@ __all__ = ["sweep_diagram"]
 
 
 def sweep_diagram(model, param, lo, hi, count, omega=None, x0=None, v0=None, transient=200, samples=64,
-                  steps_per_period=128, rtol=1e-4, max_period=16, store=None, scheduler=None, workers=None,
+                  steps_per_period=128, rtol=1e-5, max_period=16, store=None, scheduler=None, workers=None,
                   chunk_size=None, progress=False):
     """A fresh-start bifurcation diagram on the chunked, checkpointed sweep engine.
 
@@ -20,7 +20,9 @@ def sweep_diagram(model, param, lo, hi, count, omega=None, x0=None, v0=None, tra
     (x0, v0) (a carried sweep is sequential and cannot be chunked); the chunks run on a local
     process pool or on the Dask cluster at ``scheduler``, and with ``store`` they are written
     as they finish, so an interrupted diagram resumes (see :mod:`qvsym.sweep.engine`). Returns a
-    :class:`BifurcationDiagram`; ``settled`` compares the two halves of the samples.
+    :class:`BifurcationDiagram` whose ``period`` and ``settled`` are the decisions of
+    :func:`qvsym.dynamics.diagram.steady_period` (the rules of :func:`qvsym.classify`) on each
+    value's samples, with Newton shooting on the Newmark map of that value.
     """
     model = load_model(model)
     n = model.n_dof
@@ -37,15 +39,15 @@ def sweep_diagram(model, param, lo, hi, count, omega=None, x0=None, v0=None, tra
     values = np.linspace(float(lo), float(hi), int(count))
     period = np.zeros(len(values), dtype=int)
     settled = np.zeros(len(values), dtype=bool)
-    half = P.shape[2] // 2
+    name = "omega" if spec.x.name == "omega" else spec.x.name
     for i in range(len(values)):
         if diverged[i] or not np.all(np.isfinite(P[i])):
             period[i], diverged[i] = -1, True
             continue
-        ok, p = blocks_agree(P[i, :, :half], P[i, :, half:], rtol, max_period)
+        pmap = value_map(model, name, values[i], omega, int(steps_per_period))
+        ok, p, _ = steady_period(P[i], pmap, max_period=max_period, rtol=rtol)
         settled[i] = ok
-        period[i] = p if p > 0 else 0
-    name = "omega" if spec.x.name == "omega" else spec.x.name
+        period[i] = max(p, 0)
     return BifurcationDiagram(model=model, parameter=name, values=values,
                               poincare=[P[i].T for i in range(len(values))], direction="forward",
                               sweep=np.array(["forward"] * len(values)), period=period, settled=settled,

@@ -7,18 +7,23 @@ Quantities (``SweepSpec.quantity``), each computed for a whole chunk at once:
     ``max_abs`` (max |q_dof(t)| over the steady state, SI), ``a1`` (steady-state amplitude
     of the first harmonic of q_dof, SI), ``diverged``. NaN where the motion is unbounded.
 ``"lyapunov"``
-    The largest Lyapunov exponent (1/s) of the steady motion reached from (x0, v0):
-    variational equations with QR re-orthonormalisation (:mod:`qvsym.dynamics.lyapunov`), batched over
-    the points of the chunk that share a frequency; ``transient`` periods without tangents,
-    then ``periods - transient`` measured. Fields: ``lyapunov``, ``diverged``.
+    The largest Lyapunov exponent (1/s) of the motion reached from (x0, v0) after a fixed
+    transient: variational equations with QR re-orthonormalisation
+    (:mod:`qvsym.dynamics.lyapunov`, least-squares slope of the log-norm), batched over the
+    points of the chunk that share a frequency; ``transient`` periods without tangents, then
+    ``periods - transient`` measured. Fields: ``lyapunov``, ``lyapunov_error`` (window
+    halving, 1/s), ``diverged``. This is a raw exponent map; the motion type with its own
+    settling and exact exponents of periodic orbits is ``"motion"``.
 ``"motion"``
     The motion type as an integer code (:data:`MOTION_LABELS`): ``N >= 1`` period-N,
-    ``0`` quasi-periodic, ``-1`` chaotic, ``-2`` unbounded, from :func:`qvsym.classify` at
-    every point (Poincare period test, Lyapunov spectrum, 0-1 test; its transient grows
-    automatically near bifurcations) with ``transient`` periods discarded and a measuring
-    window of ``periods - transient`` periods (at least 100; ``steps_per_period`` a multiple
-    of 32). Fields: ``motion``, ``period`` (0 if none), ``lyapunov`` (largest exponent, 1/s),
-    ``zero_one_K``, ``diverged``.
+    ``0`` quasi-periodic, ``-1`` chaotic, ``-2`` unbounded, ``-3`` unsettled, from
+    :func:`qvsym.classify` at every point, so a map takes exactly the decisions ``classify``
+    takes (settling by successive windows, the attractor confirmed at twice the steps,
+    Newton-confirmed periods, exact Floquet exponents for periodic motion), starting with
+    ``transient`` periods and a first measuring window of ``periods - transient`` periods (at
+    least 100; ``steps_per_period`` a multiple of 32). Fields: ``motion``, ``period`` (0 if
+    none), ``lyapunov`` (largest exponent, 1/s), ``lyapunov_error`` (1/s), ``zero_one_K``,
+    ``diverged``.
 ``"poincare"``
     The stroboscopic samples [q, q'](kT), k = transient .. periods, of one batched Newmark run
     per chunk: field ``poincare`` of shape (*grid, 2n, K) (SI), and ``diverged``. Over a 1-D
@@ -35,11 +40,11 @@ import numpy as np
 
 from qvsym.results import status_fields, to_jsonable
 
-__all__ = ["MOTION_LABELS", "MAIN_FIELD", "motion_label", "quantity_fields", "quantity_method",
+__all__ = ["MOTION_LABELS", "MAIN_FIELD", "UNSETTLED", "UNBOUNDED", "CHAOTIC", "QUASI_PERIODIC", "motion_label", "quantity_fields", "quantity_method",
            "compute_quantity", "result_json", "axis_label", "field_label"]
 
-UNBOUNDED, CHAOTIC, QUASI_PERIODIC = -2, -1, 0
-MOTION_LABELS = {UNBOUNDED: "unbounded", CHAOTIC: "chaotic", QUASI_PERIODIC: "quasi-periodic"}
+UNSETTLED, UNBOUNDED, CHAOTIC, QUASI_PERIODIC = -3, -2, -1, 0
+MOTION_LABELS = {UNSETTLED: "unsettled", UNBOUNDED: "unbounded", CHAOTIC: "chaotic", QUASI_PERIODIC: "quasi-periodic"}
 _CODES = {v: k for k, v in MOTION_LABELS.items()}
 MAIN_FIELD = {"amplitude": "max_abs", "lyapunov": "lyapunov", "motion": "motion", "poincare": "poincare"}
 
@@ -48,10 +53,12 @@ _FIELDS = {
                   "a1": {"dtype": "float64", "unit": "SI (m or rad)"},
                   "diverged": {"dtype": "bool", "unit": ""}},
     "lyapunov": {"lyapunov": {"dtype": "float64", "unit": "1/s"},
+                 "lyapunov_error": {"dtype": "float64", "unit": "1/s"},
                  "diverged": {"dtype": "bool", "unit": ""}},
     "motion": {"motion": {"dtype": "int16", "unit": "code"},
                "period": {"dtype": "int16", "unit": "forcing periods"},
                "lyapunov": {"dtype": "float64", "unit": "1/s"},
+               "lyapunov_error": {"dtype": "float64", "unit": "1/s"},
                "zero_one_K": {"dtype": "float64", "unit": ""},
                "diverged": {"dtype": "bool", "unit": ""}},
     "poincare": {"poincare": {"dtype": "float64", "unit": "SI ([q, q'] at t = kT), per point (2n, K)"},
@@ -83,8 +90,9 @@ def compute_quantity(spec, omega, params) -> dict:
     if spec.quantity == "amplitude":
         return _amplitude(spec, omega, params)
     if spec.quantity == "lyapunov":
-        lam, diverged = _largest_exponent(spec, omega, params)
-        return {"lyapunov": np.where(diverged, np.nan, lam), "diverged": diverged}
+        lam, err, diverged = _largest_exponent(spec, omega, params)
+        return {"lyapunov": np.where(diverged, np.nan, lam), "lyapunov_error": np.where(diverged, np.nan, err),
+                "diverged": diverged}
     if spec.quantity == "poincare":
         sim = _newmark(spec, omega, params, max_harmonic=0)
         return {"poincare": np.ascontiguousarray(np.transpose(sim.poincare, (2, 0, 1))),
@@ -111,14 +119,15 @@ def _amplitude(spec, omega, params):
 
 
 def _largest_exponent(spec, omega, params):
-    """Largest exponent (B,) 1/s and diverged (B,) of the motion reached from (x0, v0)."""
+    """Largest exponent (B,) and its error (B,), 1/s, and diverged (B,) of the motion reached from (x0, v0)."""
     from qvsym.codegen.loader import time_domain
-    from qvsym.dynamics.lyapunov import integrate_variational
+    from qvsym.dynamics.lyapunov import integrate_variational, spectrum_from_logs
 
     tm = time_domain(spec.model)
     n = spec.model.n_dof
     B = omega.size
     lam = np.full(B, np.nan)
+    err = np.full(B, np.nan)
     diverged = np.zeros(B, dtype=bool)
     q0 = np.zeros(n) if spec.x0 is None else np.array(spec.x0)
     v0 = np.zeros(n) if spec.v0 is None else np.array(spec.v0)
@@ -141,11 +150,12 @@ def _largest_exponent(spec, omega, params):
         run = integrate_variational(spec.model, w, y, t0, spec.periods - spec.transient, spec.steps_per_period,
                                     params=P, tangent=True, backend=spec.engine)
         bad |= np.asarray(run.diverged, dtype=bool)
-        duration = (spec.periods - spec.transient) * 2 * math.pi / w
-        exps = run.logs.sum(axis=1) / duration  # (2n, Bg)
-        lam[idx] = np.where(bad, np.nan, exps.max(axis=0))
+        for j, b in enumerate(idx):
+            if not bad[j]:
+                est = spectrum_from_logs(run.logs[:, :, j:j + 1], 2 * math.pi / w, estimator="slope")
+                lam[b], err[b] = est.largest, est.largest_error
         diverged[idx] = bad
-    return lam, diverged
+    return lam, err, diverged
 
 
 def _motion(spec, omega, params):
@@ -154,7 +164,8 @@ def _motion(spec, omega, params):
     B = omega.size
     names = spec.model.parameter_names
     out = {"motion": np.zeros(B, dtype=np.int16), "period": np.zeros(B, dtype=np.int16),
-           "lyapunov": np.full(B, np.nan), "zero_one_K": np.full(B, np.nan), "diverged": np.zeros(B, dtype=bool)}
+           "lyapunov": np.full(B, np.nan), "lyapunov_error": np.full(B, np.nan), "zero_one_K": np.full(B, np.nan),
+           "diverged": np.zeros(B, dtype=bool)}
     for b in range(B):
         c = classify(spec.model, float(omega[b]), x0=spec.x0, v0=spec.v0,
                      params={name: float(params[i, b]) for i, name in enumerate(names)},
@@ -163,6 +174,7 @@ def _motion(spec, omega, params):
         out["motion"][b] = _CODES[c.motion] if c.period is None else int(c.period)
         out["period"][b] = 0 if c.period is None else int(c.period)
         out["lyapunov"][b] = float(c.lyapunov[0]) if len(c.lyapunov) else np.nan
+        out["lyapunov_error"][b] = float(c.lyapunov_error[0]) if len(c.lyapunov_error) else np.nan
         out["zero_one_K"][b] = c.zero_one_K
         out["diverged"][b] = c.motion == "unbounded"
     return out
