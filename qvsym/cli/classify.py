@@ -86,7 +86,7 @@ def run(args):
             print(f"  Lyapunov exponents ({how.get(ev.get('lyapunov_method'), 'n/a')}): {lam}")
             print(f"  0-1 test K = {c.zero_one_K:.3f}; settled after {ev.get('transient')} periods")
         for steps, what in ev.get("attractor_by_step", {}).items():
-            print(f"  S = {steps} steps per period: {what}")
+            print(f"  S = {steps} steps per period: {what['text']}")
         for note in ev.get("notes", []):
             print(f"  note: {note}")
     return 0

@@ -282,6 +282,7 @@ def classify(model, omega, x0=None, v0=None, params=None, *, settings=None, **op
 def _base_evidence(ident, s):
     return {"attractor_by_step": ident.by_step(),
             "step_check": {"steps_per_period": [int(v) for v in ident.pair], "agreed": ident.agreed},
+            "start_sensitivity": ident.sensitivity,
             "steps_per_period": int(ident.pair[-1]), "periods": s.periods}
 
 

@@ -18,7 +18,11 @@ Where the transient is strongly nonlinear and several attractors coexist, the in
 error can move a trajectory into another basin: RK4 at 128 steps per period then lands on a
 different orbit than the exact flow. :func:`identify` therefore settles the same start at S
 and 2S (and 4S, 8S, ... up to ``max_steps_per_period`` while they disagree) and takes the
-attractor of the finest pair that agrees; every step's attractor is kept as evidence.
+attractor of the finest pair that agrees; every step's attractor is kept as evidence. When
+no pair agrees, the start lies where the basins mix on a finer scale than any step resolves
+(the transient amplifies perturbations by 1e7 and more); then 8 starts within 1e-8 of it are
+settled at the finest step and the attractor most of them reach is the label, with the
+counts as evidence.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from qvsym.dynamics.cycles import settled_cycle, window_drift
 from qvsym.dynamics.shooting import RK4Map
 from qvsym.dynamics.variational import integrate_variational
 
-__all__ = ["Settled", "Identification", "settle", "identify", "same_attractor"]
+__all__ = ["Settled", "Identification", "settle", "identify", "same_attractor", "start_sensitivity"]
 
 #: largest window of the settling loop, forcing periods
 MAX_WINDOW = 1024
@@ -189,18 +193,27 @@ class Identification:
     pair: tuple
     agreed: bool
     notes: list = field(default_factory=list)
+    sensitivity: dict | None = None
+    chosen: object = None
 
     @property
     def fine(self):
-        return self.runs[self.pair[-1]]
+        """The run the label is taken from (the finest of the pair, or the majority attractor of
+        the perturbed starts when no pair agreed)."""
+        return self.chosen if self.chosen is not None else self.runs[self.pair[-1]]
 
     @property
     def coarse(self):
         return self.runs[self.pair[0]]
 
     def by_step(self):
-        """Evidence: steps per period -> description of the attractor reached."""
-        return {int(S): r.describe() for S, r in sorted(self.runs.items())}
+        """Evidence: steps per period -> {"text", "kind", "period", "point", "periods"} of the attractor reached."""
+        out = {}
+        for S, r in sorted(self.runs.items()):
+            orbit = r.orbit
+            out[int(S)] = {"text": r.describe(), "kind": r.kind, "period": None if orbit is None else orbit.period,
+                           "point": None if orbit is None else orbit.point.tolist(), "periods": int(r.done)}
+        return out
 
 
 def identify(model, omega, y0, steps_per_period, *, step_check=True, max_steps_per_period=1024, tol=1e-3,
@@ -226,8 +239,33 @@ def identify(model, omega, y0, steps_per_period, *, step_check=True, max_steps_p
         S *= 2
     if len(runs) == 1:
         return Identification(runs, (S,), True, notes)
+    sens, example = start_sensitivity(model, omega, y0, S, **settle_options)
+    majority = next(iter(sens))
     notes.append("the attractor reached from this start changes with every step tried (" +
                  "; ".join(f"S = {k}: {v.describe()}" for k, v in sorted(runs.items())) +
-                 "): the start lies where basins mix finer than the integrator resolves; "
-                 f"labelled with the finest, S = {S}")
-    return Identification(runs, (S // 2, S), False, notes)
+                 "): the start lies where basins mix finer than the integrator resolves. Of "
+                 f"{sum(sens.values())} starts within {SENSITIVITY_PERTURBATION:g} of it (S = {S}) " +
+                 ", ".join(f"{v} reach {k}" for k, v in sens.items()) + f"; labelled {majority}, the majority")
+    return Identification(runs, (S // 2, S), False, notes, sens, example[majority])
+
+
+#: relative size of the perturbed starts of :func:`start_sensitivity`
+SENSITIVITY_PERTURBATION = 1e-8
+
+
+def start_sensitivity(model, omega, y0, steps_per_period, count=8, perturbation=SENSITIVITY_PERTURBATION,
+                      seed=0, **settle_options):
+    """How many of ``count`` starts within ``perturbation`` (relative) of y0 reach each attractor
+    (settled at ``steps_per_period``): ({"period-2": 5, "period-1": 3, ...} most frequent first,
+    {label: the first Settled run that reached it})."""
+    y0 = np.asarray(y0, dtype=float)
+    rng = np.random.default_rng(seed)
+    size = np.maximum(np.abs(y0), 1e-3 * max(float(np.max(np.abs(y0))), 1.0))
+    found, example = {}, {}
+    for _ in range(int(count)):
+        start = y0 + perturbation * size * rng.standard_normal(y0.size)
+        r = settle(model, omega, start, steps_per_period, **settle_options)
+        key = f"period-{r.orbit.period}" if r.kind == "periodic" else r.kind
+        found[key] = found.get(key, 0) + 1
+        example.setdefault(key, r)
+    return dict(sorted(found.items(), key=lambda kv: -kv[1])), example

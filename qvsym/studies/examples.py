@@ -16,12 +16,22 @@ __all__ = ["NEIMARK_SACKER_EXAMPLE", "CHAOS_EXAMPLE", "chaos_example_diagram"]
 # A parameter set of quarter-car-2dof with Neimark-Sacker bifurcations of the period-1
 # branch near the wheel-hop resonance (softer shock absorber, cs 600 -> 200 N s/m, and a
 # smaller exciter, me 5.5 -> 2 kg m). Between the two NS points (rad/s) the period-1
-# orbit is unstable through a complex pair (|mu| > 1, arg mu = +-0.18 pi at the points):
-# the quasi-periodic window. Checked by tests/test_bifurcations.py (Hill and monodromy,
-# H = 3, 5, 7 agree to 1e-6 rad/s). Both NS points are supercritical: DOP853 runs of 3000
-# periods show a small invariant circle on the Poincare section that grows from the
-# points inward (spread of zs 5e-4 m at 75.6, 2.3e-3 m at 75.8, 7.8e-3 m at 76.0 rad/s;
-# 3e-4 m at 77.7), while just outside (75.0, 78.5) the orbit is period 1.
+# orbit is unstable through a complex pair (|mu| > 1, arg mu = +-0.18 pi at the points).
+# Checked by tests/test_bifurcations.py (Hill and monodromy, H = 3, 5, 7 agree to 1e-6 rad/s).
+# What the settled time-domain runs show (spread of zs on the Poincare section, m, after
+# 16000 periods from rest, two successive 4000-period windows agreeing to 1e-3; scipy DOP853
+# at rtol 1e-10, reproduced by qvsym's RK4 at 128 steps per period to 1e-5; docs/references.md):
+#   w      75.0     75.6     75.8     76.0     77.0     77.7     78.5
+#   zs     P1       0.01549  0.02484  0.03176  0.05676  0.07095  P1
+# The lower NS point is supercritical: the invariant circle grows from it as sqrt(w - 75.4687).
+# The upper one is not: at 77.7 rad/s, 0.065 rad/s below it, the torus reached from rest is
+# large (0.071 m) rather than small, and carried upwards in small steps it persists beyond the
+# NS point, coexisting with the stable period-1 orbit (spread 0.0857 m at 78.5, 0.111 m at 80,
+# 0.173 m at 84 rad/s), while carried downwards from the period-1 orbit the motion stays
+# period-1 down to the NS point and then leaves for the large torus: a subcritical NS point
+# with hysteresis (tests/test_classify_reference.py). At 75.8 rad/s the torus has
+# lambda = (0.000 +- 0.002, -0.024, -3.39, -3.39) 1/s (QR over 65536 periods) and rotation
+# number 0.09193 about the unstable period-1 orbit (|mu| = 1.00090, arg mu / 2 pi = 0.09100).
 NEIMARK_SACKER_EXAMPLE = {
     "model": "quarter-car-2dof",
     "params": {"cs": 200.0, "me": 2.0},
@@ -29,6 +39,9 @@ NEIMARK_SACKER_EXAMPLE = {
     "harmonics": 5,
     "neimark_sacker": (75.468651, 77.765143),
     "quasi_periodic_omega": 75.8,
+    "criticality": {"lower": "supercritical", "upper": "subcritical (hysteresis, the torus persists above it)"},
+    "torus_spread_zs": {75.6: 0.015491, 75.8: 0.024836, 76.0: 0.031759, 77.0: 0.056763, 77.7: 0.070950},
+    "rotation_number": 0.091933,
 }
 
 
