@@ -179,25 +179,52 @@ def _settle(flow, y, periods, window=100):
     return y
 
 
+def _from_rest(model, params, omega, periods, period):
+    """The periodic orbit reached from rest: settle ``periods`` periods, then Newton on P^period;
+    returns the cycle points (period, d) and the exponents."""
+    flow = Flow(model, params, omega)
+    y = _settle(flow, np.zeros(flow.d), periods)
+    point, mu, lam, _ = periodic_orbit(flow, y, period)
+    cycle = [point] + [flow.run(point, k)[1] for k in range(1, period)]
+    return np.array(cycle), mu, lam
+
+
 CASES = {
-    "qv-me250-w9.804109-from-rest":
-        "quarter-vehicle c1 = 102, me = 250, w = 9.804109: the period-2 orbit reached from rest (1500 periods)",
+    "qv-me250-from-rest": "quarter-vehicle c1 = 102, me = 250: the period-2 orbits reached from rest at "
+                          "w = 9.804109 and 9.96448 rad/s (300 periods each)",
+    "aliases-from-rest": "quarter-vehicle c1 = 102: the orbits reached from rest at (me, w) = (9, 33), (12, 35), "
+                         "(11, 36)",
+    "twin-well": "twin-well Duffing F = 0.3 from (0.5, 0): Benettin lambda_1 over 4000 periods",
+    "twin-well-doublings": "twin-well Duffing: F of the doublings 3 -> 6 and 6 -> 12 of the period-3 orbit",
     "ueda": "Ueda x'' + 0.05 x' + x^3 = 7.5 cos t from (1, 0): Benettin lambda_1 over 4000 periods",
     "torus-spreads": "quarter-car-2dof cs = 200, me = 2: settled spread of zs at 75.6, 75.8, 76.0, 77.0, 77.7 rad/s",
 }
 
 
-def main(argv):  # pragma: no cover - the long reference runs of docs/references.md
-    if not argv or argv[0] not in CASES:
-        for k, v in CASES.items():
-            print(f"{k}: {v}")
-        return 0
-    case = argv[0]
-    if case == "qv-me250-w9.804109-from-rest":
-        flow = Flow("quarter-vehicle", {"c1": 102.0, "me": 250.0}, 9.804109)
-        y = _settle(flow, np.zeros(2), 1500)
-        point, mu, lam, hist = periodic_orbit(flow, y, 2)
-        print("period-2 point", point, "|mu|", np.abs(mu), "arg/pi", np.angle(mu) / np.pi, "lambda", lam)
+def _case(case):  # pragma: no cover - the long reference runs of docs/references.md
+    if case == "qv-me250-from-rest":
+        for w in (9.804109, 9.96448):
+            cycle, mu, lam = _from_rest("quarter-vehicle", {"c1": 102.0, "me": 250.0}, w, 300, 2)
+            print(w, "cycle", cycle.tolist(), "|mu|", np.abs(mu), "lambda", lam)
+    elif case == "aliases-from-rest":
+        for me, w, p in ((9.0, 33.0, 1), (12.0, 35.0, 1), (11.0, 36.0, 3)):
+            cycle, mu, lam = _from_rest("quarter-vehicle", {"c1": 102.0, "me": me}, w, 1000, p)
+            print(me, w, "cycle", cycle.tolist(), "|mu|", np.abs(mu), "lambda", lam)
+    elif case == "twin-well":
+        flow = Flow("duffing", {"k": -1.0, "c": 0.2, "k3": 1.0, "F": 0.3}, 1.0, rtol=1e-10, atol=1e-12)
+        print("lambda_1, halving error:", benettin(flow, np.array([0.5, 0.0]), 200, 4000))
+    elif case == "twin-well-doublings":
+        tw = {"k": -1.0, "c": 0.2, "k3": 1.0}
+        flow = Flow("duffing", {**tw, "F": 0.29}, 1.0)
+        y = _settle(flow, np.array([1.0, 0.0]), 300)
+        p3 = periodic_orbit(flow, y, 3)[0]
+        f1 = period_doubling("duffing", tw, "F", 0.2905, 0.2925, 1.0, p3, 3)
+        flow = Flow("duffing", {**tw, "F": f1 + 2e-4}, 1.0)
+        y = _settle(flow, periodic_orbit(flow, p3, 3)[0] + 1e-4, 600)
+        y = periodic_orbit(flow, y, 6)[0]
+        for F in np.arange(f1 + 2e-4, 0.29244, 5e-5):   # continue the period-6 orbit towards its doubling
+            y = periodic_orbit(Flow("duffing", {**tw, "F": F}, 1.0), y, 6)[0]
+        print("3 -> 6 at F =", f1, "; 6 -> 12 at F =", period_doubling("duffing", tw, "F", 0.29243, 0.29253, 1.0, y, 6))
     elif case == "ueda":
         flow = Flow("duffing", {"m": 1.0, "c": 0.05, "k": 0.0, "k3": 1.0, "F": 7.5}, 1.0, rtol=1e-10, atol=1e-12)
         print("lambda_1, halving error:", benettin(flow, np.array([1.0, 0.0]), 200, 4000))
@@ -207,6 +234,14 @@ def main(argv):  # pragma: no cover - the long reference runs of docs/references
             y = _settle(flow, np.zeros(4), 16000)
             P, _, _ = flow.run(y, 4000, k0=16000)
             print(w, "spread of zs", np.ptp(P[0]))
+
+
+def main(argv):  # pragma: no cover
+    if not argv or argv[0] not in CASES:
+        for k, v in CASES.items():
+            print(f"{k}: {v}")
+        return 0
+    _case(argv[0])
     return 0
 
 

@@ -353,7 +353,8 @@ def _periodic(model, omega, settled, ident, s, notes, late=False):
         return _unbounded(model, omega, settled.done, ["on the steady window"], len(model.coordinates))
     P, time, states, sp, peaks = _window_products(model, omega, run, True)
     K = zero_one_test(P[0], tolerance=10 * s.rtol).K
-    liouville = _liouville_sum(model, omega, states)
+    whole = (P.shape[1] // orbit.period) * orbit.period * RECORD   # whole turns of the orbit
+    liouville = _liouville_sum(model, omega, states[:, states.shape[1] - whole:])
     lam = orbit.exponents
     cycle = settled.cycle
     if cycle.status == "converging":

@@ -178,8 +178,8 @@ class PeriodicOrbit:
         return float(dist[0]) if y.ndim == 1 else dist
 
     def summary(self):
-        """JSON-ready description: period, point, |mu|, arg mu / pi, exponents, Newton residuals."""
-        return {"period": self.period, "point": self.point.tolist(),
+        """JSON-ready description: period, point, cycle (q points), |mu|, arg mu / pi, exponents, Newton residuals."""
+        return {"period": self.period, "point": self.point.tolist(), "cycle": self.cycle.T.tolist(),
                 "multiplier_abs": np.abs(self.multipliers).tolist(),
                 "multiplier_angle_over_pi": (np.angle(self.multipliers) / np.pi).tolist(),
                 "exponents": self.exponents.tolist(), "newton_residuals": list(self.residuals),

@@ -548,7 +548,8 @@ def _cases(ctx):
                   tuple(ex["chaotic_state"]), f"the chaotic band at the end of the {ex['route']}"))
     ns = NEIMARK_SACKER_EXAMPLE
     cases.append(("quasi-periodic", ns["model"], dict(ns["params"]), float(ns["quasi_periodic_omega"]), None,
-                  "between the two Neimark-Sacker points of the 2-DOF quarter car"))
+                  "between the two Neimark-Sacker points of the 2-DOF quarter car; the largest exponent is zero "
+                  "within its error bar"))
     return cases
 
 
@@ -600,8 +601,12 @@ def section_time_domain(rep, ctx):
 
     s = Section("time_domain", "Time histories, spectra, phase portraits and Poincare maps")
     s.p("Each case is integrated by Newmark (average acceleration) from rest and classified by qvsym's "
-        "classifier (Poincare period test, closed-curve test, Lyapunov spectrum by QR on the variational "
-        "equations, 0-1 test on stroboscopic samples).")
+        "classifier: the attractor is settled at S and 2S RK4 steps per period; a period is accepted only for a "
+        "Newton-confirmed stable orbit, whose Lyapunov exponents are then the exact Floquet values (error: the "
+        "change from S to 2S); otherwise the spectrum comes from QR on the variational equations with a "
+        "window-halving error bar, chaos needs the largest exponent above three error bars, and a torus needs "
+        "it zero within its error bar together with a closed invariant curve and a stable rotation number. "
+        "Exponents are in 1/s.")
     rows = []
     periods, transient = (300, 200) if ctx["quick"] else (600, 300)
     for label, model_name, params, omega, state, note in _cases(ctx):
@@ -613,21 +618,23 @@ def section_time_domain(rep, ctx):
         sim = simulate(model, omega, periods=n_periods, steps_per_period=spp, transient=transient, x0=x0, v0=v0)
         cls = classify(model, omega, x0=x0, v0=v0, periods=(400 if label == "chaotic" else 200) if ctx["quick"] else 1000,
                        transient=100 if ctx["quick"] else 200, steps_per_period=256 if label == "chaotic" else 128)
-        lam = ", ".join(f"{v:.4f}" for v in cls.lyapunov)
+        lam = ", ".join(f"{v:.4f} ± {e:.1g}" for v, e in zip(cls.lyapunov, cls.lyapunov_error))
         title = (f"{label}: {model.name}, w = {omega:g} rad/s"
                  + (f", {', '.join(f'{k} = {v:g}' for k, v in params.items())}" if params else "")
                  + f" -> {cls.motion}")
         stem = _case_figure(rep, f"case_{label.replace('-', '_')}", sim, cls, title, spp)
         s.fig(stem, f"{label} case ({note}): time history, spectrum, phase portrait with Poincare points, "
                     f"Poincare map. Classified {cls.motion}.")
-        evidence = f"classified {cls.motion}; Lyapunov exponents ({lam}) 1/s; 0-1 test K = {cls.zero_one_K:.3f}"
+        method = {"floquet": "Floquet", "qr-slope": "QR"}.get(cls.evidence.get("lyapunov_method"), "")
+        evidence = (f"classified {cls.motion}; Lyapunov exponents ({method}) ({lam}) 1/s; "
+                    f"0-1 test K = {cls.zero_one_K:.3f}")
         rows.append((label, model.name, ", ".join(f"{k} = {v:g}" for k, v in params.items()) or "defaults",
                      f"{omega:g}", cls.motion, lam, f"{cls.zero_one_K:.3f}"))
         s.phenomena.append((f"{cls.motion} motion ({label} case)",
                             f"{model.name}, w = {omega:g} rad/s" + (f", {params}" if params else ""), evidence))
         rep.save_data(f"case_{label.replace('-', '_')}", {"classification": cls.to_json(), "omega": omega,
                                                           "model": model.name, "params": model.params})
-    s.table(["case", "model", "parameters", "w (rad/s)", "motion", "Lyapunov exponents (1/s)", "0-1 K"], rows)
+    s.table(["case", "model", "parameters", "w (rad/s)", "motion", "Lyapunov exponents ± error (1/s)", "0-1 K"], rows)
     return s
 
 
