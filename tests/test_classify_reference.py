@@ -178,6 +178,21 @@ def test_torus_of_the_two_dof_quarter_car_is_quasi_periodic():
     assert abs(lam[0]) < 3 * abs(lam[1])
 
 
+@pytest.mark.slow
+def test_upper_neimark_sacker_point_is_subcritical():
+    # above the upper NS point (77.765143 rad/s) the torus carried up from inside the window
+    # coexists with the stable period-1 orbit reached from rest: hysteresis, not a circle that
+    # shrinks to zero at the point (which a supercritical NS point would give)
+    torus = classify("quarter-car-2dof", 77.7, params=QC2_NS)
+    assert torus.motion == "quasi-periodic"
+    assert np.ptp(torus.poincare[0]) == pytest.approx(0.070950, rel=2e-3)          # R3
+    y = torus.poincare[:, -1]
+    above = classify("quarter-car-2dof", 78.5, params=QC2_NS, x0=y[:2], v0=y[2:])
+    assert above.motion == "quasi-periodic" and np.ptp(above.poincare[0]) > 0.08
+    rest = classify("quarter-car-2dof", 78.5, params=QC2_NS)
+    assert rest.period == 1 and rest.lyapunov[0] == pytest.approx(-0.031981, rel=1e-4)
+
+
 def test_single_dof_models_cannot_carry_a_torus(tmp_path):
     from qvsym.dynamics.torus import liouville_excludes_torus
 
