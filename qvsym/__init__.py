@@ -38,6 +38,7 @@ _EXPORTS = {
     "Simulation": "qvsym.time.newmark",
     "classify": "qvsym.dynamics.classify",
     "Classification": "qvsym.dynamics.classify",
+    "ClassifySettings": "qvsym.dynamics.classify",
     "lyapunov_spectrum": "qvsym.dynamics.lyapunov",
     "bifurcation_diagram": "qvsym.dynamics.diagram",
     "BifurcationDiagram": "qvsym.dynamics.diagram",

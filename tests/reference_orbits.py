@@ -195,6 +195,8 @@ CASES = {
     "aliases-from-rest": "quarter-vehicle c1 = 102: the orbits reached from rest at (me, w) = (9, 33), (12, 35), "
                          "(11, 36)",
     "twin-well": "twin-well Duffing F = 0.3 from (0.5, 0): Benettin lambda_1 over 4000 periods",
+    "chaos-band": "quarter-vehicle c1 = 102, me = 250, w = 9.96448 from CHAOS_EXAMPLE's chaotic state: Benettin "
+                  "lambda_1 over 2000 periods (about 20 minutes)",
     "twin-well-doublings": "twin-well Duffing: F of the doublings 3 -> 6 and 6 -> 12 of the period-3 orbit",
     "ueda": "Ueda x'' + 0.05 x' + x^3 = 7.5 cos t from (1, 0): Benettin lambda_1 over 4000 periods",
     "torus-spreads": "quarter-car-2dof cs = 200, me = 2: settled spread of zs at 75.6, 75.8, 76.0, 77.0, 77.7 rad/s",
@@ -210,6 +212,9 @@ def _case(case):  # pragma: no cover - the long reference runs of docs/reference
         for me, w, p in ((9.0, 33.0, 1), (12.0, 35.0, 1), (11.0, 36.0, 3)):
             cycle, mu, lam = _from_rest("quarter-vehicle", {"c1": 102.0, "me": me}, w, 1000, p)
             print(me, w, "cycle", cycle.tolist(), "|mu|", np.abs(mu), "lambda", lam)
+    elif case == "chaos-band":
+        flow = Flow("quarter-vehicle", {"c1": 102.0, "me": 250.0}, 9.96448, rtol=1e-10, atol=1e-12)
+        print("lambda_1, halving error:", benettin(flow, np.array([0.17419395, 3.88987371]), 100, 2000))
     elif case == "twin-well":
         flow = Flow("duffing", {"k": -1.0, "c": 0.2, "k3": 1.0, "F": 0.3}, 1.0, rtol=1e-10, atol=1e-12)
         print("lambda_1, halving error:", benettin(flow, np.array([0.5, 0.0]), 200, 4000))

@@ -312,3 +312,25 @@ def test_cli_classify_and_bifurcation_figures(tmp_path):
     assert data["direction"] == "both" and len(data["poincare"]) == 10 and data["period"][4] == 2
     assert bf.stat().st_size > 10000
     assert main(["classify", "quarter-vehicle", "--omega", "15", "--steps-per-period", "100"]) == 2
+
+
+def test_classify_settings_and_cli_options(tmp_path, capsys):
+    import json
+
+    from qvsym.cli import main
+    from qvsym.dynamics.classify import ClassifySettings
+
+    with pytest.raises(InputError, match="unknown option"):
+        classify("quarter-vehicle", 7.0, periods=200, lambda_tolerance=0.1)
+    with pytest.raises(InputError, match="multiple of 32"):
+        ClassifySettings(steps_per_period=100)
+    s = ClassifySettings(transient=50)
+    assert s.max_transient == 20000 and s.max_periods == 8192 and s.window == 128
+    js = tmp_path / "c.json"
+    assert main(["classify", "quarter-vehicle", "--omega", "7", "--no-step-check", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    data = json.loads(js.read_text())
+    assert data["motion"] == "period-1" and list(data["evidence"]["attractor_by_step"]) == ["128"]
+    # the exact exponents of the period-1 orbit: both -c1/(2m) (complex pair, Liouville)
+    assert data["lyapunov"] == pytest.approx([-250 / 730] * 2, rel=1e-6) and len(data["lyapunov_error"]) == 2
+    assert "Floquet multipliers of the orbit" in out and "+-" in out

@@ -111,7 +111,7 @@ def run(args):
 def _summary(result):
     import numpy as np
 
-    from qvsym.sweep.quantities import motion_label
+    from qvsym.sweep.quantities import UNSETTLED, motion_label
 
     spec = result.spec
     grid = " x ".join(str(a.n) for a in spec.axes)
@@ -122,6 +122,9 @@ def _summary(result):
     if spec.quantity == "motion":
         codes, counts = np.unique(z, return_counts=True)
         line += "\n" + ", ".join(f"{motion_label(c)}: {k}" for c, k in zip(codes.tolist(), counts.tolist()))
+        if np.any(z == UNSETTLED):
+            line += ("\nunsettled points did not reach a periodic orbit, chaos or a torus within the settling "
+                     "budget (qvsym classify at one of them shows the failed checks)")
     elif np.isfinite(z).any():
         line += f"\nrange {np.nanmin(z):.6g} .. {np.nanmax(z):.6g}; unbounded points: {int(np.isnan(z).sum())}"
     return line

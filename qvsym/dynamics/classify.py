@@ -318,7 +318,7 @@ def _steady_window(model, omega, settled, periods, s):
 
 
 def _window_products(model, omega, run, periodic):
-    """(poincare, time, states, spectrum, peaks, K) of a window run of member 0."""
+    """(poincare, time, states, spectrum, spectrum peaks) of a window run, member 0."""
     T = 2 * math.pi / omega
     P = run.poincare[:, :, 0]
     x = run.dense[0, :, 0]
@@ -332,7 +332,8 @@ def _orbit_errors(model, omega, orbit, ident, s):
     half / twice the step from the orbit point) and their differences, the error bars."""
     S = orbit.steps_per_period
     coarse = ident.coarse
-    if coarse.steps_per_period != S and coarse.kind == "periodic" and coarse.orbit.period == orbit.period:
+    if (coarse.steps_per_period != S and coarse.kind == "periodic" and coarse.orbit.period == orbit.period
+            and coarse.orbit.distance(orbit.point, coarse.cycle.scale) <= 1e-3):
         other = coarse.orbit
     else:
         S2 = S // 2 if S // 2 >= 32 and S // 2 != S else 2 * S
@@ -343,7 +344,6 @@ def _orbit_errors(model, omega, orbit, ident, s):
     return np.abs(orbit.exponents - other.exponents), other
 
 
-# long: assembles the periodic label's evidence (orbit, Floquet pair, Liouville, steady window)
 def _periodic(model, omega, settled, ident, s, notes, late=False):
     T = 2 * math.pi / omega
     orbit = settled.orbit
@@ -465,7 +465,6 @@ def _centre_orbit(model, omega, P, S, s):
     return orbit
 
 
-# long: the decision table of non-periodic motion with every check recorded
 def _decide(model, omega, meas, s):
     """(motion, checks, notes, K, Ks, bands, torus) from a measurement."""
     spec = meas.spec
@@ -520,7 +519,6 @@ def _decide(model, omega, meas, s):
     return "unsettled", checks, notes, K, Ks, bands, torus
 
 
-# long: measuring rounds that may hand over to the periodic path when the motion settles late
 def _nonperiodic(model, omega, ident, s):
     T = 2 * math.pi / omega
     settled = ident.coarse if ident.coarse.kind == "non-periodic" else ident.fine

@@ -100,7 +100,6 @@ def _periods_run(model, omega, y, done, periods, S, bound, backend):
                                  backend=backend)
 
 
-# long: one loop with three exits (periodic, stationary, budget), each recording its evidence
 def settle(model, omega, y0, steps_per_period, *, transient=200, max_transient=20000, max_period=16,
            gate=1e-3, rtol=1e-5, window=128, drift_tol=0.05, bound=None, backend="auto", start=0):
     """Integrate from y0 until the attractor is identified or the budget is spent.

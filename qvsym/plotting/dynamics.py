@@ -29,8 +29,8 @@ def plot_classification(result, dof=0, periods=20, fig=None):
     plot_phase_portrait(result.states[dof, -k:], result.states[dof + n, -k:],
                         result.poincare[[dof, dof + n]], ax=axs[1], coordinate=name)
     plot_spectrum(result.spectrum, ax=axs[2])
-    lam = result.lyapunov[0] if result.lyapunov.size else float("nan")
-    axs[1].set_title(f"{title}\nlambda_1 = {lam:.3g} 1/s, K = {result.zero_one_K:.2f}", fontsize="small")
+    lam = result.exponent_text(0, digits=3) if hasattr(result, "exponent_text") else "n/a"
+    axs[1].set_title(f"{title}\nlambda_1 = {lam}, K = {result.zero_one_K:.2f}", fontsize="small")
     fig.tight_layout()
     return fig
 

@@ -19,8 +19,9 @@ __all__ = ["NEIMARK_SACKER_EXAMPLE", "CHAOS_EXAMPLE", "chaos_example_diagram"]
 # orbit is unstable through a complex pair (|mu| > 1, arg mu = +-0.18 pi at the points).
 # Checked by tests/test_bifurcations.py (Hill and monodromy, H = 3, 5, 7 agree to 1e-6 rad/s).
 # What the settled time-domain runs show (spread of zs on the Poincare section, m, after
-# 16000 periods from rest, two successive 4000-period windows agreeing to 1e-3; scipy DOP853
-# at rtol 1e-10, reproduced by qvsym's RK4 at 128 steps per period to 1e-5; docs/references.md):
+# 16000 periods from rest, two successive 4000-period windows agreeing to 1e-3; DOP853 at
+# rtol 1e-11, reproduced by qvsym's RK4 at 128 steps per period to 2e-7 at 77.0 and 77.7 rad/s
+# and to 2e-3 by classify at 75.8 rad/s; docs/references.md):
 #   w      75.0     75.6     75.8     76.0     77.0     77.7     78.5
 #   zs     P1       0.01549  0.02484  0.03176  0.05676  0.07095  P1
 # The lower NS point is supercritical: the invariant circle grows from it as sqrt(w - 75.4687).
@@ -30,8 +31,9 @@ __all__ = ["NEIMARK_SACKER_EXAMPLE", "CHAOS_EXAMPLE", "chaos_example_diagram"]
 # 0.173 m at 84 rad/s), while carried downwards from the period-1 orbit the motion stays
 # period-1 down to the NS point and then leaves for the large torus: a subcritical NS point
 # with hysteresis (tests/test_classify_reference.py). At 75.8 rad/s the torus has
-# lambda = (0.000 +- 0.002, -0.024, -3.39, -3.39) 1/s (QR over 65536 periods) and rotation
-# number 0.09193 about the unstable period-1 orbit (|mu| = 1.00090, arg mu / 2 pi = 0.09100).
+# a largest exponent of 0.0007 +- 0.0015 1/s (Benettin over 65536 periods), lambda_2 = -0.024 1/s
+# and rotation number 0.09193 about the unstable period-1 orbit (|mu| = 1.00090, arg mu / 2 pi =
+# 0.09100); classify reports 0.003 +- 0.006 1/s from a 4000-period window.
 NEIMARK_SACKER_EXAMPLE = {
     "model": "quarter-car-2dof",
     "params": {"cs": 200.0, "me": 2.0},
@@ -57,8 +59,10 @@ NEIMARK_SACKER_EXAMPLE = {
 #: 1.4225..1.4230 with RK4 S = 256 (the band is 1e-3 w_n wide, so the integrators' period
 #: errors move it visibly); across it the largest exponent grows from 0.06 to 0.13 1/s.
 #: ``chaotic_state`` is a Poincare point [x, x'] on the chaotic attractor at ``chaotic_omega``
-#: (w / w_n = 1.4229, RK4 S = 256): classify gives lambda = (0.131 +- 0.008, -0.410) 1/s
-#: (sum -c1/m), 4 bands, K = 0.97 on every 4th Poincare sample (2000 periods).
+#: (w / w_n = 1.4229). From it scipy's DOP853 (rtol 1e-10, 100 periods discarded) gives a largest
+#: exponent of 0.1244 1/s over 2000 periods (window-halving error 0.0005; docs/references.md);
+#: classify (RK4 S = 256, 2000 periods) gives 0.121 +- 0.006 1/s, the second exponent -0.400
+#: (sum -c1/m), 4 bands, K = 0.97 on every 4th Poincare sample.
 CHAOS_EXAMPLE = {
     "model": "quarter-vehicle",
     "params": {"c1": 102.0, "me": 250.0},
@@ -70,7 +74,7 @@ CHAOS_EXAMPLE = {
     "chaotic_band": {"newmark_S512": (1.4217, 1.4230), "rk4_S256": (1.4225, 1.4230)},
     "chaotic_omega": 9.96448,
     "chaotic_state": (0.17419395, 3.88987371),
-    "lyapunov": (0.1306, -0.4101),
+    "lyapunov": (0.1244, -0.4039),
 }
 
 
