@@ -261,7 +261,7 @@ def _carried(sweep, lanes, x0, v0, n, progress):
     return points, period, settled, diverged
 
 
-def bifurcation_diagram(model, param, values, direction="forward", omega=None, carry=True,
+def bifurcation_diagram(model, param, values, *, direction="forward", omega=None, carry=True,
                         x0=None, v0=None, transient=200, samples=64, steps_per_period=128,
                         extend=3, rtol=1e-5, max_period=16, bound=None, backend="auto",
                         progress=None, gate=GATE):
