@@ -34,7 +34,6 @@ import numpy as np
 
 from qvsym.dynamics.cycles import settled_cycle, window_drift
 from qvsym.dynamics.shooting import RK4Map
-from qvsym.dynamics.variational import integrate_variational
 
 __all__ = ["Settled", "Identification", "settle", "identify", "same_attractor", "start_sensitivity"]
 
@@ -94,10 +93,8 @@ class Settled:
         return f"non-periodic ({self.reason} after {self.done} periods)"
 
 
-def _periods_run(model, omega, y, done, periods, S, bound, backend):
-    T = 2 * math.pi / omega
-    return integrate_variational(model, omega, y, done * T, int(periods), S, tangent=False, bound=bound,
-                                 backend=backend)
+def _periods_run(pmap, y, done, periods):
+    return pmap.run(y, periods, done * 2 * math.pi / pmap.omega, tangent=False)
 
 
 def settle(model, omega, y0, steps_per_period, *, transient=200, max_transient=20000, max_period=16,
@@ -141,13 +138,13 @@ def settle(model, omega, y0, steps_per_period, *, transient=200, max_transient=2
                        history + [{"periods": done + k, "status": "diverged"}])
 
     if transient > 0:
-        run = _periods_run(model, omega, y, start, transient, S, bound, backend)
+        run = _periods_run(pmap, y, start, transient)
         if run.diverged[0]:
             return unbounded(int(run.diverged_period[0]) + 1)
         y, done = run.final[:, 0], int(transient)
     W = int(window)
     while True:
-        run = _periods_run(model, omega, y, start + done, W, S, bound, backend)
+        run = _periods_run(pmap, y, start + done, W)
         if run.diverged[0]:
             return unbounded(int(run.diverged_period[0]) + 1)
         P = run.poincare[:, :, 0]

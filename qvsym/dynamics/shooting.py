@@ -58,24 +58,38 @@ class RK4Map:
     newton_tol = 1e-10
 
     def __init__(self, model, omega, steps_per_period=128, bound=None, backend="auto"):
+        from qvsym.codegen.loader import time_domain
+
         self.model = model
         self.omega = float(omega)
         self.steps_per_period = int(steps_per_period)
         self.bound = bound
         self.backend = backend
+        self.time_module = time_domain(model)
 
-    def _run(self, Y, periods, **kw):
+    def run(self, Y, periods, t0=0.0, **options):
+        """:func:`~qvsym.dynamics.variational.integrate_variational` of ``periods`` periods from
+        the states Y at time t0 (a multiple of T), with this map's model, step and bound."""
         from qvsym.dynamics.variational import integrate_variational
 
-        return integrate_variational(self.model, self.omega, Y, 0.0, int(periods), self.steps_per_period,
-                                     bound=self.bound, backend=self.backend, **kw)
+        return integrate_variational(self.model, self.omega, Y, t0, int(periods), self.steps_per_period,
+                                     bound=self.bound, backend=self.backend, time_module=self.time_module,
+                                     **options)
+
+    def _run(self, Y, periods, **kw):
+        return self.run(Y, periods, 0.0, **kw)
 
     def advance(self, Y, periods, record=0):
+        hit = _recalled(self, Y, periods) if not record else None
+        if hit is not None:
+            return hit
         run = self._run(Y, periods, tangent=False, record=record)
         return run.poincare, run.final, np.asarray(run.diverged)
 
     def jacobian(self, y, periods):
-        run = self._run(np.asarray(y, dtype=float), periods, monodromy=True)
+        y = np.asarray(y, dtype=float)
+        run = self._run(y, periods, monodromy=True)
+        _remember(self, y, periods, run.poincare[:, :, :1], run.final[:, :1], np.asarray(run.diverged[:1]))
         if run.diverged[0]:
             return None, None
         return run.final[:, 0], run.tangent[:, :, 0]
@@ -98,6 +112,9 @@ class NewmarkMap:
     def advance(self, Y, periods):
         from qvsym.time.newmark import integrate
 
+        hit = _recalled(self, Y, periods)
+        if hit is not None:
+            return hit
         Y = np.asarray(Y, dtype=float)
         Y = Y[:, None] if Y.ndim == 1 else Y
         n = Y.shape[0] // 2
@@ -114,11 +131,26 @@ class NewmarkMap:
         for j in range(d):
             Y[j, 1 + j] += h[j]
             Y[j, 1 + d + j] -= h[j]
-        _, final, diverged = self.advance(Y, periods)
+        samples, final, diverged = self.advance(Y, periods)
+        _remember(self, y, periods, samples[:, :, :1], final[:, :1], diverged[:1])
         if np.any(diverged):
             return None, None
         M = (final[:, 1:1 + d] - final[:, 1 + d:]) / (2 * h[None, :])
         return final[:, 0], M
+
+
+def _remember(pmap, y, periods, samples, final, diverged):
+    """Keep the run of the unperturbed state of the last Jacobian: Newton's next question is
+    usually where that state goes (the cycle points of the converged orbit)."""
+    pmap._last = (np.asarray(y, dtype=float).tobytes(), int(periods), samples, final, diverged)
+
+
+def _recalled(pmap, Y, periods):
+    last = getattr(pmap, "_last", None)
+    Y = np.asarray(Y, dtype=float)
+    if last is None or Y.ndim != 1 or last[1] != int(periods) or last[0] != Y.tobytes():
+        return None
+    return last[2], last[3], last[4]
 
 
 @dataclass(frozen=True)

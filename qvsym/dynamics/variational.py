@@ -412,7 +412,7 @@ def _batch_inputs(model, tm, omega, y0, params, tangent0):
 
 def integrate_variational(model, omega, y0, t0=0.0, periods=100, steps_per_period=128,
                           params=None, tangent=True, renorm_per_period=8, bound=None,
-                          backend="auto", record=0, monodromy=False, tangent0=None):
+                          backend="auto", record=0, monodromy=False, tangent0=None, time_module=None):
     """RK4 over whole forcing periods, with (optionally) the tangent flow.
 
     Parameters
@@ -442,6 +442,9 @@ def integrate_variational(model, omega, y0, t0=0.0, periods=100, steps_per_perio
         Jacobian of the ``periods``-period RK4 map (implies ``tangent``).
     tangent0 : array (2n, 2n) or (2n, 2n, B), optional
         Initial tangent (default the identity), e.g. the ``tangent`` of a previous run.
+    time_module : module, optional
+        The model's generated time module (``qvsym.time_domain(model)``) when the caller holds
+        it already (repeated short runs: settling windows, Newton iterations).
 
     Returns
     -------
@@ -451,7 +454,7 @@ def integrate_variational(model, omega, y0, t0=0.0, periods=100, steps_per_perio
     from qvsym.model.catalog import load_model
 
     model = load_model(model)
-    tm = time_domain(model)
+    tm = time_domain(model) if time_module is None else time_module
     omega, y0, P, Minv, Y0 = _batch_inputs(model, tm, omega, y0, params, tangent0)
     B = y0.shape[1]
     spp = int(steps_per_period)
