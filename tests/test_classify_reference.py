@@ -247,9 +247,9 @@ TWIN_WELL_PD_6_TO_12 = 0.29250509
 
 
 def _twin_orbit(F, period, guess):
-    flow = Flow("duffing", {**TWIN_WELL, "F": F}, 1.0)
-    _, y, _ = flow.run(np.asarray(guess, float), 200)
-    return periodic_orbit(flow, y, period)
+    # the guess lies on the orbit at a nearby F: DOP853 Newton converges from it directly
+    # (a 200-period settling run costs ~10 s of scipy and lands on the same orbit)
+    return periodic_orbit(Flow("duffing", {**TWIN_WELL, "F": F}, 1.0), np.asarray(guess, float), period)
 
 
 def test_twin_well_period_doubling_sequence():

@@ -35,11 +35,25 @@ def _lorenz(sigma=10.0, rho=28.0, beta=8.0 / 3.0):
     return rhs, jac
 
 
-def test_lorenz_spectrum_matches_sprott():
+def _lorenz_spectrum(steps):
     rhs, jac = _lorenz()
     rng = np.random.default_rng(1)
     y0 = np.array([1.0, 1.0, 20.0])[:, None] + rng.standard_normal((3, 16))
-    spec = qr_lyapunov(rhs, jac, y0, dt=0.01, steps=20000, transient_steps=1000, renorm_every=5)
+    return qr_lyapunov(rhs, jac, y0, dt=0.01, steps=steps, transient_steps=1000, renorm_every=5)
+
+
+def test_lorenz_spectrum_matches_sprott_short_window():
+    # the default-suite version (8000 steps, ~9 s): Sprott's values within the wider error of
+    # the shorter window; the 20000-step check below is the tight one
+    spec = _lorenz_spectrum(8000)
+    assert np.allclose(spec.exponents, [0.9056, 0.0, -14.5723], atol=0.04)
+    assert spec.sum == pytest.approx(-(10 + 1 + 8 / 3), abs=1e-3)
+    assert spec.largest_error < 0.04
+
+
+@pytest.mark.slow
+def test_lorenz_spectrum_matches_sprott():
+    spec = _lorenz_spectrum(20000)     # ~30 s of Python RK4
     assert np.allclose(spec.exponents, [0.9056, 0.0, -14.5723], atol=0.02)
     # the sum is the divergence -(sigma + 1 + beta), exactly for the QR method up to RK4 error
     assert spec.sum == pytest.approx(-(10 + 1 + 8 / 3), abs=1e-3)
