@@ -35,11 +35,25 @@ def _lorenz(sigma=10.0, rho=28.0, beta=8.0 / 3.0):
     return rhs, jac
 
 
-def test_lorenz_spectrum_matches_sprott():
+def _lorenz_spectrum(steps):
     rhs, jac = _lorenz()
     rng = np.random.default_rng(1)
     y0 = np.array([1.0, 1.0, 20.0])[:, None] + rng.standard_normal((3, 16))
-    spec = qr_lyapunov(rhs, jac, y0, dt=0.01, steps=20000, transient_steps=1000, renorm_every=5)
+    return qr_lyapunov(rhs, jac, y0, dt=0.01, steps=steps, transient_steps=1000, renorm_every=5)
+
+
+def test_lorenz_spectrum_matches_sprott_short_window():
+    # the default-suite version (8000 steps, ~9 s): Sprott's values within the wider error of
+    # the shorter window; the 20000-step check below is the tight one
+    spec = _lorenz_spectrum(8000)
+    assert np.allclose(spec.exponents, [0.9056, 0.0, -14.5723], atol=0.04)
+    assert spec.sum == pytest.approx(-(10 + 1 + 8 / 3), abs=1e-3)
+    assert spec.largest_error < 0.04
+
+
+@pytest.mark.slow
+def test_lorenz_spectrum_matches_sprott():
+    spec = _lorenz_spectrum(20000)     # ~30 s of Python RK4
     assert np.allclose(spec.exponents, [0.9056, 0.0, -14.5723], atol=0.02)
     # the sum is the divergence -(sigma + 1 + beta), exactly for the QR method up to RK4 error
     assert spec.sum == pytest.approx(-(10 + 1 + 8 / 3), abs=1e-3)
@@ -312,3 +326,25 @@ def test_cli_classify_and_bifurcation_figures(tmp_path):
     assert data["direction"] == "both" and len(data["poincare"]) == 10 and data["period"][4] == 2
     assert bf.stat().st_size > 10000
     assert main(["classify", "quarter-vehicle", "--omega", "15", "--steps-per-period", "100"]) == 2
+
+
+def test_classify_settings_and_cli_options(tmp_path, capsys):
+    import json
+
+    from qvsym.cli import main
+    from qvsym.dynamics.classify import ClassifySettings
+
+    with pytest.raises(InputError, match="unknown option"):
+        classify("quarter-vehicle", 7.0, periods=200, lambda_tolerance=0.1)
+    with pytest.raises(InputError, match="multiple of 32"):
+        ClassifySettings(steps_per_period=100)
+    s = ClassifySettings(transient=50)
+    assert s.max_transient == 20000 and s.max_periods == 8192 and s.window == 128
+    js = tmp_path / "c.json"
+    assert main(["classify", "quarter-vehicle", "--omega", "7", "--no-step-check", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    data = json.loads(js.read_text())
+    assert data["motion"] == "period-1" and list(data["evidence"]["attractor_by_step"]) == ["128"]
+    # the exact exponents of the period-1 orbit: both -c1/(2m) (complex pair, Liouville)
+    assert data["lyapunov"] == pytest.approx([-250 / 730] * 2, rel=1e-6) and len(data["lyapunov_error"]) == 2
+    assert "Floquet multipliers of the orbit" in out and "+-" in out
