@@ -26,7 +26,7 @@ def add_arguments(p):
 
 
 def run(args):
-    from qvsym.codegen.writer import COMMITTED, check_committed, generate
+    from qvsym.codegen.writer import COMMITTED, COMMITTED_SECOND_ORDER, check_committed, generate, generate_second_order
     from qvsym.model.catalog import load_model
 
     if args.check:
@@ -46,6 +46,11 @@ def run(args):
                 t0 = time.perf_counter()
                 paths = generate(load_model(name), hs, v, args.out)
                 print(f"{name} v={v} H={hs}: {len(paths)} files in {time.perf_counter() - t0:.1f} s")
+        for name, by_v in COMMITTED_SECOND_ORDER.items():
+            for v, hs in by_v.items():
+                t0 = time.perf_counter()
+                paths = generate_second_order(load_model(name), hs, v, args.out)
+                print(f"{name} v={v} H={hs} second order: {len(paths)} files in {time.perf_counter() - t0:.1f} s")
         return 0
     if not args.model:
         raise InputError("give a MODEL, or --all, or --check")

@@ -26,10 +26,11 @@ from qvsym.codegen.naming import (
     check_seal,
     committed_dirs,
     module_name,
+    second_order_name,
 )
 from qvsym.errors import GenerationError
 
-__all__ = ["load_module", "module_is_fresh", "time_domain"]
+__all__ = ["load_module", "module_is_fresh", "time_domain", "load_second_order", "SECOND_ORDER_KIND"]
 
 log = logging.getLogger(__name__)
 _LOADED = {}
@@ -135,3 +136,63 @@ def time_domain(model):
     from qvsym.model.catalog import load_model
 
     return load_module(load_model(model))
+
+
+#: ``KIND`` of the second-order companion modules (exact second derivatives, for bifurcation loci)
+SECOND_ORDER_KIND = "second-order"
+
+
+def _second_order_is_fresh(mod, model, harmonics, subharmonic):
+    """None if the second-order module ``mod`` matches ``model``, H and v; else the reason."""
+    checks = [("FINGERPRINT", model.fingerprint, "model fingerprint"), ("KIND", SECOND_ORDER_KIND, "module kind"),
+              ("GENERATOR_VERSION", GENERATOR_VERSION, "generator version"),
+              ("SYMPY_VERSION", _sympy_version(), "SymPy version"),
+              ("PARAMETERS", tuple(model.parameter_names), "parameter order"),
+              ("HARMONICS", int(harmonics), "H"), ("SUBHARMONIC", int(subharmonic), "v")]
+    for attr, want, what in checks:
+        have = getattr(mod, attr, None)
+        if have != want:
+            return f"{what} is {have!r}, expected {want!r}"
+    return None
+
+
+def load_second_order(model, harmonics, subharmonic=1, generate=True):
+    """The fresh second-order companion module of ``model`` at H, v (``<stem>_h<H>[_nu<v>]_d2``):
+    directional derivatives of dR/dQ, dR/dw, dR/dp and of the velocity Jacobian.
+
+    Same search order and rules as :func:`load_module` (committed folders, then the user
+    cache, never a stale or corrupted module); generates it into the cache on first use
+    (this step imports SymPy). Raises GenerationError if ``generate`` is False and none is found.
+    """
+    name = second_order_name(model, harmonics, subharmonic)
+    reasons = []
+    paths = [d / f"{name}.py" for d in committed_dirs()] + [cache_dir() / f"{name}_{model.fingerprint}.py"]
+    for path in paths:
+        if not path.is_file():
+            continue
+        try:
+            mod = _load_file(path)
+        except Exception as exc:  # a broken file is reported, then bypassed
+            reasons.append(f"{path.name}: cannot be loaded ({type(exc).__name__}); rebuilding it")
+            continue
+        why = _second_order_is_fresh(mod, model, harmonics, subharmonic)
+        if why is None:
+            return mod
+        if getattr(mod, "FINGERPRINT", None) == model.fingerprint:
+            reasons.append(f"{path.name} is stale: {why}")
+    if not generate:
+        raise GenerationError(f"no second-order module {name} for model {model.name!r}; run `qvsym generate` for it")
+    for r in reasons:
+        log.warning("qvsym: %s", r)
+    cpath = paths[-1]
+    log.warning("qvsym: generating %s for model %r (fingerprint %s) into %s", name, model.name, model.fingerprint,
+                cpath.parent)
+    from qvsym.codegen.writer import second_order_module_source, write_atomic
+
+    try:
+        write_atomic(cpath, second_order_module_source(model, harmonics, subharmonic))
+    except OSError as exc:
+        raise GenerationError(
+            f"cannot write the generated module to {cpath.parent} ({exc.strerror}); set QVSYM_CACHE_DIR to a writable folder"
+        ) from None
+    return _load_file(cpath)

@@ -13,7 +13,7 @@ from pathlib import Path
 from qvsym.errors import GenerationError
 
 __all__ = ["GENERATOR_VERSION", "SEAL_PREFIX", "module_name", "seal", "check_seal", "source_generated_dir",
-           "committed_dirs", "cache_dir"]
+           "committed_dirs", "cache_dir", "second_order_name"]
 
 #: Bumped whenever the generator's output changes for the same model, H and v.
 GENERATOR_VERSION = 1
@@ -25,6 +25,11 @@ def module_name(model, harmonics=None, subharmonic=1) -> str:
     if harmonics is None:
         return f"{stem}_time"
     return f"{stem}_h{int(harmonics)}" + (f"_nu{int(subharmonic)}" if int(subharmonic) != 1 else "")
+
+
+def second_order_name(model, harmonics, subharmonic=1) -> str:
+    """``quarter_vehicle_h5_d2``: the second-order companion of ``module_name(model, H, v)``."""
+    return module_name(model, harmonics, subharmonic) + "_d2"
 
 
 def source_generated_dir() -> Path:
