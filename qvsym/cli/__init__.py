@@ -18,7 +18,7 @@ import sys
 from qvsym.errors import QvsymError
 
 COMMANDS = ["generate", "frc", "simulate", "classify", "bifurcation", "study", "verify",
-            "map", "reproduce", "bench"]
+            "map", "reproduce", "bench", "loci"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,105 @@
+"""qvsym loci: two-parameter loci of folds, period doubling and Neimark-Sacker points, and the chart."""
+
+from __future__ import annotations
+
+import sys
+
+from qvsym.errors import InputError
+
+from .common import (
+    add_model,
+    add_outputs,
+    check_output,
+    model_from_args,
+    parse_range,
+    parse_value,
+    progress_enabled,
+    write_json,
+)
+
+HELP = "two-parameter bifurcation loci (fold, period-doubling, Neimark-Sacker) and the stability chart"
+DESCRIPTION = (HELP + ". Continues the bifurcation points found on single curves along the first parameter "
+               "(frequency responses over --omega, or parameter curves at a fixed --omega) in the plane of two "
+               "parameters, on augmented systems with exact second derivatives. Writes every locus, the cusps, "
+               "fold-flip, resonance, extremum and end points (with coordinates) to --json, and the chart (regions "
+               "of one and three periodic solutions, period-2, quasi-periodic) to --plot. Exit 1 when every locus "
+               "failed (what was traced is saved).")
+
+
+def add_arguments(p):
+    add_model(p)
+    p.add_argument("--omega", required=True, metavar="LO:HI",
+                   help="exciter frequency range in rad/s (first parameter), or one value W for two --param")
+    p.add_argument("--param", action="append", required=True, metavar="NAME=LO:HI",
+                   help="second parameter and its range, e.g. me=0.5:8 (twice at a fixed --omega W)")
+    p.add_argument("--kinds", default="fold", metavar="K[,K...]",
+                   help="which loci: fold, pd (period-doubling), ns (Neimark-Sacker); default fold")
+    p.add_argument("--harmonics", "-H", type=int, default=5, metavar="H", help="number of harmonics (default 5)")
+    p.add_argument("--start-values", metavar="V[,V...]",
+                   help="values of the second parameter where the start curves are traced "
+                        "(default: 1/4, 1/2, 3/4 of its range and the model's value)")
+    p.add_argument("--dof", default="0", metavar="I", help="DOF (index or coordinate name) for amplitudes (default 0)")
+    p.add_argument("--max-points", type=int, default=2000, metavar="N",
+                   help="largest number of points per locus and direction (default 2000)")
+    add_outputs(p)
+
+
+def _parse_params(items):
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"--param {item!r}: write NAME=LO:HI, for example --param me=0.5:8")
+        name, rng = item.split("=", 1)
+        name = name.strip()
+        if name in out:
+            raise InputError(f"--param {name} is given twice")
+        out[name] = parse_range(rng, f"--param {name}")
+    return out
+
+
+def run(args):
+    from qvsym.hb.loci import loci
+
+    if args.harmonics < 1:
+        raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
+    if args.max_points < 2:
+        raise InputError(f"--max-points {args.max_points}: need at least 2 points")
+    omega = parse_range(args.omega, "--omega", positive=True) if ":" in args.omega else \
+        parse_value(args.omega, "--omega")
+    params = _parse_params(args.param)
+    kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
+    if not kinds:
+        raise InputError("--kinds: name at least one of fold, pd, ns")
+    starts = None if args.start_values is None else \
+        [parse_value(v.strip(), "--start-values") for v in args.start_values.split(",")]
+    check_output(args.json, args.force)
+    check_output(args.plot, args.force)
+    model = model_from_args(args)
+    dof = int(args.dof) if str(args.dof).lstrip("-").isdigit() else args.dof
+    result = loci(model, omega, params, kinds=kinds, harmonics=args.harmonics, start_values=starts, dof=dof,
+                  max_points=args.max_points, progress=progress_enabled(args))
+    if args.json:
+        write_json(args.json, result.to_json())
+    if args.plot:
+        from qvsym.plotting.style import save_figure
+
+        save_figure(result.plot().figure, args.plot)
+    if not args.quiet:
+        _summary(result)
+    if not result.success:
+        print(f"qvsym: error: {result.message}", file=sys.stderr)
+        if args.json:
+            print(f"qvsym: partial results saved to {args.json}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _summary(result):
+    a, b = result.parameters
+    print(f"{result.model.name}: loci in ({a}, {b}), H = {result.harmonics}, {len(result.loci)} loci; "
+          f"{result.message}")
+    for i, c in enumerate(result.loci):
+        print(f"  locus {i}: {c.kind:15s} {len(c):5d} points, {a} {c.a.min():.6g}..{c.a.max():.6g}, "
+              f"{b} {c.b.min():.6g}..{c.b.max():.6g}{' (closed)' if c.closed else ''}; {c.message}")
+    for p in result.points:
+        print(f"  {p.kind:20s} locus {p.locus}: {a} = {p.a:.6f}, {b} = {p.b:.6f}" + (f"  [{p.note}]" if p.note else ""))

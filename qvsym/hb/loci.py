@@ -1,0 +1,944 @@
+"""Two-parameter bifurcation loci: where the jumps, the period doubling and the torus live.
+
+``loci(model, omega=(lo, hi), param={"me": (lo, hi)}, kinds=("fold", "period-doubling"))``
+traces the curves of fold (jump), period-doubling and Neimark-Sacker points of the periodic
+response in the plane of two parameters, a and b: the exciter frequency w and a model
+parameter, or two model parameters at a fixed w. Each locus is the solution curve of an
+augmented system (:mod:`qvsym.hb.augmented`) with exact derivatives, continued by
+pseudo-arclength with the continuation core (:func:`qvsym.hb.branch.correct`,
+:func:`qvsym.hb.branch.tangent`) inside the box of the two parameter ranges. A locus stops
+exactly on the edge of the box, or closes on itself.
+
+Starting points are the bifurcations located on single curves along a (frequency responses,
+or parameter curves at fixed w): curves given by the caller, or traced up and down the range
+of a at a few values of b. A start that lies on a locus already traced is skipped.
+
+Special points located on the loci (Brent's method on the arclength of a step, each trial
+point corrected onto the locus):
+
+============================= ======================================== ==================
+kind                          test function (sign change)              on loci of kind
+============================= ======================================== ==================
+cusp                          w^T B(v, v), normal-form coefficient      fold
+fold-flip                     det of the odd block (v = 2) / det J_Q    fold / period-doubling
+fold-neimark-sacker           det J_Q                                   neimark-sacker
+1:2, 1:3, 1:4 resonance       kappa v / w - 1/2, 1/3, 1/4               neimark-sacker
+extremum                      the b component of the tangent            all
+end                           the locus leaves the box (on its edge)    all
+============================= ======================================== ==================
+
+An extremum is where a locus turns in b: the tip of a region, such as the smallest exciter
+amplitude with period doubling.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from qvsym.codegen.loader import load_second_order
+from qvsym.errors import ConvergenceError, InputError
+from qvsym.hb.augmented import (
+    LOCUS_KINDS,
+    OMEGA,
+    FoldProblem,
+    LocusParameters,
+    NeimarkSackerProblem,
+    PeriodDoubling,
+    PeriodDoublingProblem,
+)
+from qvsym.hb.branch import BranchPoint, ContinuationSettings, correct, tangent
+from qvsym.hb.curve import max_abs
+from qvsym.hb.stability import hill_exponents
+from qvsym.hb.system import harmonic_system
+from qvsym.model.catalog import load_model
+from qvsym.results import COMPLETE, FAILED, PARTIAL, STOPPED, StatusMixin, status_fields
+
+__all__ = ["loci", "LociResult", "Locus", "SpecialPoint", "point_on_locus", "LOCUS_SETTINGS"]
+
+log = logging.getLogger(__name__)
+
+#: step control of the locus continuation (scaled unknowns: Q by its size, a and b by the
+#: widths of their ranges, kappa by w)
+LOCUS_SETTINGS = ContinuationSettings(tol=1e-10, max_newton=12, ds_min=1e-7, ds_max=0.02, ds0=0.004, min_cos=0.9)
+
+
+class LocusPoint(BranchPoint):
+    """A converged point of a locus: a BranchPoint over (Y, b) with its bifurcation condition."""
+
+    __slots__ = ("condition", "problem")
+
+
+@dataclass(frozen=True, eq=False)
+class SpecialPoint:
+    """A located special point of a locus (codimension 2, an extremum in b, or an end point).
+
+    Attributes
+    ----------
+    kind : str
+        ``"cusp"``, ``"fold-flip"``, ``"fold-neimark-sacker"``, ``"1:2 resonance"`` (1:3, 1:4),
+        ``"extremum"`` or ``"end"``.
+    a, b : float
+        Values of the two parameters (units of each: rad/s for omega).
+    locus : int
+        Index of the locus in :attr:`LociResult.loci`.
+    index : int
+        The point lies between locus points ``index`` and ``index + 1``.
+    amplitude : float
+        max |q(t)| of the reported DOF there.
+    Q : ndarray, shape (N,)
+    note : str
+        What else is known (the edge of the box of an end point, kappa of a resonance).
+    """
+
+    kind: str
+    a: float
+    b: float
+    locus: int
+    index: int
+    amplitude: float
+    Q: np.ndarray = field(repr=False)
+    note: str = ""
+
+    def as_dict(self, names):
+        return {"type": self.kind, names[0]: float(self.a), names[1]: float(self.b), "locus": int(self.locus),
+                "index": int(self.index), "amplitude": float(self.amplitude), "note": self.note}
+
+
+@dataclass(frozen=True, eq=False)
+class Locus(StatusMixin):
+    """One continued locus of bifurcation points.
+
+    Attributes
+    ----------
+    kind : str
+        ``"fold"``, ``"period-doubling"`` or ``"neimark-sacker"``.
+    parameters : (str, str)
+        Names of a and b (``"omega"`` or model parameters).
+    a, b : ndarray, shape (M,)
+        The two parameters along the locus.
+    Q : ndarray, shape (N, M)
+        Harmonic coefficients of the bifurcating orbit at each point.
+    amplitude : ndarray, shape (M,)
+        max |q(t)| of the reported DOF.
+    kappa : ndarray, shape (M,) or None
+        Neimark-Sacker loci: the imaginary part of the critical Floquet exponent (rad/s).
+    closed : bool
+        The locus is a closed curve (its last point is its first).
+    inside : (float, float) or None
+        A point (a, b) of the region the locus bounds: three periodic solutions (fold),
+        the period-1 orbit unstable through a multiplier below -1 (period doubling) or through
+        a complex pair (Neimark-Sacker); taken from the curve the locus started on.
+    status, message :
+        COMPLETE (ends on the box or closed), STOPPED (``max_points``) or FAILED (the
+        continuation could not proceed; the locus holds what was traced).
+    """
+
+    kind: str
+    parameters: tuple
+    a: np.ndarray
+    b: np.ndarray
+    Q: np.ndarray = field(repr=False)
+    amplitude: np.ndarray = field(repr=False)
+    kappa: np.ndarray | None = field(default=None, repr=False)
+    closed: bool = False
+    inside: tuple | None = None
+    status: int = COMPLETE
+    message: str = "complete"
+
+    def __len__(self):
+        return int(np.size(self.a))
+
+    def values(self, name):
+        """The values of parameter ``name`` along the locus, shape (M,)."""
+        if name not in self.parameters:
+            raise InputError(f"this locus is in {self.parameters}, not in {name!r}")
+        return self.a if name == self.parameters[0] else self.b
+
+    def region(self, ranges):
+        """The region the locus bounds, as a polygon (K, 2) of (a, b): the closed locus itself,
+        or the locus closed along the edge of the box ``ranges`` ((a lo, a hi), (b lo, b hi)) on
+        the side of :attr:`inside`. None when that side is unknown or the locus does not run
+        from edge to edge."""
+        if self.closed:
+            return np.column_stack([self.a, self.b])
+        if self.inside is None or len(self) < 2:
+            return None
+        return region_polygon(self.a, self.b, ranges, self.inside)
+
+    def to_json(self):
+        a, b = self.parameters
+        return {"kind": self.kind, "parameters": list(self.parameters), a: self.a.tolist(), b: self.b.tolist(),
+                "max_abs": self.amplitude.tolist(), "kappa": None if self.kappa is None else self.kappa.tolist(),
+                "closed": bool(self.closed), "inside": None if self.inside is None else list(self.inside),
+                "points": len(self), **status_fields(self)}
+
+
+@dataclass(frozen=True, eq=False)
+class LociResult(StatusMixin):
+    """The loci of a model in the plane of two parameters, with their special points.
+
+    Attributes
+    ----------
+    model : Model
+        The model with the fixed values of the other parameters.
+    harmonics : int
+    parameters : (str, str)
+        a and b.
+    ranges : ((float, float), (float, float))
+        The box of the continuation.
+    omega : float or None
+        The fixed exciter frequency (rad/s) when neither parameter is omega.
+    kinds : tuple of str
+    loci : list of Locus
+    points : list of SpecialPoint
+    starts : list of Curve
+        The single curves the loci started from.
+    dof : int
+        The DOF of the reported amplitudes.
+    status, message :
+        COMPLETE; STOPPED when a locus reached ``max_points``; PARTIAL when some loci failed
+        (what they traced is kept); FAILED when every locus failed.
+    """
+
+    model: object
+    harmonics: int
+    parameters: tuple
+    ranges: tuple
+    omega: float | None
+    kinds: tuple
+    loci: list
+    points: list
+    starts: list = field(default_factory=list, repr=False)
+    dof: int = 0
+    status: int = COMPLETE
+    message: str = "complete"
+
+    def of_kind(self, kind):
+        """The loci of one kind (``"fold"``, ``"period-doubling"``, ``"neimark-sacker"``)."""
+        return [c for c in self.loci if c.kind == _kind(kind)]
+
+    def points_of_kind(self, kind):
+        return [p for p in self.points if p.kind == kind]
+
+    def to_json(self):
+        """Everything as JSON data: parameters, ranges, each locus and every special point."""
+        a, b = self.parameters
+        return {"model": self.model.name, "params": dict(self.model.params), "harmonics": self.harmonics,
+                "parameters": [a, b], "ranges": {a: list(self.ranges[0]), b: list(self.ranges[1])},
+                "omega": self.omega, "kinds": list(self.kinds),
+                "dof": self.model.coordinates[self.dof], "loci": [c.to_json() for c in self.loci],
+                "points": [p.as_dict(self.parameters) for p in self.points], **status_fields(self)}
+
+    def plot(self, ax=None, overlay=None, regions=True):
+        """The stability chart: loci, special points and the regions they bound, with the
+        parameters in the model's units; ``overlay`` a 2-D :class:`~qvsym.sweep.engine.SweepResult`
+        over the same axes drawn underneath. Returns the matplotlib Axes."""
+        from qvsym.plotting.loci import plot_loci
+
+        return plot_loci(self, ax=ax, overlay=overlay, regions=regions)
+
+
+def _kind(kind):
+    kind = str(kind).lower()
+    kind = LOCUS_KINDS.get(kind, kind)
+    if kind not in LOCUS_KINDS.values():
+        raise InputError(f"unknown kind of locus {kind!r}: use fold, pd (period-doubling) or ns (neimark-sacker)")
+    return kind
+
+
+# ============================================================================ regions
+def _perimeter(u, v):
+    """Position on the edge of the unit square, counter-clockwise from (0, 0): 0..4 (None if inside)."""
+    eps = 1e-9
+    if abs(v) <= eps:
+        return u
+    if abs(u - 1) <= eps:
+        return 1 + v
+    if abs(v - 1) <= eps:
+        return 3 - u
+    if abs(u) <= eps:
+        return 4 - v
+    return None
+
+
+def _corner_walk(s_from, s_to, step):
+    """The corners of the unit square passed walking the edge from s_from to s_to (step +1 or -1)."""
+    corners = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+    span = (s_to - s_from) % 4 if step > 0 else (s_from - s_to) % 4
+    out = []
+    k = math.floor(s_from) + 1 if step > 0 else math.ceil(s_from) - 1
+    while True:
+        dist = (k - s_from) if step > 0 else (s_from - k)
+        if dist >= span - 1e-12:
+            return out
+        out.append(corners[k % 4])
+        k += step
+
+
+def _contains(poly, x, y):
+    """Even-odd rule: is (x, y) inside the polygon (K, 2)?"""
+    px, py = poly[:, 0], poly[:, 1]
+    qx, qy = np.roll(px, -1), np.roll(py, -1)
+    crosses = ((py > y) != (qy > y)) & (x < px + (y - py) * (qx - px) / np.where(qy != py, qy - py, 1.0))
+    return bool(np.count_nonzero(crosses) % 2)
+
+
+def region_polygon(a, b, ranges, inside):
+    """A curve from edge to edge of the box ``ranges``, closed along the edge on the side that
+    holds the point ``inside``: polygon (K, 2) in (a, b), or None."""
+    (alo, ahi), (blo, bhi) = ranges
+    u, v = (np.asarray(a) - alo) / (ahi - alo), (np.asarray(b) - blo) / (bhi - blo)
+    s1, s2 = _perimeter(u[0], v[0]), _perimeter(u[-1], v[-1])
+    if s1 is None or s2 is None:
+        return None
+    x, y = (inside[0] - alo) / (ahi - alo), (inside[1] - blo) / (bhi - blo)
+    curve = np.column_stack([u, v])
+    for step in (1, -1):
+        corners = _corner_walk(s2, s1, step)
+        poly = np.vstack([curve] + ([np.array(corners)] if corners else []))
+        if _contains(poly, x, y):
+            return np.column_stack([alo + poly[:, 0] * (ahi - alo), blo + poly[:, 1] * (bhi - blo)])
+    return None
+
+
+# ============================================================================ the box
+@dataclass(frozen=True)
+class _Box:
+    """The ranges of a and b; scaled coordinates are (x - lo) / width."""
+
+    a: tuple
+    b: tuple
+
+    def inside(self, a, b, slack=0.0):
+        wa, wb = self.a[1] - self.a[0], self.b[1] - self.b[0]
+        return (self.a[0] - slack * wa <= a <= self.a[1] + slack * wa) and \
+            (self.b[0] - slack * wb <= b <= self.b[1] + slack * wb)
+
+    def widths(self):
+        return self.a[1] - self.a[0], self.b[1] - self.b[0]
+
+    def exit(self, a0, b0, a1, b1):
+        """(fraction of the step, coordinate 0 for a / 1 for b, bound) where the step from
+        inside (a0, b0) to (a1, b1) first crosses the edge; None if it stays inside."""
+        best = None
+        for k, (x0, x1, (lo, hi)) in enumerate(((a0, a1, self.a), (b0, b1, self.b))):
+            for bound in (lo, hi):
+                if (x0 - bound) * (x1 - bound) < 0 or (x1 == bound and x0 != bound):
+                    f = (bound - x0) / (x1 - x0)
+                    if best is None or f < best[0]:
+                        best = (f, k, bound)
+        return best
+
+
+# ============================================================================ tracing
+def _scale(problem, y, box):
+    """Scale of (Y, b): Q by max |Q|, a and b by the widths of their ranges, kappa by w."""
+    N = problem.system.size
+    wa, wb = box.widths()
+    s = [np.full(N, max(float(np.max(np.abs(y[:N]))), 1e-12)), [wa]]
+    if problem.extra:
+        w, _ = problem.space.point(y[N], y[-1])
+        s.append([max(abs(w), 1e-12)])
+    return np.concatenate(s + [[wb]])
+
+
+def _point(problem, y, box, border, newton=0, ds=0.0):
+    """A LocusPoint at y = (Y, b), its tangent oriented along ``border`` (unscaled)."""
+    G, GY, Gb, cond = problem.evaluate_all(y[:-1], y[-1])
+    scale = _scale(problem, y, box)
+    if border is None:  # the first point: the null vector of [dG/dY, dG/db]
+        t = np.linalg.svd(np.column_stack([GY, Gb]) * scale)[2][-1]
+    else:
+        b = border / scale
+        t = tangent(GY, Gb, scale, b / np.linalg.norm(b))
+    p = LocusPoint(y[:-1].copy(), float(y[-1]), GY, Gb, t, scale, newton, ds)
+    p.condition, p.problem = cond, problem
+    return p
+
+
+def _advance(cur, box, settings, ds):
+    """One predictor-corrector step from ``cur`` (borders renewed there); (point or None, ds)."""
+    problem = cur.problem.renewed(cur.condition)
+    y = np.concatenate([cur.Q, [cur.lam]])
+    while ds >= settings.ds_min:
+        out = correct(problem, y + ds * cur.t * cur.scale, y, cur.t, ds, cur.scale, settings)
+        if out is not None:
+            try:
+                new = _point(problem, out[0], box, cur.t * cur.scale, out[-1], ds)
+            except (np.linalg.LinAlgError, ValueError):
+                new = None
+            if new is not None:
+                t_old = cur.t * cur.scale / new.scale
+                if t_old @ new.t / np.linalg.norm(t_old) >= settings.min_cos:
+                    return new, ds
+        ds *= 0.5
+    return None, ds
+
+
+def _land(cur, new, box, settings, crossing):
+    """The point exactly on the edge of the box that the step cur -> new crosses."""
+    f, k, bound = crossing
+    problem = cur.problem.renewed(cur.condition)
+    y0 = np.concatenate([cur.Q, [cur.lam]])
+    y1 = np.concatenate([new.Q, [new.lam]])
+    guess = y0 + f * (y1 - y0)
+    index = problem.system.size if k == 0 else y0.size - 1
+    normal = np.zeros(y0.size)
+    normal[index] = 1.0
+    anchor = guess.copy()
+    anchor[index] = bound
+    out = correct(problem, guess, anchor, normal, 0.0, cur.scale, settings)
+    if out is None:
+        return None
+    y = out[0]
+    y[index] = bound
+    return _point(problem, y, box, cur.t * cur.scale, out[-1], float(cur.t @ ((y - y0) / cur.scale)))
+
+
+def _trace_half(first, box, settings, max_points, direction):
+    """Continue from ``first`` along ``direction`` * its tangent; (points, status, message, closed)."""
+    start = LocusPoint(first.Q, first.lam, first.J, first.Jl, direction * first.t, first.scale, 0, 0.0)
+    start.condition, start.problem = first.condition, first.problem
+    points, ds = [start], settings.ds0
+    y_start = np.concatenate([start.Q, [start.lam]])
+    while True:
+        if len(points) >= max_points:
+            return points, STOPPED, f"stopped after max_points = {max_points} points", False
+        cur = points[-1]
+        new, ds = _advance(cur, box, settings, ds)
+        if new is None:
+            return points, FAILED, (f"the continuation of the locus did not converge at "
+                                    f"({cur.Q[cur.problem.system.size]:.6g}, {cur.lam:.6g}) even with small steps"), False
+        crossing = box.exit(cur.Q[new.problem.system.size], cur.lam, new.Q[new.problem.system.size], new.lam)
+        if crossing is not None:
+            end = _land(cur, new, box, settings, crossing)
+            if end is None:
+                return points, COMPLETE, "complete (the last point is next to the edge, not on it)", False
+            points.append(end)
+            return points, COMPLETE, "complete", False
+        points.append(new)
+        if len(points) > 8:
+            gap = np.max(np.abs((np.concatenate([new.Q, [new.lam]]) - y_start) / new.scale))
+            if gap < 1.5 * ds and new.t @ (start.t * start.scale / new.scale) > 0:
+                return points, COMPLETE, "complete (closed curve)", True
+        ds = _adapt(ds, new.newton, settings)
+
+
+def _adapt(ds, newton, settings):
+    """Next step from the Newton iterations of the last one (as for branches)."""
+    if newton <= settings.target_newton - 1:
+        return min(ds * 1.6, settings.ds_max)
+    if newton == settings.target_newton:
+        return min(ds * 1.2, settings.ds_max)
+    if newton >= settings.target_newton + 3:
+        return ds * 0.5
+    return ds
+
+
+# ============================================================================ special points
+def _logdet(A):
+    sign, logdet = np.linalg.slogdet(A)
+    return float(sign), float(logdet)
+
+
+def _tests(p, doubling):
+    """Test functions of the special points at locus point p: name -> float or (sign, logdet)."""
+    problem, cond = p.problem, p.condition
+    N = problem.system.size
+    out = {"extremum": float(p.t[-1])}
+    if problem.kind == "fold":
+        out["cusp"] = cond.tests["cusp"]
+        if doubling is not None:
+            w, par = problem.space.point(p.Q[N], p.lam)
+            out["fold-flip"] = _logdet(doubling.odd_block(p.Q[:N], w, par)[1])
+    else:
+        out["fold-flip" if problem.kind == "period-doubling" else "fold-neimark-sacker"] = _logdet(p.J[:N, :N])
+    if problem.kind == "neimark-sacker":
+        w, _ = problem.space.point(p.Q[N], p.lam)
+        ratio = p.Q[N + 1] * problem.system.subharmonic / w
+        for r in (2, 3, 4):
+            out[f"1:{r} resonance"] = ratio - 1.0 / r
+    return out
+
+
+def _value(test, ref):
+    if isinstance(test, tuple):
+        return test[0] * math.exp(max(-700.0, min(700.0, test[1] - ref)))
+    return test
+
+
+def _sign(test):
+    return test[0] if isinstance(test, tuple) else test
+
+
+def _locate_special(points, box, settings, doubling):
+    """Every sign change of a test function between consecutive points, located exactly:
+    list of (name, point index, LocusPoint)."""
+    found = []
+    tests = [_tests(p, doubling) for p in points]
+    for i in range(len(points) - 1):
+        for name, ta in tests[i].items():
+            tb = tests[i + 1].get(name)
+            if tb is None or not _sign(ta) * _sign(tb) < 0:
+                continue
+            p = _locate_one(points[i], points[i + 1].ds, name, ta, box, settings, doubling)
+            if p is not None:
+                found.append((name, i, p))
+    return found
+
+
+def _locate_one(a, ds, name, ta, box, settings, doubling):
+    """Brent's method on the arclength sigma of the step from ``a``: the zero of test ``name``."""
+    ref = ta[1] if isinstance(ta, tuple) else 0.0
+    problem = a.problem.renewed(a.condition)
+    y0 = np.concatenate([a.Q, [a.lam]])
+    cache = {}
+
+    def at(sigma):
+        out = correct(problem, y0 + sigma * a.t * a.scale, y0, a.t, sigma, a.scale, settings)
+        if out is None:
+            raise _Failed
+        p = _point(problem, out[0], box, a.t * a.scale)
+        cache[sigma] = p
+        return _value(_tests(p, doubling)[name], ref)
+
+    try:
+        g0, g1 = _value(ta, ref), at(ds)
+        if not g0 * g1 < 0:
+            return None
+        sigma = brentq(lambda s: g0 if s <= 0 else at(s), 0.0, ds, xtol=1e-14, rtol=4 * np.finfo(float).eps,
+                       maxiter=100)
+        if sigma not in cache:
+            at(sigma)
+    except (_Failed, ValueError, RuntimeError, np.linalg.LinAlgError):
+        return None
+    return cache[sigma]
+
+
+class _Failed(Exception):
+    pass
+
+
+# ============================================================================ starts
+@dataclass
+class _Start:
+    """A bifurcation on a start curve: where a locus begins."""
+
+    kind: str
+    a: float
+    b: float
+    Q: np.ndarray
+    kappa: float | None
+    inside: tuple | None
+    curve: object
+
+
+def _count(values, x):
+    """How many times a curve (its values of a) crosses a = x."""
+    v = np.asarray(values) - x
+    return int(np.count_nonzero(v[:-1] * v[1:] < 0))
+
+
+def _inside(curve, bif, kind, b, width):
+    """A point (a, b) of the region that the locus through ``bif`` bounds (None if unclear)."""
+    vals = np.asarray(curve.values)
+    i = int(bif.index)
+    if kind == "fold":
+        delta = 1e-3 * width
+        lo, hi = _count(vals, bif.value - delta), _count(vals, bif.value + delta)
+        if lo == hi:
+            return None
+        return (float(bif.value + (delta if hi > lo else -delta)), float(b))
+    for j in (i, i + 1):
+        mu = np.asarray(curve.multipliers[j])
+        if kind == "period-doubling":  # a real multiplier below -1 (Hill's may carry a tiny imaginary part)
+            hit = np.any((np.abs(mu.imag) < 1e-2 * np.abs(mu)) & (mu.real < -1.0 - 1e-9))
+        else:
+            hit = np.any((np.abs(mu.imag) > 1e-6) & (np.abs(mu) > 1.0 + 1e-9))
+        if hit and vals[j] != bif.value:
+            return (float(0.5 * (vals[j] + bif.value)), float(b))
+    return None
+
+
+def _kappa(system, Q, w, p):
+    """kappa > 0 of the Hill exponent pair closest to the imaginary axis (rad/s)."""
+    s = hill_exponents(system, Q, w, p)
+    s = s[s.imag > 1e-6 * w]
+    if s.size == 0:
+        return None
+    return float(s[np.argmin(np.abs(s.real))].imag)
+
+
+def _starts_from(curves, space, kinds, box):
+    """The start candidates of the requested kinds on the given curves."""
+    a_name, b_name = space.names
+    out = []
+    for curve in curves:
+        b = curve.omega[0] if b_name == OMEGA else curve.model.params[b_name]
+        for bif in curve.bifurcations:
+            if bif.kind not in kinds or not box.inside(bif.value, b, slack=1e-9):
+                continue
+            kappa = None
+            if bif.kind == "neimark-sacker":
+                w, p = space.point(bif.value, b)
+                kappa = _kappa(space.system, bif.Q, w, p)
+                if kappa is None:
+                    continue
+            out.append(_Start(bif.kind, float(bif.value), float(b), np.asarray(bif.Q, dtype=float), kappa,
+                              _inside(curve, bif, bif.kind, b, box.widths()[0]), curve))
+    return out
+
+
+def _trace_start_curves(model, space, box, harmonics, values, progress):
+    """Single curves along a, up and down its range, at each b in ``values``."""
+    from qvsym.hb.continuation import continue_parameter, frc
+
+    a_name, b_name = space.names
+    curves = []
+    for b in values:
+        for direction in (1.0, -1.0):
+            try:
+                if a_name == OMEGA:
+                    curves.append(frc(model.with_params(**{b_name: b}), omega=box.a, harmonics=harmonics,
+                                      direction=direction, progress=progress))
+                else:
+                    m = model if b_name == OMEGA else model.with_params(**{b_name: b})
+                    w = b if b_name == OMEGA else space.omega
+                    curves.append(continue_parameter(m, a_name, box.a, omega=w, harmonics=harmonics,
+                                                     direction=direction, progress=progress))
+            except ConvergenceError as exc:
+                if exc.partial is not None:
+                    curves.append(exc.partial)
+    return curves
+
+
+def _on_traced(start, y, loci_points, box, problem):
+    """True when the corrected start y = (Y, b) lies on a locus already traced."""
+    N = problem.system.size
+    wa, wb = box.widths()
+    for kind, pts in loci_points:
+        if kind != start.kind or len(pts) < 2:
+            continue
+        Y = np.array([np.concatenate([p.Q, [p.lam]]) for p in pts])
+        for i in range(len(pts) - 1):
+            b0, b1 = Y[i, -1], Y[i + 1, -1]
+            if not (min(b0, b1) - 1e-12 * wb <= y[-1] <= max(b0, b1) + 1e-12 * wb):
+                continue
+            f = 0.0 if b1 == b0 else (y[-1] - b0) / (b1 - b0)
+            guess = Y[i] + f * (Y[i + 1] - Y[i])
+            qs = max(np.max(np.abs(y[:N])), 1e-300)
+            if abs(guess[N] - y[N]) < 1e-3 * wa and np.max(np.abs(guess[:N] - y[:N])) < 1e-2 * qs:
+                return True
+    return False
+
+
+def _problem_for(kind, space, second, doubling):
+    if kind == "fold":
+        return FoldProblem(space.system, space.names[1], space.omega, space=space, second=second)
+    if kind == "period-doubling":
+        return PeriodDoublingProblem(space.system, space.names[1], space.omega, space=space, second=second,
+                                     doubling=doubling)
+    return NeimarkSackerProblem(space.system, space.names[1], space.omega, space=space, second=second)
+
+
+def _first_point(start, space, box, second, doubling, settings):
+    """The start corrected onto its locus at fixed b (None when Newton fails there)."""
+    parts = [start.Q, [start.a]] + ([[start.kappa]] if start.kind == "neimark-sacker" else [])
+    Y = np.concatenate(parts)
+    problem = _problem_for(start.kind, space, second, doubling).at(Y, start.b)
+    y0 = np.concatenate([Y, [start.b]])
+    out = correct(problem, y0, y0, None, 0.0, _scale(problem, y0, box),
+                  ContinuationSettings(tol=settings.tol, max_newton=30), fixed_lam=start.b)
+    if out is None:
+        return None
+    return _point(problem.renewed(problem.evaluate_all(out[0][:-1], start.b)[3]), out[0], box, None)
+
+
+# ============================================================================ the front door
+def _check_inputs(model, omega, param):
+    """(a name, b name, range a, range b, fixed omega) from the user's omega and param."""
+    if isinstance(param, str):
+        raise InputError(f"param must be a mapping {{name: (lo, hi)}} or (name, lo, hi), got {param!r}")
+    if isinstance(param, dict):
+        items = list(param.items())
+    elif len(param) == 3 and isinstance(param[0], str):
+        items = [(param[0], (param[1], param[2]))]
+    else:
+        items = [(p[0], (p[1], p[2])) for p in param]
+    rng = lambda r, what: _range(r, what)  # noqa: E731
+    if np.ndim(omega) == 0 and omega is not None:
+        w = float(omega)
+        if not (math.isfinite(w) and w > 0):
+            raise InputError(f"omega = {omega!r} must be a positive frequency (rad/s) or a range (lo, hi)")
+        if len(items) != 2:
+            raise InputError("at a fixed omega a locus needs two parameters: param={name_a: (lo, hi), name_b: (lo, hi)}")
+        (na, ra), (nb, rb) = items
+        return na, nb, rng(ra, na), rng(rb, nb), w
+    if len(items) != 1:
+        raise InputError("with an omega range give one parameter: param={name: (lo, hi)}")
+    ra = rng(omega, "omega range")
+    if ra[0] <= 0:
+        raise InputError(f"omega range {ra} must be positive (rad/s)")
+    return OMEGA, items[0][0], ra, rng(items[0][1], items[0][0]), None
+
+
+def _range(r, what):
+    try:
+        lo, hi = (float(x) for x in r)
+    except (TypeError, ValueError):
+        raise InputError(f"the range of {what} must be a pair (lo, hi) of numbers, got {r!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
+        raise InputError(f"the range of {what} ({lo:g}, {hi:g}) must be finite with lo < hi")
+    return lo, hi
+
+
+def _default_values(model, name, rng):
+    """b values of the automatic start curves: a quarter, half and three quarters of the range,
+    and the model's own value when it is inside."""
+    lo, hi = rng
+    vals = [lo + f * (hi - lo) for f in (0.25, 0.5, 0.75)]
+    own = model.params.get(name)
+    if own is not None and lo < own < hi and all(abs(own - v) > 1e-6 * (hi - lo) for v in vals):
+        vals.append(float(own))
+    return sorted(vals)
+
+
+def loci(model, omega, param, *, kinds=("fold",), harmonics=5, start=None, start_values=None, dof=0,
+         max_points=2000, max_step=None, progress=False):
+    """Two-parameter loci of fold, period-doubling and Neimark-Sacker points.
+
+    Parameters
+    ----------
+    model : Model or str
+        A model or a preset name / .toml path; its values fix the other parameters.
+    omega : (float, float) or float
+        The range of the exciter frequency (rad/s), the first parameter a; or a fixed
+        frequency, when ``param`` names two parameters.
+    param : dict or (str, float, float)
+        ``{name: (lo, hi)}``: the second parameter b and its range (SI units); at a fixed
+        ``omega`` two entries, a then b.
+    kinds : iterable of str
+        ``"fold"``, ``"period-doubling"`` (``"pd"``) and/or ``"neimark-sacker"`` (``"ns"``).
+    harmonics : int
+        H. Period-doubling loci also use the v = 2 system with 2H harmonics.
+    start : Curve or list of Curve, optional
+        Curves along a (frequency responses, or parameter curves at fixed w) whose located
+        bifurcations start the loci; by default they are traced up and down the range of a
+        at the b values ``start_values`` (default: 1/4, 1/2 and 3/4 of the range of b, and
+        the model's value of b when inside).
+    dof : int or str
+        DOF of the reported amplitudes.
+    max_points : int
+        Largest number of points per locus and direction.
+    max_step : float, optional
+        Largest step in scaled unknowns (default 0.02: 2 % of the box).
+    progress : bool
+        Progress bars on stderr.
+
+    Returns
+    -------
+    LociResult
+
+    Raises
+    ------
+    InputError
+        Bad ranges, unknown parameters or kinds, a model with non-polynomial terms.
+    """
+    model = load_model(model)
+    a_name, b_name, ra, rb, w_fixed = _check_inputs(model, omega, param)
+    kinds = tuple(dict.fromkeys(_kind(k) for k in ((kinds,) if isinstance(kinds, str) else kinds)))
+    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
+        raise InputError(f"max_points must be an integer of at least 2, got {max_points!r}")
+    system = harmonic_system(model, harmonics)
+    dof = system.layout.dof(dof)
+    space = LocusParameters(system, (a_name, b_name), w_fixed)
+    box = _Box(ra, rb)
+    settings = ContinuationSettings(**{**LOCUS_SETTINGS.__dict__, **({"ds_max": float(max_step)} if max_step else {})})
+    second = load_second_order(model, harmonics, 1)
+    # the v = 2 system: period-doubling loci, and fold-flip points on the fold loci
+    doubling = PeriodDoubling.of(system) if "period-doubling" in kinds else None
+    if start is None:
+        values = start_values if start_values is not None else _default_values(model, b_name, rb)
+        curves = _trace_start_curves(model, space, box, harmonics, [float(v) for v in values], progress)
+    else:
+        curves = [start] if not isinstance(start, (list, tuple)) else list(start)
+        _check_start_curves(curves, model, a_name, b_name, w_fixed)
+    starts = _starts_from(curves, space, kinds, box)
+    traced = _trace_all(starts, space, box, second, doubling, settings, max_points, dof, progress)
+    return _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, settings)
+
+
+def _check_start_curves(curves, model, a_name, b_name, w_fixed):
+    from qvsym.hb.curve import Curve
+
+    for c in curves:
+        if not isinstance(c, Curve):
+            raise InputError(f"start must be a Curve (or a list of them), got {type(c).__name__}")
+        if c.model.fingerprint != model.fingerprint:
+            raise InputError(f"the start curve is of model {c.model.name!r}, not {model.name!r}")
+        along = OMEGA if c.parameter is None else c.parameter
+        if along != a_name:
+            raise InputError(f"a start curve must run along {a_name}, this one runs along {along}")
+        if w_fixed is not None and b_name != OMEGA and abs(float(c.omega[0]) - w_fixed) > 1e-12 * w_fixed:
+            raise InputError(f"the start curve is at w = {float(c.omega[0]):g} rad/s, not at {w_fixed:g}")
+        other = [k for k in model.parameter_names if k not in (a_name, b_name) and c.model.params[k] != model.params[k]]
+        if other:
+            raise InputError(f"the start curve has other values of {', '.join(other)} than the model; "
+                             "give the model those values")
+
+
+def _trace_all(starts, space, box, second, doubling, settings, max_points, dof, progress):
+    """Trace a locus from every start not on a locus already traced: list of
+    (kind, points, status, message, closed, start index, inside, halves)."""
+    traced = []
+    bar = None
+    if progress and starts:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(starts), desc="loci", unit="start", leave=False)
+    for s in starts:
+        if bar is not None:
+            bar.update(1)
+        first = _first_point(s, space, box, second, doubling, settings)
+        if first is None:
+            log.warning("qvsym: the %s at (%g, %g) could not be corrected onto its locus; skipped", s.kind, s.a, s.b)
+            continue
+        y = np.concatenate([first.Q, [first.lam]])
+        if _on_traced(s, y, [(t[0], t[1]) for t in traced], box, first.problem):
+            continue
+        fwd = _trace_half(first, box, settings, max_points, 1.0)
+        halves = [fwd]
+        if not fwd[3]:
+            halves.append(_trace_half(first, box, settings, max_points, -1.0))
+        traced.append(_join(s, halves))
+        log.info("qvsym: %s locus from (%g, %g): %d points", s.kind, s.a, s.b, len(traced[-1][1]))
+    if bar is not None:
+        bar.close()
+    return traced
+
+
+def _join(start, halves):
+    """One point list from the forward half and the reversed backward half."""
+    fwd = halves[0]
+    if len(halves) == 1:
+        return (start.kind, fwd[0], fwd[1], fwd[2], True, 0, start.inside, halves)
+    bwd = halves[1]
+    points = list(reversed(bwd[0][1:])) + list(fwd[0])
+    worst = min((fwd[1], bwd[1]), key=lambda s: {FAILED: 0, STOPPED: 1}.get(s, 2))
+    message = fwd[2] if worst == fwd[1] else bwd[2]
+    return (start.kind, points, worst, message, False, len(bwd[0]) - 1, start.inside, halves)
+
+
+def _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, settings):
+    """The LociResult: each locus as arrays, with its special and end points."""
+    system = space.system
+    N = system.size
+    loci_out, special = [], []
+    for li, (kind, pts, status, message, closed, s0, inside, halves) in enumerate(traced):
+        Y = np.array([p.Q for p in pts]).T
+        Q = Y[:N]
+        locus = Locus(kind, space.names, Y[N].copy(), np.array([p.lam for p in pts]), Q,
+                      np.atleast_1d(max_abs(system.layout, Q, dof)), Y[N + 1].copy() if kind == "neimark-sacker"
+                      else None, closed, inside, status, message)
+        loci_out.append(locus)
+        special += _special_points(li, locus, halves, s0, box, settings, doubling, system, dof)
+    special = _dedupe(special, box)
+    statuses = [c.status for c in loci_out]
+    if statuses and all(s == FAILED for s in statuses):
+        status, message = FAILED, "every locus failed: " + loci_out[0].message
+    elif FAILED in statuses:
+        status = PARTIAL
+        message = f"{statuses.count(FAILED)} of {len(statuses)} loci failed; what they traced is kept"
+    elif STOPPED in statuses:
+        status, message = STOPPED, "a locus stopped at max_points"
+    else:
+        status = COMPLETE
+        message = "complete" if loci_out else (f"complete: no {', '.join(kinds)} point on the start curves; "
+                                               "try other start values or a wider range")
+    return LociResult(model, harmonics, space.names, (box.a, box.b), space.omega, kinds, loci_out, special,
+                      curves, dof, status, message)
+
+
+def _special_points(li, locus, halves, s0, box, settings, doubling, system, dof):
+    """Located special points of one locus (indices into the joined arrays) and its end points."""
+    N = system.size
+    out = []
+    for h, (pts, status, message, closed) in enumerate(halves):
+        for name, i, p in _locate_special(pts, box, settings, doubling):
+            index = s0 + i if h == 0 else s0 - i - 1
+            note = ""
+            if name.endswith("resonance"):
+                note = f"kappa = {p.Q[N + 1]:.6g} rad/s"
+            out.append(SpecialPoint(name, float(p.Q[N]), float(p.lam), li, index,
+                                    float(max_abs(system.layout, p.Q[:N], dof)), p.Q[:N].copy(), note))
+    if not locus.closed:
+        for j in (0, len(locus) - 1):
+            edge = _edge(locus.a[j], locus.b[j], box, locus.parameters)
+            if edge:
+                out.append(SpecialPoint("end", float(locus.a[j]), float(locus.b[j]), li, j,
+                                        float(locus.amplitude[j]), locus.Q[:, j].copy(), edge))
+    return out
+
+
+def _edge(a, b, box, names):
+    """The edge of the box a point lies on ("" if inside)."""
+    for name, x, (lo, hi) in ((names[0], a, box.a), (names[1], b, box.b)):
+        for bound, what in ((lo, "lower"), (hi, "upper")):
+            if abs(x - bound) <= 1e-9 * (hi - lo):
+                return f"{name} = {bound:g} ({what} bound)"
+    return ""
+
+
+def _dedupe(points, box):
+    """One entry per special point: a fold-flip is found on both of its loci; an extremum at a
+    cusp is the cusp."""
+    wa, wb = box.widths()
+    kept = []
+    for p in sorted(points, key=lambda p: (p.kind != "cusp", p.locus, p.index)):
+        near = [q for q in kept if abs(q.a - p.a) < 1e-6 * wa and abs(q.b - p.b) < 1e-6 * wb]
+        if any(q.kind == p.kind for q in near):
+            continue
+        if p.kind == "extremum" and any(q.kind == "cusp" and abs(q.a - p.a) < 1e-3 * wa and abs(q.b - p.b) < 1e-3 * wb
+                                        for q in kept):
+            continue
+        kept.append(p)
+    return sorted(kept, key=lambda p: (p.locus, p.index))
+
+
+def point_on_locus(result, locus, value, near=None):
+    """The exact point of ``result.loci[locus]`` at b = ``value``, corrected onto the locus (the
+    augmented system solved at fixed b) from the step of the locus that brackets ``value``;
+    where the locus crosses b = ``value`` several times, the crossing with a nearest ``near``.
+    Returns (a, Q (N,))."""
+    c = result.loci[locus]
+    system = harmonic_system(result.model, result.harmonics)
+    space = LocusParameters(system, result.parameters, result.omega)
+    box = _Box(*result.ranges)
+    doubling = PeriodDoubling.of(system) if c.kind == "period-doubling" else None
+    second = load_second_order(result.model, result.harmonics, 1)
+    hits = [i for i in range(len(c) - 1) if (c.b[i] - value) * (c.b[i + 1] - value) <= 0]
+    if not hits:
+        raise InputError(f"the locus does not reach {result.parameters[1]} = {value:g}")
+
+    def frac(i):
+        return 0.0 if c.b[i + 1] == c.b[i] else (value - c.b[i]) / (c.b[i + 1] - c.b[i])
+
+    i = hits[0] if near is None else min(hits, key=lambda i: abs(c.a[i] + frac(i) * (c.a[i + 1] - c.a[i]) - near))
+    f = frac(i)
+    parts = [c.Q[:, i] + f * (c.Q[:, i + 1] - c.Q[:, i]), [c.a[i] + f * (c.a[i + 1] - c.a[i])]]
+    if c.kappa is not None:
+        parts.append([c.kappa[i] + f * (c.kappa[i + 1] - c.kappa[i])])
+    Y = np.concatenate(parts)
+    problem = _problem_for(c.kind, space, second, doubling).at(Y, value)
+    y0 = np.concatenate([Y, [value]])
+    out = correct(problem, y0, y0, None, 0.0, _scale(problem, y0, box),
+                  ContinuationSettings(tol=1e-12, max_newton=30), fixed_lam=value)
+    if out is None:
+        raise ConvergenceError(f"no point of the locus found at {result.parameters[1]} = {value:g}")
+    N = system.size
+    return float(out[0][N]), out[0][:N]
