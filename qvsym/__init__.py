@@ -33,6 +33,7 @@ _EXPORTS = {
     "Curve": "qvsym.hb.curve",
     "Bifurcation": "qvsym.hb.curve",
     "switch_to_period_doubled": "qvsym.hb.switching",
+    "loci": "qvsym.hb.loci",
     "simulate": "qvsym.time.newmark",
     "integrate": "qvsym.time.newmark",
     "Simulation": "qvsym.time.newmark",

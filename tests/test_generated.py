@@ -33,9 +33,11 @@ def test_check_names_a_stale_file(tmp_path):
     shutil.copytree(REPO / "generated", d, ignore=shutil.ignore_patterns("__pycache__"))
     target = d / "duffing_h3.py"
     target.write_text(target.read_text().replace("k3", "k3 ", 1))
+    second = d / "duffing_h1_d2.py"  # a second-order companion (bifurcation loci) is checked the same way
+    second.write_text(second.read_text().replace("_u0", "_u0 ", 1))
     (d / "handmade.py").write_text("x = 1\n")
     stale, extra = check_committed(d)
-    assert stale == ["duffing_h3.py"] and extra == ["handmade.py"]
+    assert stale == ["duffing_h3.py", "duffing_h1_d2.py"] and extra == ["handmade.py"]
 
 
 def test_installed_package_carries_generated_modules():

@@ -116,6 +116,11 @@ class LocusParameters:
             raise InputError("neither locus parameter is omega: give the fixed exciter frequency (rad/s)")
         object.__setattr__(self, "names", names)
 
+    @property
+    def parameter_indices(self):
+        """Columns in dR/dp of the locus parameters that are model parameters."""
+        return [self.index(n) for n in self.names if n != OMEGA]
+
     def index(self, name):
         """Column of ``name`` in dR/dp (None for omega)."""
         return None if name == OMEGA else list(self.system.model.parameter_names).index(name)
@@ -143,7 +148,7 @@ class Condition:
     g: np.ndarray
     g_Q: np.ndarray          # (m, N)
     g_w: np.ndarray          # (m,)
-    g_p: np.ndarray          # (m, P)
+    g_p: np.ndarray          # (m, P): the columns of the locus parameters (others may be left 0)
     g_x: np.ndarray          # (m, extra): derivatives in the extra unknowns (kappa)
     right: np.ndarray        # v
     left: np.ndarray         # w
@@ -168,6 +173,7 @@ class LocusProblem(Problem):
     space: LocusParameters = None
     borders: tuple = None
     second: object = field(default=None, repr=False)
+    _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # the last evaluation
 
     kind = ""
     extra = 0          # unknowns beyond (Q, a)
@@ -202,9 +208,18 @@ class LocusProblem(Problem):
                                       np.conj(cond.right) / np.linalg.norm(cond.right)))
 
     def evaluate_all(self, Y, b):
-        """(G, dG/dY, dG/db, Condition) at (Y, b)."""
+        """(G, dG/dY, dG/db, Condition) at (Y, b) (the last evaluation is remembered: the
+        corrector's final one is asked for again by the tracer)."""
+        Y = np.asarray(Y, dtype=float)
+        key = (Y.tobytes(), float(b))
+        if key not in self._last:
+            self._last.clear()
+            self._last[key] = self._evaluate(Y, float(b))
+        return self._last[key]
+
+    def _evaluate(self, Y, b):
         system, space = self.system, self.space
-        Q, a, x = self.split(np.asarray(Y, dtype=float))
+        Q, a, x = self.split(Y)
         w, p = space.point(a, b)
         R, J, Jw = (np.asarray(v, dtype=float) for v in system.residual_jacobian(Q, w, p))
         Jp = np.asarray(system.jacobian_params(Q, w, p), dtype=float)
@@ -308,27 +323,31 @@ class NeimarkSackerProblem(LocusProblem):
         return self._pencil(Q, w, p, float(x[0]), J)[0]
 
     def condition(self, Q, w, p, x, J):
-        system, so = self.system, self.second
+        system, so, space = self.system, self.second, self.space
         kappa = float(x[0])
         P, L2, L1 = self._pencil(Q, w, p, kappa, J)
         v, wl, g = bordered(P, *self.borders)
         N, n = system.size, system.layout.n_dof
         H, nu = system.harmonics, system.subharmonic
-        # dJ/dQ_k v (complex v: the directional derivatives are linear in v)
-        JQ, Jw, Jp = (np.asarray(t, dtype=float) for t in so.jacobian_directional(Q[:, None], w, p,
-                                                                                    np.column_stack([v.real, v.imag])))
-        JQv, Jwv, Jpv = JQ[..., 0] + 1j * JQ[..., 1], Jw[..., 0] + 1j * Jw[..., 1], Jp[..., 0] + 1j * Jp[..., 1]
+        # dJ/dQ_k v for complex v: the directional derivatives are linear in v (two scalar calls
+        # are much faster than one batch of two)
+        re, im = (tuple(np.asarray(t, dtype=float) for t in so.jacobian_directional(Q, w, p, part))
+                  for part in (v.real, v.imag))
+        JQv, Jwv, Jpv = (r + 1j * i for r, i in zip(re, im))
         X = np.asarray(so.velocity_jacobian_directional(Q[:, None], w, p, np.eye(N)), dtype=float)  # dD/dQ_k
         Dw, Dp = (np.asarray(t, dtype=float) for t in so.velocity_jacobian_derivatives(Q, w, p))
         M = np.atleast_2d(np.asarray(system.mass(p), dtype=float))
-        Mp = np.asarray(system.time.mass_params(p), dtype=float).reshape(n, n, -1)
         nabla = _derivative_matrix(H)
         g_Q = -(wl @ JQv + 1j * kappa * np.einsum("i,ijk,j->k", wl, X, v))
         dL1_dw = Dw + (2.0 / nu) * np.kron(nabla, M)
         g_w = -(wl @ Jwv + 1j * kappa * (wl @ dL1_dw @ v))
-        dL2_dp = np.stack([np.kron(np.eye(2 * H + 1), Mp[:, :, k]) for k in range(Mp.shape[2])], axis=-1)
-        dL1_dp = Dp + (2.0 * w / nu) * np.stack([np.kron(nabla, Mp[:, :, k]) for k in range(Mp.shape[2])], axis=-1)
-        g_p = -(wl @ Jpv + np.einsum("i,ijk,j->k", wl, -kappa ** 2 * dL2_dp + 1j * kappa * dL1_dp, v))
+        # dP/dp only for the parameters of the locus (the other columns are not needed)
+        g_p = np.zeros(len(p), dtype=complex)
+        Mp = np.asarray(system.time.mass_params(p), dtype=float).reshape(n, n, -1)
+        for k in space.parameter_indices:
+            dL2 = np.kron(np.eye(2 * H + 1), Mp[:, :, k])
+            dL1 = Dp[:, :, k] + (2.0 * w / nu) * np.kron(nabla, Mp[:, :, k])
+            g_p[k] = -(wl @ Jpv[:, k] + wl @ ((-kappa ** 2) * dL2 + 1j * kappa * dL1) @ v)
         g_k = -(wl @ ((-2.0 * kappa) * L2 + 1j * L1) @ v)
         return Condition(_real_rows(np.array([g])), _real_rows(g_Q[None, :]), _real_rows(np.array([g_w])),
                          _real_rows(g_p[None, :]), _real_rows(np.array([[g_k]])), v, wl)

@@ -51,7 +51,7 @@ from qvsym.hb.augmented import (
     PeriodDoubling,
     PeriodDoublingProblem,
 )
-from qvsym.hb.branch import BranchPoint, ContinuationSettings, correct, tangent
+from qvsym.hb.branch import BranchPoint, ContinuationSettings, Problem, correct, tangent
 from qvsym.hb.curve import max_abs
 from qvsym.hb.stability import hill_exponents
 from qvsym.hb.system import harmonic_system
@@ -594,26 +594,28 @@ def _starts_from(curves, space, kinds, box):
     return out
 
 
-def _trace_start_curves(model, space, box, harmonics, values, progress):
-    """Single curves along a, up and down its range, at each b in ``values``."""
-    from qvsym.hb.continuation import continue_parameter, frc
+def _trace_start_curves(space, box, values, stability, progress):
+    """Single curves along a, up and down its range, at each b in ``values`` (by the
+    continuation core; Floquet multipliers only when period-doubling or Neimark-Sacker
+    points are wanted, folds need none)."""
+    from qvsym.hb.continuation import continue_branch, warn_truncation
 
     a_name, b_name = space.names
+    system = space.system
     curves = []
     for b in values:
+        s = system if b_name == OMEGA else system.with_params(**{b_name: b})
+        w = b if b_name == OMEGA else space.omega
+        problem = Problem(s) if a_name == OMEGA else Problem(s, a_name, w)
         for direction in (1.0, -1.0):
             try:
-                if a_name == OMEGA:
-                    curves.append(frc(model.with_params(**{b_name: b}), omega=box.a, harmonics=harmonics,
-                                      direction=direction, progress=progress))
-                else:
-                    m = model if b_name == OMEGA else model.with_params(**{b_name: b})
-                    w = b if b_name == OMEGA else space.omega
-                    curves.append(continue_parameter(m, a_name, box.a, omega=w, harmonics=harmonics,
-                                                     direction=direction, progress=progress))
+                curves.append(continue_branch(problem, box.a, direction=direction, stability=stability,
+                                              progress=progress))
             except ConvergenceError as exc:
                 if exc.partial is not None:
                     curves.append(exc.partial)
+    if curves:  # one warning for the set, from the curve with the largest response
+        warn_truncation(max(curves, key=lambda c: float(np.max(np.abs(c.Q)))))
     return curves
 
 
@@ -764,7 +766,8 @@ def loci(model, omega, param, *, kinds=("fold",), harmonics=5, start=None, start
     doubling = PeriodDoubling.of(system) if "period-doubling" in kinds else None
     if start is None:
         values = start_values if start_values is not None else _default_values(model, b_name, rb)
-        curves = _trace_start_curves(model, space, box, harmonics, [float(v) for v in values], progress)
+        stability = any(k != "fold" for k in kinds)
+        curves = _trace_start_curves(space, box, [float(v) for v in values], stability, progress)
     else:
         curves = [start] if not isinstance(start, (list, tuple)) else list(start)
         _check_start_curves(curves, model, a_name, b_name, w_fixed)
