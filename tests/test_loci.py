@@ -1,7 +1,7 @@
 """Two-parameter bifurcation loci (qvsym.hb.loci): augmented systems, continuation, special
 points, the chart, the command line and the second-order generated modules.
 
-Reference values and their provenance are listed in docs/references.md, section 5a.
+Reference values and their provenance are listed in docs/references.md (section 5, test_loci.py).
 """
 
 import json

@@ -41,7 +41,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
 
 from qvsym.codegen.loader import load_second_order
 from qvsym.errors import InputError
@@ -72,9 +71,8 @@ def bordered(A, b, c):
     M[:n, :n], M[:n, n], M[n, :n] = A, b, c
     rhs = np.zeros(n + 1, dtype=M.dtype)
     rhs[n] = 1.0
-    lu = lu_factor(M, check_finite=False)
-    x = lu_solve(lu, rhs, check_finite=False)
-    y = lu_solve(lu, rhs, trans=1, check_finite=False)
+    x = np.linalg.solve(M, rhs)  # two plain solves: cheaper than one LU with scipy's wrappers at this size
+    y = np.linalg.solve(M.T, rhs)
     return x[:n], y[:n], x[n]
 
 

@@ -58,7 +58,8 @@ from qvsym.hb.system import harmonic_system
 from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, FAILED, PARTIAL, STOPPED, StatusMixin, status_fields
 
-__all__ = ["loci", "LociResult", "Locus", "SpecialPoint", "point_on_locus", "LOCUS_SETTINGS"]
+__all__ = ["loci", "LociResult", "Locus", "SpecialPoint", "point_on_locus", "region_polygon", "polygon_contains",
+           "LOCUS_SETTINGS"]
 
 log = logging.getLogger(__name__)
 
@@ -271,7 +272,7 @@ def _corner_walk(s_from, s_to, step):
         k += step
 
 
-def _contains(poly, x, y):
+def polygon_contains(poly, x, y):
     """Even-odd rule: is (x, y) inside the polygon (K, 2)?"""
     px, py = poly[:, 0], poly[:, 1]
     qx, qy = np.roll(px, -1), np.roll(py, -1)
@@ -292,7 +293,7 @@ def region_polygon(a, b, ranges, inside):
     for step in (1, -1):
         corners = _corner_walk(s2, s1, step)
         poly = np.vstack([curve] + ([np.array(corners)] if corners else []))
-        if _contains(poly, x, y):
+        if polygon_contains(poly, x, y):
             return np.column_stack([alo + poly[:, 0] * (ahi - alo), blo + poly[:, 1] * (bhi - blo)])
     return None
 

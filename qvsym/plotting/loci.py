@@ -8,7 +8,7 @@ from matplotlib.patches import Patch
 
 from qvsym.errors import InputError
 
-__all__ = ["plot_loci", "LOCUS_STYLE", "REGION_STYLE", "POINT_MARKERS"]
+__all__ = ["plot_loci", "LOCUS_STYLE", "REGION_STYLE", "POINT_MARKERS", "POINT_LABELS"]
 
 #: line colour and label of each kind of locus
 LOCUS_STYLE = {"fold": ("k", "fold locus (jump)"), "period-doubling": ("C3", "period-doubling locus"),
@@ -21,6 +21,10 @@ REGION_STYLE = {
     "neimark-sacker": dict(facecolor="#c7e9c0", edgecolor="C2", hatch="\\\\\\", alpha=0.5,
                            label="quasi-periodic (period-1 unstable, complex pair)"),
 }
+#: legend text of each kind of special point
+POINT_LABELS = {"cusp": "cusp (two folds merge)", "fold-flip": "fold-flip (PD meets fold)",
+                "fold-neimark-sacker": "fold-Neimark-Sacker", "extremum": "extremum (tip of a region)",
+                "end": "end (edge of the range)"}
 #: marker, colour of each kind of special point
 POINT_MARKERS = {"cusp": ("*", "k"), "fold-flip": ("D", "C3"), "fold-neimark-sacker": ("D", "C2"),
                  "1:2 resonance": ("^", "C2"), "1:3 resonance": ("v", "C2"), "1:4 resonance": ("<", "C2"),
@@ -95,15 +99,17 @@ def plot_loci(result, ax=None, overlay=None, regions=True):
 
 
 def _points(ax, result, handles):
-    """Mark the special points; name the cusps and extrema with their coordinates."""
+    """Mark the special points; name the cusps, fold-flips, extrema and resonances with their
+    coordinates (text above the point when it lies in the lower half of the chart, else below)."""
+    (blo, bhi) = result.ranges[1]
     for p in result.points:
         marker, colour = POINT_MARKERS.get(p.kind, ("x", "k"))
         size = 12 if p.kind == "cusp" else 7
-        ax.plot([p.a], [p.b], marker, color=colour, ms=size, mfc=colour if p.kind != "extremum" else "none",
-                zorder=5)
-        handles.setdefault(p.kind, Line2D([], [], ls="", marker=marker, color=colour, ms=size,
-                                          mfc=colour if p.kind != "extremum" else "none", label=p.kind))
+        face = "none" if p.kind == "extremum" else colour
+        ax.plot([p.a], [p.b], marker, color=colour, ms=size, mfc=face, zorder=5)
+        label = POINT_LABELS.get(p.kind, p.kind)
+        handles.setdefault(label, Line2D([], [], ls="", marker=marker, color=colour, ms=size, mfc=face, label=label))
         if p.kind in ("cusp", "fold-flip", "extremum") or p.kind.endswith("resonance"):
+            low = p.b < 0.5 * (blo + bhi)
             ax.annotate(f"{p.kind}\n({p.a:.4g}, {p.b:.4g})", (p.a, p.b), textcoords="offset points",
-                        xytext=(6, -4 if p.kind != "extremum" else 6), fontsize=7,
-                        va="top" if p.kind != "extremum" else "bottom")
+                        xytext=(7, 7 if low else -7), fontsize=7, va="bottom" if low else "top")
