@@ -22,11 +22,13 @@ from qvsym.hb.augmented import (
     PeriodDoublingProblem,
     bordered,
 )
-from qvsym.hb.loci import loci, point_on_locus, region_polygon
+from qvsym.hb.loci import Locus, loci, point_on_locus
+from qvsym.hb.locus_regions import polygon_contains, regions
 from qvsym.hb.stability import hill_multipliers, monodromy
 from qvsym.hb.system import harmonic_system
 
 REPO = Path(__file__).resolve().parent.parent
+TWO_DOF = "quarter-car-2dof"  # exciter-driven 2-DOF quarter car (cs, me, ... of the exciter model)
 
 
 @pytest.fixture(scope="module")
@@ -52,14 +54,14 @@ def qv_pd():
 @pytest.fixture(scope="module")
 def two_dof_ns():
     """Neimark-Sacker locus of quarter-car-2dof in (w, cs) at me = 2, H = 3."""
-    model = qvsym.load_model("quarter-car-2dof").with_params(cs=200.0, me=2.0)
+    model = qvsym.load_model(TWO_DOF).with_params(cs=200.0, me=2.0)
     start = qvsym.frc(model, omega=(70.0, 83.0), harmonics=3)
     return loci(model, omega=(70.0, 83.0), param={"cs": (150.0, 260.0)}, kinds="ns", harmonics=3, start=start)
 
 
 # ---------------------------------------------------------------------------- second order
 @pytest.mark.parametrize("name,H,v", [("quarter-vehicle", 5, 1), ("quarter-vehicle", 6, 2), ("duffing", 1, 1),
-                                      ("quarter-car-2dof", 3, 1)])
+                                      (TWO_DOF, 3, 1)])
 def test_second_order_modules_equal_central_differences(name, H, v):
     from qvsym.codegen.loader import load_second_order
 
@@ -158,7 +160,7 @@ def test_fold_and_period_doubling_jacobians_equal_central_differences(names, ome
 def test_neimark_sacker_jacobian_equals_central_differences(names, omega):
     from qvsym.codegen.loader import load_second_order
 
-    hs = harmonic_system(qvsym.load_model("quarter-car-2dof").with_params(cs=200.0, me=2.0), 3)
+    hs = harmonic_system(qvsym.load_model(TWO_DOF).with_params(cs=200.0, me=2.0), 3)
     space = LocusParameters(hs, names, omega)
     rng = np.random.default_rng(5)
     Q = 1e-3 * rng.normal(size=hs.size)
@@ -185,13 +187,15 @@ def test_bordered_system_vanishes_exactly_at_a_singular_matrix():
 
 
 # ---------------------------------------------------------------------------- fold loci
-def test_folds_of_twenty_single_curves_lie_on_the_fold_locus(qv_fold):
-    """20 frequency responses at me = 0.86 .. 2.4, traced down from 14 rad/s (which meets both
-    folds where both are in the range): each fold located on the curve (a sign change of d w / ds)
-    is on the locus to 1e-8 rad/s (the locus solved at that me)."""
+@pytest.mark.parametrize("n", [5, pytest.param(20, marks=pytest.mark.slow)])
+def test_folds_of_twenty_single_curves_lie_on_the_fold_locus(qv_fold, n):
+    """20 frequency responses at me = 0.86 .. 2.4 (5 in the default run, all 20 with -m slow),
+    traced down from 14 rad/s (which meets both folds where both are in the range): each fold
+    located on the curve (a sign change of d w / ds) is on the locus to 1e-8 rad/s (the locus
+    solved at that me)."""
     model = qvsym.load_model("quarter-vehicle")
     count = 0
-    for me in np.linspace(0.86, 2.4, 20):
+    for me in np.linspace(0.86, 2.4, n):
         frc = qvsym.frc(model.with_params(me=me), omega=(5.0, 14.0), harmonics=3, stability=False, direction=-1)
         folds = [b.omega for b in frc.bifurcations if b.kind == "fold"]
         assert len(folds) == (2 if me < 1.78 else 1), (me, folds)  # the upper fold leaves at me = 1.79
@@ -199,7 +203,7 @@ def test_folds_of_twenty_single_curves_lie_on_the_fold_locus(qv_fold):
             w_locus, _ = point_on_locus(qv_fold, 0, me, near=wf)
             assert abs(w_locus - wf) < 1e-8, (me, wf, w_locus)
             count += 1
-    assert count >= 30
+    assert count >= 1.5 * n  # 32 of 20 curves, 8 of 5
 
 
 def test_fold_locus_has_its_cusp_and_ends_on_the_box(qv_fold):
@@ -275,7 +279,7 @@ def test_duffing_single_harmonic_cusp_equals_the_discriminant_of_its_amplitude_r
 def test_fold_locus_of_the_two_dof_quarter_car():
     """quarter-car-2dof (cs = 200, me = 2): the body-resonance folds of single curves lie on the
     (w, me) fold locus; the jump region closes in a cusp at a smaller exciter."""
-    model = qvsym.load_model("quarter-car-2dof").with_params(cs=200.0)
+    model = qvsym.load_model(TWO_DOF).with_params(cs=200.0)
     start = qvsym.frc(model.with_params(me=2.0), omega=(6.0, 18.0), harmonics=3, stability=False)
     r = loci(model, omega=(6.0, 18.0), param={"me": (0.5, 2.2)}, harmonics=3, start=start)
     assert r.status == 0 and len(r.of_kind("fold")) == 1
@@ -289,20 +293,22 @@ def test_fold_locus_of_the_two_dof_quarter_car():
 
 
 # ---------------------------------------------------------------------------- period doubling
-def test_period_doubling_points_of_twenty_single_curves_lie_on_the_locus(qv_pd):
-    """20 frequency responses (low branch, traced down) at me = 2.6 .. 8: every period-doubling
-    point located by Hill's multipliers along the curve is on the locus to 1e-8 rad/s."""
+@pytest.mark.parametrize("n", [5, pytest.param(20, marks=pytest.mark.slow)])
+def test_period_doubling_points_of_twenty_single_curves_lie_on_the_locus(qv_pd, n):
+    """20 frequency responses (low branch, traced down) at me = 2.6 .. 8 (5 in the default run,
+    all 20 with -m slow): every period-doubling point located by Hill's multipliers along the
+    curve is on the locus to 1e-8 rad/s."""
     model = qvsym.load_model("quarter-vehicle")
     (c,) = qv_pd.of_kind("period-doubling")
     count = 0
-    for me in np.linspace(2.6, 8.0, 20):
+    for me in np.linspace(2.6, 8.0, n):
         frc = qvsym.frc(model.with_params(me=me), omega=(12.5, 20.0), harmonics=5, direction=-1)
         pds = [b.omega for b in frc.bifurcations if b.kind == "period-doubling"]
         assert len(pds) == 2, (me, pds)
         for wp in pds:
             assert abs(point_on_locus(qv_pd, qv_pd.loci.index(c), me, near=wp)[0] - wp) < 1e-8, (me, wp)
             count += 1
-    assert count == 40
+    assert count == 2 * n
 
 
 def test_period_doubling_locus_has_a_multiplier_at_minus_one_and_its_tip(qv_pd):
@@ -319,8 +325,55 @@ def test_period_doubling_locus_has_a_multiplier_at_minus_one_and_its_tip(qv_pd):
     # (regression values of docs/references.md, reproduced there by an independent script)
     for w in (14.3751, 16.1413):
         assert abs(point_on_locus(qv_pd, i, 5.5, near=w)[0] - w) < 1e-4
-    assert c.inside is not None and c.region(qv_pd.ranges) is not None
+    assert c.inside is not None and [k for k, _ in qv_pd.regions()].count("period-doubling") == 1
     assert not qv_pd.points_of_kind("fold-flip")  # the period-2 region stays inside the jump region
+
+
+@pytest.mark.slow  # ~50 s: two loci of a user model (generation of its modules included)
+def test_fold_flip_points_where_a_mathieu_tongue_crosses_the_fold_locus(tmp_path_factory, monkeypatch):
+    """No fold-flip point can exist in one DOF with velocity-only damping (Liouville: at a fold
+    the second multiplier is exp(-c T/m) > 0, never -1). Two DOF: a Duffing oscillator x drives a
+    mode y parametrically (g x y^2 / 2), so the orbit y = 0 period-doubles in a Mathieu tongue
+    near w = 2 sqrt(kb), which crosses the Duffing fold locus. A fold-flip point is located on
+    both loci (the odd-block determinant changes sign along the fold locus, det J_Q along the
+    period-doubling locus) and reported once; each is singular for both conditions and lies on
+    both loci (each solved at that F) to 1e-8. The Duffing cusp is that of the single-DOF
+    relation (E17), because y = 0 decouples."""
+    monkeypatch.setenv("QVSYM_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+    model = qvsym.Model("duffing-mathieu", ("x", "y"),
+                        (("c", 0.3), ("k3", 1.0), ("kb", 0.64), ("cb", 0.02), ("g", 0.5), ("F", 1.0)),
+                        kinetic="x_dot**2/2 + y_dot**2/2", potential="x**2/2 + k3*x**4/4 + kb*y**2/2 + g*x*y**2/2",
+                        dissipation="c*x_dot**2/2 + cb*y_dot**2/2", forces=(("x", "F*cos(w*t)"),))
+    r = loci(model, omega=(1.25, 1.45), param={"F": (0.33, 0.5)}, kinds=("fold", "pd"), harmonics=1,
+             start_values=[0.45], max_step=0.05)
+    flips = r.points_of_kind("fold-flip")
+    assert len(flips) == 2
+    (fold,) = [i for i, c in enumerate(r.loci) if c.kind == "fold"]
+    pds = [i for i, c in enumerate(r.loci) if c.kind == "period-doubling"]  # both sides of the tongue
+    hs = harmonic_system(model, 1)
+    doubling = PeriodDoubling.of(hs)
+    for p in flips:
+        par = hs.with_params(F=p.b).params
+        for A in (np.asarray(hs.jacobian(p.Q, p.a, par)[0]), doubling.odd_block(p.Q, p.a, par)[1]):
+            sv = np.linalg.svd(A, compute_uv=False)
+            assert sv[-1] < 1e-12 * sv[0]
+        assert abs(point_on_locus(r, fold, p.b, near=p.a)[0] - p.a) < 1e-8
+        gaps = [abs(point_on_locus(r, i, p.b, near=p.a)[0] - p.a) for i in pds
+                if np.min(r.loci[i].b) <= p.b <= np.max(r.loci[i].b)]
+        assert min(gaps) < 1e-8
+    (cusp,) = r.points_of_kind("cusp")
+    assert abs(cusp.a - 1.2930065371) < 1e-9 and abs(cusp.b - 0.3461436618) < 1e-9
+
+
+def test_no_fold_flip_on_the_quarter_vehicle_by_liouville(qv_pd):
+    """Along the fold locus of the single-DOF quarter vehicle the odd-block determinant keeps its
+    sign (a multiplier -1 at a fold is impossible there), and no fold-flip point is reported."""
+    hs = harmonic_system("quarter-vehicle", 5)
+    doubling = PeriodDoubling.of(hs)
+    (fold,) = qv_pd.of_kind("fold")
+    signs = {np.linalg.slogdet(doubling.odd_block(fold.Q[:, j], fold.a[j], hs.with_params(me=fold.b[j]).params)[1])[0]
+             for j in range(len(fold))}
+    assert len(signs) == 1 and not qv_pd.points_of_kind("fold-flip")
 
 
 # ---------------------------------------------------------------------------- Neimark-Sacker
@@ -333,7 +386,7 @@ def test_neimark_sacker_locus_of_the_two_dof_quarter_car(two_dof_ns):
     i = r.loci.index(c)
     for w in (75.468651, 77.765143):
         assert abs(point_on_locus(r, i, 200.0, near=w)[0] - w) < 1e-6
-    model = qvsym.load_model("quarter-car-2dof").with_params(me=2.0)
+    model = qvsym.load_model(TWO_DOF).with_params(me=2.0)
     for cs in (170.0, 190.0, 205.0):
         frc = qvsym.frc(model.with_params(cs=cs), omega=(70.0, 83.0), harmonics=3)
         ns = [b.omega for b in frc.bifurcations if b.kind == "neimark-sacker"]
@@ -368,14 +421,52 @@ def test_json_and_chart(qv_pd, tmp_path):
     assert "period-2 (period-1 unstable, multiplier < -1)" in labels and "fold locus (jump)" in labels
 
 
-def test_region_polygon_closes_along_the_side_of_the_inside_point():
-    a, b = np.array([0.3, 0.4, 0.6]), np.array([0.0, 0.5, 1.0])
-    right = region_polygon(a, b, ((0, 1), (0, 1)), (0.9, 0.5))
-    left = region_polygon(a, b, ((0, 1), (0, 1)), (0.1, 0.5))
-    assert right[-2:].tolist() == [[1.0, 1.0], [1.0, 0.0]] and left[-2:].tolist() == [[0.0, 1.0], [0.0, 0.0]]
-    u = region_polygon(np.array([2.0, 5.0, 8.0]), np.array([10.0, 2.0, 10.0]), ((0, 10), (0, 10)), (5.0, 6.0))
-    assert u.shape == (3, 2)  # a U from the top edge to the top edge: no corner
-    assert region_polygon(a, np.array([0.0, 0.5, 0.9]), ((0, 1), (0, 1)), (0.9, 0.5)) is None
+def test_chart_with_a_map_underneath(qv_fold):
+    """A (small) map over the same box drawn faded under the loci; a map over other axes is refused."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
+
+    (alo, ahi), (blo, bhi) = qv_fold.ranges
+    spec = SweepSpec(model=qv_fold.model, x=Axis("omega", alo, ahi, 4), y=Axis("me", blo, bhi, 3),
+                     quantity="amplitude", periods=20, steps_per_period=32, engine="numpy")
+    overlay = run_sweep(spec, workers=1)
+    ax = qv_fold.plot(overlay=overlay)
+    assert ax.collections and 0 < ax.collections[0].get_alpha() < 1
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "fold locus (jump)" in labels and ax.get_xlim() == (alo, ahi)
+    wrong = run_sweep(SweepSpec(model=qv_fold.model, x=Axis("me", blo, bhi, 2), y=Axis("omega", alo, ahi, 2),
+                                quantity="amplitude", periods=20, steps_per_period=32, engine="numpy"), workers=1)
+    with pytest.raises(InputError, match="overlay map must have x = omega and y = me"):
+        qv_fold.plot(overlay=wrong)
+
+
+def _chord(a, b, inside=None, kind="period-doubling", closed=False):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return Locus(kind, ("omega", "me"), a, b, np.zeros((1, a.size)), np.zeros(a.size), closed=closed, inside=inside)
+
+
+def test_regions_are_the_faces_that_hold_the_inside_points():
+    box = ((0.0, 1.0), (0.0, 1.0))
+    # one chord from the bottom to the top edge: the side of the inside point, closed along the edge
+    (kind, right), = regions([_chord([0.3, 0.4, 0.6], [0.0, 0.5, 1.0], (0.9, 0.5))], box)
+    assert right[-2:].tolist() == [[1.0, 1.0], [1.0, 0.0]] and polygon_contains(right, 0.9, 0.5)
+    (_, left), = regions([_chord([0.3, 0.4, 0.6], [0.0, 0.5, 1.0], (0.1, 0.5))], box)
+    assert left[-2:].tolist() == [[0.0, 1.0], [0.0, 0.0]]
+    # a U from the top edge to the top edge bounds its inside without a corner
+    (_, u), = regions([_chord([0.2, 0.5, 0.8], [1.0, 0.2, 1.0], (0.5, 0.6))], box)
+    assert u.shape == (3, 2)
+    # two chords bound a strip (a tongue): the face between them, not the two half planes
+    tongue = [_chord([0.3, 0.35, 0.4], [0.0, 0.5, 1.0], (0.5, 0.5)), _chord([0.7, 0.65, 0.6], [0.0, 0.5, 1.0],
+                                                                          (0.5, 0.5))]
+    (_, strip), = regions(tongue, box)
+    assert polygon_contains(strip, 0.5, 0.5) and not polygon_contains(strip, 0.1, 0.5) and \
+        not polygon_contains(strip, 0.9, 0.5)
+    # a closed locus is its own region; a locus that ends inside the box bounds nothing; kinds apart
+    loop = _chord([0.4, 0.6, 0.5, 0.4], [0.4, 0.4, 0.6, 0.4], kind="neimark-sacker", closed=True)
+    loose = _chord([0.3, 0.4], [0.0, 0.5], (0.9, 0.5), kind="fold")
+    assert [k for k, _ in regions([loop, loose] + tongue, box)] == ["neimark-sacker", "period-doubling"]
 
 
 def test_cli_loci_writes_json_and_plot(tmp_path, capsys):
@@ -402,6 +493,9 @@ def test_cli_loci_writes_json_and_plot(tmp_path, capsys):
     (["--omega", "5:10", "--param", "me"], "write NAME=LO:HI"),
     (["--omega", "9", "--param", "me=1:2"], "two parameters"),
     (["--omega", "5:10", "--param", "me=1:2", "--param", "me=2:3"], "given twice"),
+    (["--omega", "5:10", "--param", "me=1:2", "--map", "4,3"], "give --plot FILE too"),
+    (["--omega", "5:10", "--param", "me=1:2", "--map", "4x3", "--plot", "x.png"], "write NX,NY"),
+    (["--omega", "5:10", "--param", "me=1:2", "--map", "1,3", "--plot", "x.png"], "at least 2 points"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(argv, fragment, capsys):
     from qvsym.cli import main

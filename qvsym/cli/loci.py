@@ -41,6 +41,10 @@ def add_arguments(p):
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or coordinate name) for amplitudes (default 0)")
     p.add_argument("--max-points", type=int, default=2000, metavar="N",
                    help="largest number of points per locus and direction (default 2000)")
+    p.add_argument("--map", metavar="NX,NY",
+                   help="with --plot: overlay a motion map (Newmark from rest at NX x NY points of the same box, "
+                        "as qvsym map --quantity motion; slow) to show agreement")
+    p.add_argument("--workers", type=int, help="local worker processes of the --map sweep (default all cores)")
     add_outputs(p)
 
 
@@ -72,18 +76,27 @@ def run(args):
         raise InputError("--kinds: name at least one of fold, pd, ns")
     starts = None if args.start_values is None else \
         [parse_value(v.strip(), "--start-values") for v in args.start_values.split(",")]
+    grid = _grid(args.map) if args.map else None
+    if grid and not args.plot:
+        raise InputError("--map draws under the chart: give --plot FILE too")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: use at least 1")
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)
     dof = int(args.dof) if str(args.dof).lstrip("-").isdigit() else args.dof
     result = loci(model, omega, params, kinds=kinds, harmonics=args.harmonics, start_values=starts, dof=dof,
                   max_points=args.max_points, progress=progress_enabled(args))
+    overlay = _motion_map(result, grid, args) if grid else None
     if args.json:
-        write_json(args.json, result.to_json())
+        data = result.to_json()
+        if overlay is not None:
+            data["map"] = overlay.to_json()
+        write_json(args.json, data)
     if args.plot:
         from qvsym.plotting.style import save_figure
 
-        save_figure(result.plot().figure, args.plot)
+        save_figure(result.plot(overlay=overlay).figure, args.plot)
     if not args.quiet:
         _summary(result)
     if not result.success:
@@ -92,6 +105,28 @@ def run(args):
             print(f"qvsym: partial results saved to {args.json}", file=sys.stderr)
         return 1
     return 0
+
+
+def _grid(text):
+    parts = text.split(",")
+    try:
+        nx, ny = (int(v) for v in parts)
+    except ValueError:
+        raise InputError(f"--map {text!r}: write NX,NY, for example --map 40,20") from None
+    if nx < 2 or ny < 2:
+        raise InputError(f"--map {text!r}: need at least 2 points on each axis")
+    return nx, ny
+
+
+def _motion_map(result, grid, args):
+    """A fresh-start motion map over the box of ``result`` (the sweep engine's defaults)."""
+    from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
+
+    (alo, ahi), (blo, bhi) = result.ranges
+    a, b = result.parameters
+    spec = SweepSpec(model=result.model, x=Axis(a, alo, ahi, grid[0]), y=Axis(b, blo, bhi, grid[1]),
+                     quantity="motion", omega=result.omega)
+    return run_sweep(spec, workers=args.workers, progress=progress_enabled(args))
 
 
 def _summary(result):

@@ -51,6 +51,7 @@ from qvsym.hb.augmented import (
     PeriodDoublingProblem,
 )
 from qvsym.hb.branch import ContinuationSettings, Problem, correct
+from qvsym.hb.locus_regions import regions
 from qvsym.hb.locus_tracer import LOCUS_SETTINGS, Box, locate_special_points, locus_point, locus_scale, trace_locus
 from qvsym.hb.curve import max_abs
 from qvsym.hb.stability import hill_exponents
@@ -58,8 +59,7 @@ from qvsym.hb.system import harmonic_system
 from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, FAILED, PARTIAL, STOPPED, StatusMixin, status_fields
 
-__all__ = ["loci", "LociResult", "Locus", "SpecialPoint", "point_on_locus", "region_polygon", "polygon_contains",
-           "LOCUS_SETTINGS"]
+__all__ = ["loci", "LociResult", "Locus", "SpecialPoint", "point_on_locus", "LOCUS_SETTINGS"]
 
 log = logging.getLogger(__name__)
 
@@ -151,17 +151,6 @@ class Locus(StatusMixin):
             raise InputError(f"this locus is in {self.parameters}, not in {name!r}")
         return self.a if name == self.parameters[0] else self.b
 
-    def region(self, ranges):
-        """The region the locus bounds, as a polygon (K, 2) of (a, b): the closed locus itself,
-        or the locus closed along the edge of the box ``ranges`` ((a lo, a hi), (b lo, b hi)) on
-        the side of :attr:`inside`. None when that side is unknown or the locus does not run
-        from edge to edge."""
-        if self.closed:
-            return np.column_stack([self.a, self.b])
-        if self.inside is None or len(self) < 2:
-            return None
-        return region_polygon(self.a, self.b, ranges, self.inside)
-
     def to_json(self):
         a, b = self.parameters
         return {"kind": self.kind, "parameters": list(self.parameters), a: self.a.tolist(), b: self.b.tolist(),
@@ -217,6 +206,11 @@ class LociResult(StatusMixin):
     def points_of_kind(self, kind):
         return [p for p in self.points if p.kind == kind]
 
+    def regions(self):
+        """The regions the loci bound: list of (kind, polygon (K, 2) in the two parameters);
+        see :mod:`qvsym.hb.locus_regions`."""
+        return regions(self.loci, self.ranges)
+
     def to_json(self):
         """Everything as JSON data: parameters, ranges, each locus and every special point."""
         a, b = self.parameters
@@ -243,61 +237,6 @@ def _kind(kind):
     return kind
 
 
-# ============================================================================ regions
-def _perimeter(u, v):
-    """Position on the edge of the unit square, counter-clockwise from (0, 0): 0..4 (None if inside)."""
-    eps = 1e-9
-    if abs(v) <= eps:
-        return u
-    if abs(u - 1) <= eps:
-        return 1 + v
-    if abs(v - 1) <= eps:
-        return 3 - u
-    if abs(u) <= eps:
-        return 4 - v
-    return None
-
-
-def _corner_walk(s_from, s_to, step):
-    """The corners of the unit square passed walking the edge from s_from to s_to (step +1 or -1)."""
-    corners = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
-    span = (s_to - s_from) % 4 if step > 0 else (s_from - s_to) % 4
-    out = []
-    k = math.floor(s_from) + 1 if step > 0 else math.ceil(s_from) - 1
-    while True:
-        dist = (k - s_from) if step > 0 else (s_from - k)
-        if dist >= span - 1e-12:
-            return out
-        out.append(corners[k % 4])
-        k += step
-
-
-def polygon_contains(poly, x, y):
-    """Even-odd rule: is (x, y) inside the polygon (K, 2)?"""
-    px, py = poly[:, 0], poly[:, 1]
-    qx, qy = np.roll(px, -1), np.roll(py, -1)
-    crosses = ((py > y) != (qy > y)) & (x < px + (y - py) * (qx - px) / np.where(qy != py, qy - py, 1.0))
-    return bool(np.count_nonzero(crosses) % 2)
-
-
-def region_polygon(a, b, ranges, inside):
-    """A curve from edge to edge of the box ``ranges``, closed along the edge on the side that
-    holds the point ``inside``: polygon (K, 2) in (a, b), or None."""
-    (alo, ahi), (blo, bhi) = ranges
-    u, v = (np.asarray(a) - alo) / (ahi - alo), (np.asarray(b) - blo) / (bhi - blo)
-    s1, s2 = _perimeter(u[0], v[0]), _perimeter(u[-1], v[-1])
-    if s1 is None or s2 is None:
-        return None
-    x, y = (inside[0] - alo) / (ahi - alo), (inside[1] - blo) / (bhi - blo)
-    curve = np.column_stack([u, v])
-    for step in (1, -1):
-        corners = _corner_walk(s2, s1, step)
-        poly = np.vstack([curve] + ([np.array(corners)] if corners else []))
-        if polygon_contains(poly, x, y):
-            return np.column_stack([alo + poly[:, 0] * (ahi - alo), blo + poly[:, 1] * (bhi - blo)])
-    return None
-
-
 # ============================================================================ starts
 @dataclass
 class _Start:
@@ -319,9 +258,13 @@ def _count(values, x):
 
 
 def _inside(curve, bif, kind, b, width):
-    """A point (a, b) of the region that the locus through ``bif`` bounds (None if unclear)."""
+    """A point (a, b) of the region that the locus through ``bif`` bounds (None if unclear: for
+    period doubling and Neimark-Sacker also when a fold lies in the same step of the curve, where
+    the curve turns and its side in the plane is ambiguous)."""
     vals = np.asarray(curve.values)
     i = int(bif.index)
+    if kind != "fold" and any(x.kind == "fold" and x.index == i for x in curve.bifurcations):
+        return None
     if kind == "fold":
         delta = 1e-3 * width
         lo, hi = _count(vals, bif.value - delta), _count(vals, bif.value + delta)
@@ -394,10 +337,10 @@ def _trace_start_curves(space, box, values, stability, progress):
 
 
 def _on_traced(start, y, loci_points, box, problem):
-    """True when the corrected start y = (Y, b) lies on a locus already traced."""
+    """The index of the locus already traced that the corrected start y = (Y, b) lies on, or None."""
     N = problem.system.size
     wa, wb = box.widths()
-    for kind, pts in loci_points:
+    for k, (kind, pts) in enumerate(loci_points):
         if kind != start.kind or len(pts) < 2:
             continue
         Y = np.array([np.concatenate([p.Q, [p.lam]]) for p in pts])
@@ -409,8 +352,8 @@ def _on_traced(start, y, loci_points, box, problem):
             guess = Y[i] + f * (Y[i + 1] - Y[i])
             qs = max(np.max(np.abs(y[:N])), 1e-300)
             if abs(guess[N] - y[N]) < 1e-3 * wa and np.max(np.abs(guess[:N] - y[:N])) < 1e-2 * qs:
-                return True
-    return False
+                return k
+    return None
 
 
 def _problem_for(kind, space, second, doubling):
@@ -586,7 +529,10 @@ def _trace_all(starts, space, box, second, doubling, settings, max_points, dof, 
             log.warning("qvsym: the %s at (%g, %g) could not be corrected onto its locus; skipped", s.kind, s.a, s.b)
             continue
         y = np.concatenate([first.Q, [first.lam]])
-        if _on_traced(s, y, [(t[0], t[1]) for t in traced], box, first.problem):
+        k = _on_traced(s, y, [(t[0], t[1]) for t in traced], box, first.problem)
+        if k is not None:
+            if traced[k][6] is None and s.inside is not None:  # this start knows the side of the region
+                traced[k] = traced[k][:6] + (s.inside,) + traced[k][7:]
             continue
         fwd = trace_locus(first, box, settings, max_points, 1.0)
         halves = [fwd]

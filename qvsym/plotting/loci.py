@@ -70,12 +70,10 @@ def plot_loci(result, ax=None, overlay=None, regions=True):
     extra = _overlay(ax, result, overlay) if overlay is not None else []
     handles = {}
     if regions:
-        for locus in result.loci:
-            poly = locus.region(result.ranges)
-            if poly is not None:
-                style = REGION_STYLE[locus.kind]
-                ax.fill(poly[:, 0], poly[:, 1], **{k: v for k, v in style.items() if k != "label"}, lw=0)
-                handles.setdefault(style["label"], Patch(**style))
+        for kind, poly in result.regions():
+            style = REGION_STYLE[kind]
+            ax.fill(poly[:, 0], poly[:, 1], **{k: v for k, v in style.items() if k != "label"}, lw=0)
+            handles.setdefault(style["label"], Patch(**style))
         if handles:
             handles.setdefault("one periodic solution", Patch(facecolor="white", edgecolor="0.6",
                                                               label="one periodic solution"))

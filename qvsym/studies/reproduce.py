@@ -654,10 +654,9 @@ def _special(result, kind, locus_kind, largest):
 
 def _pd_inside_jumps(result):
     """True when every period-doubling locus lies inside a region of three periodic solutions."""
-    from qvsym.hb.loci import polygon_contains
+    from qvsym.hb.locus_regions import polygon_contains
 
-    regions = [c.region(result.ranges) for c in result.of_kind("fold")]
-    regions = [r for r in regions if r is not None]
+    regions = [poly for kind, poly in result.regions() if kind == "fold"]
     pd = result.of_kind("period-doubling")
     return bool(pd and regions) and all(any(polygon_contains(r, a, b) for r in regions)
                                         for c in pd for a, b in zip(c.a[1:-1], c.b[1:-1]))
