@@ -276,6 +276,26 @@ def test_duffing_single_harmonic_cusp_equals_the_discriminant_of_its_amplitude_r
     assert abs(cusp.Q[0]) < 1e-14  # odd nonlinearity: no DC
 
 
+def test_fold_locus_in_two_model_parameters_at_a_fixed_frequency():
+    """Duffing (H = 1) at w = 1.6 in (F, c): one fold locus through the cusp of E17 at fixed w
+    (triple root of the amplitude cubic: c_c = (m w^2 - k) / (sqrt(3) w), z_c = 8 (m w^2 - k) /
+    (9 k3), F_c = 3/4 k3 z_c^(3/2)), to 1e-9; the two folds of a single curve along F at
+    c = 0.25 (qvsym.continue_parameter) lie on it to 1e-8."""
+    r = loci("duffing", omega=1.6, param={"F": (0.2, 2.0), "c": (0.1, 0.7)}, harmonics=1, start_values=[0.3])
+    assert r.status == 0 and r.parameters == ("F", "c") and len(r.of_kind("fold")) == 1
+    m, k, k3, w = 1.0, 1.0, 1.0, 1.6
+    c_c = (m * w**2 - k) / (np.sqrt(3.0) * w)
+    F_c = 0.75 * k3 * (8 * (m * w**2 - k) / (9 * k3)) ** 1.5
+    (cusp,) = r.points_of_kind("cusp")
+    assert abs(cusp.a - F_c) < 1e-9 and abs(cusp.b - c_c) < 1e-9
+    curve = qvsym.continue_parameter(qvsym.load_model("duffing").with_params(c=0.25), "F", (0.2, 2.0), omega=w,
+                                     harmonics=1)
+    folds = [b.value for b in curve.bifurcations if b.kind == "fold"]
+    assert len(folds) == 2
+    for F in folds:
+        assert abs(point_on_locus(r, 0, 0.25, near=F)[0] - F) < 1e-8, (F, folds)
+
+
 def test_fold_locus_of_the_two_dof_quarter_car():
     """quarter-car-2dof (cs = 200, me = 2): the body-resonance folds of single curves lie on the
     (w, me) fold locus; the jump region closes in a cusp at a smaller exciter."""
