@@ -59,7 +59,9 @@ def main(argv=None) -> int:
     try:
         return int(args._run(args) or 0)
     except QvsymError as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        from .common import cli_wording
+
+        msg = cli_wording(str(exc).splitlines()[0]) if str(exc) else type(exc).__name__
         print(f"qvsym: error: {msg}", file=sys.stderr)
         partial = getattr(exc, "saved", None)
         if partial:

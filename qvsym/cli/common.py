@@ -5,13 +5,15 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import sys
+from pathlib import Path
 
 from qvsym.errors import InputError
 from qvsym.model.catalog import load_model
 
-__all__ = ["add_model", "add_outputs", "model_from_args", "parse_range", "parse_value",
-           "write_json", "progress_enabled"]
+__all__ = ["add_model", "add_outputs", "add_solver_options", "solver_options", "model_from_args", "parse_range",
+           "parse_value", "write_json", "progress_enabled", "cli_wording", "PYTHON_TO_CLI"]
 
 
 def add_model(parser):
@@ -19,6 +21,55 @@ def add_model(parser):
                         "quarter-car-2dof, half-car-4dof) or path to a .toml model file")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="override a parameter value (repeatable), e.g. --set c1=400")
+    add_generated(parser)
+
+
+def add_generated(parser):
+    parser.add_argument("--generated", metavar="DIR",
+                        help="folder of generated modules for models without committed ones (the same as "
+                             "QVSYM_GENERATED=DIR; default the cache ~/.cache/qvsym); `qvsym generate MODEL "
+                             "--generated DIR` writes there")
+
+
+def add_solver_options(parser, harmonics=5):
+    """The options of every subcommand that solves by harmonic balance: --harmonics,
+    --method, --aft-samples (one spelling, one meaning, one check)."""
+    parser.add_argument("--harmonics", "-H", type=int, default=harmonics, metavar="H",
+                        help=f"number of harmonics (default {harmonics})")
+    parser.add_argument("--method", choices=["closed-form", "aft"], default="closed-form",
+                        help="closed-form generated residuals (default) or AFT (alternating frequency-time, for "
+                             "terms without a closed form: abs, sign, Max, ...)")
+    parser.add_argument("--aft-samples", type=int, metavar="N",
+                        help="AFT phases per period (with --method aft; non-smooth terms need 1024 or more)")
+
+
+def solver_options(args):
+    """Checked keyword arguments ``harmonics``, ``method``, ``samples`` from :func:`add_solver_options`."""
+    if args.harmonics < 1:
+        raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
+    if args.aft_samples is not None and (args.method != "aft" or args.aft_samples < 4):
+        raise InputError("--aft-samples N needs --method aft and N >= 4")
+    return {"harmonics": args.harmonics, "method": args.method, "samples": args.aft_samples}
+
+
+#: Python argument names of the library and the command-line options that set them; messages
+#: raised by the library name the Python argument, the command line shows its own option.
+PYTHON_TO_CLI = {"method": "--method", "samples": "--aft-samples", "harmonics": "--harmonics",
+                 "subharmonic": "--subharmonic", "steps_per_period": "--steps-per-period",
+                 "per_branch": "--points", "max_points": "--max-points", "store": "--store",
+                 "workers": "--workers", "scheduler": "--scheduler", "quantity": "--quantity"}
+
+_PY_ARG = re.compile(r"\b(" + "|".join(PYTHON_TO_CLI) + r")=(?:'([^']*)'|\"([^\"]*)\"|([^\s,;:()]+))")
+
+
+def cli_wording(message: str) -> str:
+    """``message`` with Python keyword arguments (``method='aft'``) written as the command
+    line's options (``--method aft``)."""
+    def option(m):
+        value = next(g for g in m.groups()[1:] if g is not None)
+        return f"{PYTHON_TO_CLI[m.group(1)]} {value}"
+
+    return _PY_ARG.sub(option, message)
 
 
 def add_outputs(parser, plot=True):
@@ -40,6 +91,11 @@ def parse_value(text, what):
 
 
 def model_from_args(args):
+    """The model of MODEL and --set; --generated DIR becomes the user module folder of this process."""
+    if getattr(args, "generated", None):
+        from qvsym.codegen.naming import GENERATED_ENV
+
+        os.environ[GENERATED_ENV] = str(Path(args.generated).expanduser().resolve())
     model = load_model(args.model)
     values = {}
     for item in args.set:

@@ -9,10 +9,12 @@ from qvsym.errors import ConvergenceError, InputError
 from .common import (
     add_model,
     add_outputs,
+    add_solver_options,
     check_output,
     model_from_args,
     parse_range,
     progress_enabled,
+    solver_options,
     write_json,
 )
 
@@ -24,14 +26,10 @@ DESCRIPTION = (HELP + ". Writes omega, harmonics (points x (H+1) amplitudes of -
 
 def add_arguments(p):
     add_model(p)
-    p.add_argument("--harmonics", "-H", type=int, default=5, metavar="H", help="number of harmonics (default 5)")
+    add_solver_options(p, harmonics=5)
     p.add_argument("--omega", required=True, metavar="LO:HI", help="frequency range in rad/s, e.g. 0.2:30")
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or coordinate name) for amplitudes (default 0)")
     p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
-    p.add_argument("--method", choices=["closed-form", "aft"], default="closed-form",
-                   help="closed-form generated residuals (default) or AFT")
-    p.add_argument("--aft-samples", type=int, metavar="N",
-                   help="AFT phases per period (with --method aft; non-smooth terms need 1024 or more)")
     p.add_argument("--max-points", type=int, default=5000, metavar="N", help="stop after N points (default 5000)")
     p.add_argument("--no-stability", action="store_true", help="skip the Floquet multipliers")
     p.add_argument("--direction", choices=["up", "down"], default="up",
@@ -51,12 +49,9 @@ def run(args):
     from qvsym.hb.continuation import frc
 
     lo, hi = parse_range(args.omega, "--omega", positive=True)
-    if args.harmonics < 1:
-        raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
+    solver = solver_options(args)
     if args.subharmonic < 1:
         raise InputError(f"--subharmonic {args.subharmonic}: v must be at least 1")
-    if args.aft_samples is not None and (args.method != "aft" or args.aft_samples < 4):
-        raise InputError("--aft-samples N needs --method aft and N >= 4")
     if args.max_points < 2:
         raise InputError(f"--max-points {args.max_points}: need at least 2 points")
     check_output(args.json, args.force)
@@ -64,10 +59,9 @@ def run(args):
     model = model_from_args(args)
     dof = _dof(args.dof)
     try:
-        curve = frc(model, omega=(lo, hi), harmonics=args.harmonics, subharmonic=args.subharmonic,
-                    method=args.method, dof=dof, max_points=args.max_points,
+        curve = frc(model, omega=(lo, hi), subharmonic=args.subharmonic, dof=dof, max_points=args.max_points,
                     stability=not args.no_stability, progress=progress_enabled(args),
-                    direction=1.0 if args.direction == "up" else -1.0, samples=args.aft_samples)
+                    direction=1.0 if args.direction == "up" else -1.0, **solver)
     except ConvergenceError as exc:
         if exc.partial is not None:
             if args.json:

@@ -9,10 +9,12 @@ from qvsym.errors import InputError
 from .common import (
     add_model,
     add_outputs,
+    add_solver_options,
     check_output,
     model_from_args,
     parse_range,
     parse_value,
+    solver_options,
     write_json,
 )
 
@@ -24,7 +26,7 @@ def add_arguments(p):
     p.add_argument("--vary", required=True, metavar="NAME=V1,V2,...",
                    help="the parameter and its values, e.g. --vary c1=200,400,800")
     p.add_argument("--omega", default="0.5:25", metavar="LO:HI", help="frequency range (rad/s), default 0.5:25")
-    p.add_argument("--harmonics", "-H", type=int, default=7, metavar="H", help="harmonics (default 7)")
+    add_solver_options(p, harmonics=7)
     p.add_argument("--kind", choices=["frc", "bifurcation"], default="frc",
                    help="frc (default) or bifurcation diagrams in omega (Newmark)")
     p.add_argument("--points", type=int, default=200, help="omega values per bifurcation diagram (default 200)")
@@ -54,8 +56,7 @@ def run(args):
     model = model_from_args(args)
     name, values = parse_vary(args.vary)
     lo, hi = parse_range(args.omega, "--omega", positive=True)
-    if args.harmonics < 1:
-        raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
+    solver = solver_options(args)
     if args.kind == "frc" and (args.store or args.scheduler or args.workers):
         raise InputError("--store, --scheduler and --workers apply to --kind bifurcation (Newmark sweeps)")
     check_output(args.json, args.force)
@@ -69,8 +70,8 @@ def run(args):
     dof = args.dof if args.dof is None or not args.dof.isdigit() else int(args.dof)
     try:
         if args.kind == "frc":
-            study = frc_family(model, name, values, omega=(lo, hi), harmonics=args.harmonics,
-                               progress=progress, dof=0 if dof is None else dof)
+            study = frc_family(model, name, values, omega=(lo, hi), progress=progress,
+                               dof=0 if dof is None else dof, **solver)
         else:
             study = bifurcation_family(model, name, values, "omega", np.linspace(lo, hi, args.points),
                                        progress=progress, store=args.store, scheduler=args.scheduler,
@@ -83,8 +84,7 @@ def run(args):
     if args.plot:
         from qvsym.plotting.style import save_figure
 
-        ax = study.plot(dof=dof)
-        save_figure(ax.figure, args.plot)
+        save_figure(study.plot(dof=dof), args.plot)
     if not args.quiet:
         for v, it in zip(values, study.items):
             if args.kind == "frc":

@@ -7,9 +7,11 @@ from qvsym.errors import InputError
 from .common import (
     add_model,
     add_outputs,
+    add_solver_options,
     check_output,
     model_from_args,
     parse_range,
+    solver_options,
     write_json,
 )
 
@@ -23,7 +25,7 @@ DESCRIPTION = (HELP + ". Starts Newmark from the harmonic-balance state at t = 0
 
 def add_arguments(p):
     add_model(p)
-    p.add_argument("--harmonics", "-H", type=int, default=7, metavar="H", help="number of harmonics (default 7)")
+    add_solver_options(p, harmonics=7)
     p.add_argument("--omega", required=True, metavar="LO:HI", help="frequency range in rad/s, e.g. 3:14")
     p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or name) compared (default 0)")
@@ -39,7 +41,8 @@ def run(args):
     from qvsym.studies.verify import verify
 
     lo, hi = parse_range(args.omega, "--omega", positive=True)
-    for name, value, low in (("--harmonics", args.harmonics, 1), ("--subharmonic", args.subharmonic, 1),
+    solver = solver_options(args)
+    for name, value, low in (("--subharmonic", args.subharmonic, 1),
                              ("--points", args.points, 1), ("--steps-per-period", args.steps_per_period, 4)):
         if value < low:
             raise InputError(f"{name} {value}: must be at least {low}")
@@ -51,7 +54,7 @@ def run(args):
     check_output(args.plot, args.force)
     model = model_from_args(args)
     dof = int(args.dof) if str(args.dof).isdigit() else args.dof
-    result = verify(model, omega=(lo, hi), harmonics=args.harmonics, subharmonic=args.subharmonic, dof=dof,
+    result = verify(model, omega=(lo, hi), subharmonic=args.subharmonic, dof=dof, **solver,
                     per_branch=args.points, steps_per_period=args.steps_per_period, periods=args.periods,
                     tolerance=args.tolerance, refine=not args.no_refine)
     if args.json:
@@ -59,8 +62,7 @@ def run(args):
     if args.plot:
         from qvsym.plotting.style import save_figure
 
-        ax = result.plot()
-        save_figure(ax.figure, args.plot)
+        save_figure(result.plot(), args.plot)
     if not args.quiet:
         print(result.table())
     return 0 if result.passed.all() else 1

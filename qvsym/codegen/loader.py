@@ -4,42 +4,39 @@ Search order for a model's module ``<stem>_h<H>[_nu<v>]`` (or ``<stem>_time``):
 
 1. the committed modules of ``generated/`` (installed as ``qvsym.generated``, or the source
    tree's ``generated/`` folder when running from a checkout);
-2. the user cache (``$QVSYM_CACHE_DIR``, else ``$XDG_CACHE_HOME/qvsym``, else
-   ``~/.cache/qvsym``), where modules carry the model fingerprint in their file name.
+2. the user module folder (:func:`qvsym.codegen.naming.user_dir`: ``$QVSYM_GENERATED`` if set,
+   else the cache ``$QVSYM_CACHE_DIR``, ``$XDG_CACHE_HOME/qvsym`` or ``~/.cache/qvsym``), where
+   file names carry the model fingerprint. ``qvsym generate`` writes there too, so the module
+   it writes is the one the solvers load (there is never a second copy).
 
-A module is used only if its recorded fingerprint, kind, H, v, generator version and SymPy
-version match; a stale or corrupted one is never used silently: it is regenerated into the
-cache with a message. Writes go through a temporary file and a rename, so processes that
-generate the same model at once cannot corrupt the cache.
+A module is used only if its recorded fingerprint, kind, H, v, parameter order and generator
+version match. The SymPy version in its header is provenance only: the generated code is
+plain numpy and does not depend on the SymPy installed next to it (the byte-identical drift
+test pins SymPy for the committed modules). A stale or corrupted module is never used
+silently: it is regenerated into the user module folder with a message. Writes go through a
+temporary file and a rename, so processes that generate the same model at once cannot
+corrupt the folder.
 """
 
 from __future__ import annotations
 
-import importlib.metadata
 import importlib.util
 import logging
 from pathlib import Path
 
 from qvsym.codegen.naming import (
     GENERATOR_VERSION,
-    cache_dir,
     check_seal,
     committed_dirs,
     module_name,
+    user_module_path,
 )
 from qvsym.errors import GenerationError
 
-__all__ = ["load_module", "module_is_fresh", "time_domain"]
+__all__ = ["load_module", "find_module", "module_is_fresh", "time_domain"]
 
 log = logging.getLogger(__name__)
 _LOADED = {}
-
-
-def _sympy_version():
-    try:
-        return importlib.metadata.version("sympy")
-    except importlib.metadata.PackageNotFoundError:  # pragma: no cover
-        return None
 
 
 def _load_file(path: Path):
@@ -57,13 +54,15 @@ def _load_file(path: Path):
 
 
 def module_is_fresh(mod, model, harmonics=None, subharmonic=1) -> str | None:
-    """None if ``mod`` matches ``model`` (and H, v); otherwise the reason it is stale."""
+    """None if ``mod`` matches ``model`` (and H, v); otherwise the reason it is stale.
+
+    Compared: fingerprint, kind, generator version, parameter order, H and v. The SymPy
+    version that wrote the module is not compared (provenance only)."""
     kind = "time" if harmonics is None else "harmonic"
     checks = [
         ("FINGERPRINT", model.fingerprint, "model fingerprint"),
         ("KIND", kind, "module kind"),
         ("GENERATOR_VERSION", GENERATOR_VERSION, "generator version"),
-        ("SYMPY_VERSION", _sympy_version(), "SymPy version"),
         ("PARAMETERS", tuple(model.parameter_names), "parameter order"),
     ]
     if harmonics is not None:
@@ -75,37 +74,62 @@ def module_is_fresh(mod, model, harmonics=None, subharmonic=1) -> str | None:
     return None
 
 
+def _committed(model, name, harmonics, subharmonic, reasons):
+    """The fresh committed module ``name`` of ``model``, or None (reasons appended)."""
+    for d in committed_dirs():
+        path = d / f"{name}.py"
+        if not path.is_file():
+            continue
+        try:
+            mod = _load_file(path)
+        except Exception as exc:  # a broken committed file is reported, then bypassed
+            reasons.append(f"{path.name}: cannot be loaded ({type(exc).__name__})")
+            continue
+        why = module_is_fresh(mod, model, harmonics, subharmonic)
+        if why is None:
+            return mod
+        if getattr(mod, "FINGERPRINT", None) == model.fingerprint:
+            reasons.append(f"committed {path.name} is stale: {why}")
+    return None
+
+
+def find_module(model, harmonics=None, subharmonic=1):
+    """Path of the fresh module the solvers would load for ``model``, or None (never generates)."""
+    name = module_name(model, harmonics, subharmonic)
+    mod = _committed(model, name, harmonics, subharmonic, [])
+    if mod is not None:
+        return Path(mod.__file__)
+    path = user_module_path(model, harmonics, subharmonic)
+    if path.is_file():
+        try:
+            if module_is_fresh(_load_file(path), model, harmonics, subharmonic) is None:
+                return path
+        except Exception:
+            return None
+    return None
+
+
 def load_module(model, harmonics=None, subharmonic=1, generate=True):
     """Return the fresh generated module of ``model`` (time-domain if ``harmonics`` is None).
 
-    Generates it into the user cache if no fresh committed or cached module exists
+    Generates it into the user module folder if no fresh committed or user module exists
     (this step imports SymPy). Raises GenerationError if ``generate`` is False and none is found.
     """
     name = module_name(model, harmonics, subharmonic)
     reasons = []
-    for d in committed_dirs():
-        path = d / f"{name}.py"
-        if path.is_file():
-            try:
-                mod = _load_file(path)
-            except Exception as exc:  # a broken committed file is reported, then bypassed
-                reasons.append(f"{path.name}: cannot be loaded ({type(exc).__name__})")
-                continue
-            why = module_is_fresh(mod, model, harmonics, subharmonic)
-            if why is None:
-                return mod
-            if getattr(mod, "FINGERPRINT", None) == model.fingerprint:
-                reasons.append(f"committed {path.name} is stale: {why}")
-    cpath = cache_dir() / f"{name}_{model.fingerprint}.py"
-    if cpath.is_file():
+    mod = _committed(model, name, harmonics, subharmonic, reasons)
+    if mod is not None:
+        return mod
+    path = user_module_path(model, harmonics, subharmonic)
+    if path.is_file():
         try:
-            mod = _load_file(cpath)
+            mod = _load_file(path)
             why = module_is_fresh(mod, model, harmonics, subharmonic)
         except Exception as exc:
             why = f"corrupted ({type(exc).__name__})"
         if why is None:
             return mod
-        reasons.append(f"cached {cpath.name} is {why}; rebuilding it")
+        reasons.append(f"{path.name} in {path.parent} is {why}; rebuilding it")
     if not generate:
         raise GenerationError(
             f"no generated module {name} for model {model.name!r}; run `qvsym generate` for it"
@@ -113,21 +137,11 @@ def load_module(model, harmonics=None, subharmonic=1, generate=True):
     for r in reasons:
         log.warning("qvsym: %s", r)
     log.warning("qvsym: generating %s for model %r (fingerprint %s) into %s",
-                name, model.name, model.fingerprint, cpath.parent)
-    from qvsym.codegen.writer import (
-        harmonic_module_source,
-        time_module_source,
-        write_atomic,
-    )
+                name, model.name, model.fingerprint, path.parent)
+    from qvsym.codegen.writer import write_user_module
 
-    text = time_module_source(model) if harmonics is None else harmonic_module_source(model, harmonics, subharmonic)
-    try:
-        write_atomic(cpath, text)
-    except OSError as exc:
-        raise GenerationError(
-            f"cannot write the generated module to {cpath.parent} ({exc.strerror}); set QVSYM_CACHE_DIR to a writable folder"
-        ) from None
-    return _load_file(cpath)
+    write_user_module(model, harmonics, subharmonic, folder=path.parent)
+    return _load_file(path)
 
 
 def time_domain(model):

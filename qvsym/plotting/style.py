@@ -14,13 +14,16 @@ STYLE = {"figure.dpi": 110, "savefig.dpi": 150, "axes.grid": True, "grid.alpha":
 
 
 def save_figure(fig, path, close=True):
-    """Save ``fig`` to ``path`` (.png, .pdf or .svg) atomically; close it afterwards."""
+    """Save ``fig`` (a Figure, or an Axes of it, as the plot methods return) to ``path``
+    (.png, .pdf or .svg) atomically; close it afterwards. Returns the path."""
     import io
 
     import matplotlib.pyplot as plt
 
     from qvsym.atomic import write_bytes_atomic
 
+    if not hasattr(fig, "savefig"):
+        fig = fig.figure
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
     if fmt not in ("png", "pdf", "svg"):

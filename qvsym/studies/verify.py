@@ -1,7 +1,8 @@
 """IHBM verified by Newmark: the periodic solutions of a frequency-response curve, integrated.
 
-:func:`verify` traces the FRC (or takes one), picks points on every stable branch (and, where
-the curve is multi-valued, one frequency with a point on each coexisting stable branch),
+:func:`verify` traces the FRC (or takes one), picks points on every stable branch (the located
+peaks, points spread along each branch and, for every multi-valued range, one frequency with
+a point on each coexisting stable branch),
 starts a Newmark run on each from the harmonic-balance state at t = 0, integrates until the
 start-up mismatch has decayed, and compares the steady-state harmonic amplitudes, the
 Fourier coefficients (phase included) and max |q| with the IHBM solution.
@@ -215,22 +216,32 @@ def stable_branches(curve):
     return out
 
 
-def sample_points(curve, per_branch=3, margin=0.1):
+def sample_points(curve, per_branch=3, margin=0.1, peaks=True, samples=None):
     """Points to check: (omega (K,), Q (N, K), branch (K,)).
 
-    ``per_branch`` points evenly spread over the interior of each stable branch (``margin``
-    of its frequency span kept away from its ends, where steady state is slow to reach), plus,
-    where several stable branches coexist in frequency, one common frequency with a point on
-    each of them."""
+    - every located peak of ``curve.peaks`` that lies on a stable branch (the resonances:
+      the primary one in a1, super-harmonic ones in a2, a3), when ``peaks``;
+    - ``per_branch`` points evenly spread over the interior of each stable branch (``margin``
+      of its frequency span kept away from its ends, where steady state is slow to reach);
+    - for every multi-valued range (two stable branches that coexist in frequency), one
+      common frequency in the middle of the overlap with a point on each of the branches.
+
+    ``samples``: AFT phases per period of the curve's system (method "aft" only)."""
     from qvsym.hb.continuation import solve_at
     from qvsym.hb.system import harmonic_system
 
     branches = [b for b in stable_branches(curve) if b[1] - b[0] >= 2]
     if not branches:
         raise InputError("the curve has no stable branch to verify")
-    system = harmonic_system(curve.model, curve.harmonics, curve.subharmonic, curve.method)
+    system = harmonic_system(curve.model, curve.harmonics, curve.subharmonic, curve.method, samples)
     w = np.asarray(curve.omega)
     omegas, Qs, ids = [], [], []
+
+    def add(wj, Qj, bi):
+        if not any(i == bi and abs(o - wj) <= 1e-9 * abs(wj) for o, i in zip(omegas, ids)):
+            omegas.append(float(wj))
+            Qs.append(np.asarray(Qj, dtype=float))
+            ids.append(bi)
 
     def at(bi, target):
         i0, i1 = branches[bi]
@@ -240,32 +251,25 @@ def sample_points(curve, per_branch=3, margin=0.1):
             return w[j], curve.Q[:, j]
         return target, solve_at(system, curve.Q[:, j], target)
 
+    if peaks:
+        for pk in curve.peaks:
+            for bi, (i0, i1) in enumerate(branches):
+                if i0 <= pk.index and pk.index + 1 < i1:
+                    add(pk.omega, pk.Q, bi)
     for bi, (i0, i1) in enumerate(branches):
         lo, hi = w[i0:i1].min(), w[i0:i1].max()
         d = margin * (hi - lo)
         for target in np.linspace(lo + d, hi - d, per_branch):
-            wj, Qj = at(bi, target)
-            omegas.append(wj)
-            Qs.append(Qj)
-            ids.append(bi)
-    # coexisting stable branches: the middle of the widest frequency overlap
-    best = None
-    for a in range(len(branches)):
+            add(*at(bi, target), bi)
+    for a in range(len(branches)):   # every multi-valued range: a point on both branches
         for b in range(a + 1, len(branches)):
             ra = w[branches[a][0]:branches[a][1]]
             rb = w[branches[b][0]:branches[b][1]]
             lo, hi = max(ra.min(), rb.min()), min(ra.max(), rb.max())
-            if hi > lo and (best is None or hi - lo > best[1] - best[0]):
-                best = (lo, hi, a, b)
-    if best is not None:
-        target = 0.5 * (best[0] + best[1])
-        for bi in best[2:]:
-            if any(i == bi and abs(o - target) <= 1e-9 * target for o, i in zip(omegas, ids)):
-                continue
-            wj, Qj = at(bi, target)
-            omegas.append(wj)
-            Qs.append(Qj)
-            ids.append(bi)
+            if hi > lo:
+                target = 0.5 * (lo + hi)
+                for bi in (a, b):
+                    add(*at(bi, target), bi)
     order = np.argsort(omegas, kind="stable")
     return np.asarray(omegas)[order], np.stack(Qs, axis=1)[:, order], np.asarray(ids)[order]
 
@@ -312,7 +316,7 @@ def _run(curve, Q, omega, steps_per_period, periods, transient, backend="auto"):
 def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per_branch=3,
            steps_per_period=512, periods=None, transient=None, tolerance=TOLERANCE, refine=True,
            refine_steps=(64, 128, 256, 512, 1024, 2048, 4096), floor_harmonics=(1, 3),
-           backend="auto") -> Verification:
+           backend="auto", method="closed-form", samples=None, peaks=True) -> Verification:
     """Check an IHBM frequency-response curve against Newmark integration.
 
     Parameters
@@ -327,7 +331,8 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
     dof : int or str
         DOF whose amplitudes and max |q| are compared (the coefficients of all DOFs are).
     per_branch : int
-        Points per stable branch (plus the coexisting-branch points).
+        Points per stable branch (plus the located peaks and the coexisting-branch points,
+        see :func:`sample_points`).
     steps_per_period : int
         Newmark steps per forcing period (the tolerance is documented at 512).
     periods, transient : int, optional
@@ -343,6 +348,14 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
     floor_harmonics : tuple of int
         Lower H' whose truncation floors the refinement study also shows (multiplied by v
         for a subharmonic curve, so that the forcing harmonic stays in the ansatz).
+    backend : {"auto", "numba", "numpy"}
+        Newmark engine.
+    method : {"closed-form", "aft"}
+        Residual of the IHBM curve traced here (a given ``curve`` keeps its own).
+    samples : int, optional
+        AFT phases per period (method "aft"; pass it with an AFT ``curve`` too).
+    peaks : bool
+        Check the located peaks (resonances) of the curve that lie on stable branches.
 
     Returns
     -------
@@ -354,14 +367,15 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
     if curve is None:
         if omega is None:
             raise InputError("give the frequency range omega=(lo, hi) or a curve")
-        curve = frc(load_model(model), omega=omega, harmonics=harmonics, subharmonic=subharmonic)
+        curve = frc(load_model(model), omega=omega, harmonics=harmonics, subharmonic=subharmonic, method=method,
+                    samples=samples)
     if curve.parameter is not None:
         raise InputError("verify works on frequency-response curves, not on parameter continuations")
     harmonics = curve.harmonics
     dof = curve.layout.dof(dof)
     if 2 * harmonics >= steps_per_period * curve.subharmonic:
         raise InputError(f"steps_per_period = {steps_per_period} is too few for H = {harmonics}")
-    omegas, Q, branch = sample_points(curve, per_branch)
+    omegas, Q, branch = sample_points(curve, per_branch, peaks=peaks, samples=samples)
     if periods is None:
         periods, transient = _default_periods(curve, omegas, transient)
     elif transient is None:
@@ -391,7 +405,7 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
         for h in (int(h) * curve.subharmonic for h in floor_harmonics):  # H' counts harmonics of w t / v
             if h < harmonics:
                 try:
-                    Qh = _solution_at(curve, Q[:, j], omegas[j], h)
+                    Qh = _solution_at(curve, Q[:, j], omegas[j], h, samples)
                 except ConvergenceError:
                     notes.append(f"no H = {h} solution found at omega = {omegas[j]:.6g} rad/s for the floor study")
                     continue
@@ -426,14 +440,14 @@ def _default_periods(curve, omegas, transient):
     return transient + 40 * curve.subharmonic, transient
 
 
-def _solution_at(curve, Q, omega, harmonics):
+def _solution_at(curve, Q, omega, harmonics, samples=None):
     """The IHBM solution with ``harmonics`` at ``omega`` on the branch of Q (N,), by Newton
     from Q truncated to that H."""
     from qvsym.hb.continuation import solve_at
     from qvsym.hb.system import harmonic_system
 
     n = curve.layout.n_dof
-    system = harmonic_system(curve.model, harmonics, curve.subharmonic, curve.method)
+    system = harmonic_system(curve.model, harmonics, curve.subharmonic, curve.method, samples)
     return solve_at(system, Q[: n * (2 * harmonics + 1)], omega)
 
 
