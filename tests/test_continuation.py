@@ -14,7 +14,7 @@ def test_linear_oscillator_is_the_exact_frf():
     m, c, k, F = 1.0, 0.1, 1.0, 1.0
     w = curve.omega
     exact = F / np.sqrt((k - m * w**2) ** 2 + (c * w) ** 2)
-    amps = curve.amplitudes()
+    amps = curve.amplitudes().T   # (H + 1, points)
     assert curve.status == COMPLETE and curve.success and w[0] == 0.2 and w[-1] == 3.0
     assert np.max(np.abs(amps[1] - exact) / exact) < 1e-10
     assert np.max(np.abs(amps[[0, 2, 3]])) < 1e-12
@@ -29,7 +29,7 @@ def test_duffing_single_harmonic_relation_and_analytic_folds():
 
     curve = qvsym.frc("duffing", omega=(0.05, 2.5), harmonics=1)
     m, c, k, k3, F = 1.0, 0.3, 1.0, 1.0, 1.0
-    A, w = curve.amplitudes()[1], curve.omega
+    A, w = curve.amplitudes()[:, 1], curve.omega
 
     def G(A, w):
         return ((k - m * w**2 + 0.75 * k3 * A**2) ** 2 + (c * w) ** 2) * A**2 - F**2
@@ -261,7 +261,7 @@ def test_parameter_continuation_in_the_exciter_amplitude():
     assert low.omega[-1] == 9.0
     assert np.max(np.abs(path.Q[:, -1] - low.Q[:, -1])) < 1e-9 * np.max(np.abs(low.Q[:, -1]))
     # the linear part of the response is proportional to me (force me w^2)
-    a = path.amplitudes()[1]
+    a = path.amplitudes()[:, 1]
     assert a[-1] / a[0] == pytest.approx(3.0, rel=0.05)
     with pytest.raises(InputError, match="unknown parameter"):
         qvsym.hb.continuation.continue_parameter(model, "zz", (0.5, 1.5), 9.0)

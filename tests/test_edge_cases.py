@@ -51,7 +51,7 @@ def test_frequency_near_zero_is_the_quasi_static_response():
 
 def test_very_large_frequency_is_the_mass_line():
     c = qvsym.frc(DUFFING, omega=(10.0, 1e4), harmonics=3)
-    a1 = c.amplitudes()[1][-1]
+    a1 = c.amplitudes()[-1, 1]
     assert a1 == pytest.approx(1.0 / (1e8 - 1.0), rel=1e-6)
 
 
@@ -112,7 +112,7 @@ def test_too_few_harmonics_is_flagged_with_an_estimate(caplog):
     # the estimate of the neglected harmonics falls geometrically with H
     assert c1.truncation() > 0.1 > 1e-3 > c7.truncation()
     # and it predicts the harmonics the truncated solution misses: compare with the H = 7 curve
-    A = c7.amplitudes()
+    A = c7.amplitudes().T   # (H + 1, points)
     true_above_1 = np.max(A[2:] / A[1:].max(axis=0))
     true_above_3 = np.max(A[4:] / A[1:].max(axis=0))
     c3 = qvsym.frc(DUFFING, omega=(0.5, 2.5), harmonics=3)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
@@ -13,7 +12,7 @@ from qvsym.errors import InputError
 from qvsym.model.catalog import load_model
 
 __all__ = ["add_model", "add_outputs", "add_solver_options", "solver_options", "model_from_args", "parse_range",
-           "parse_value", "write_json", "progress_enabled", "cli_wording", "PYTHON_TO_CLI"]
+           "parse_value", "write_json", "write_csv", "progress_enabled", "cli_wording", "PYTHON_TO_CLI"]
 
 
 def add_model(parser):
@@ -145,21 +144,27 @@ def check_output(path, force=False):
 
 
 def write_json(path, data):
-    """Write ``data`` as JSON atomically (sorted keys, so runs are byte-identical)."""
+    """Write ``data`` as JSON atomically (sorted keys, so runs are byte-identical; numpy
+    arrays as lists, NaN and infinities as null: :func:`qvsym.results.dumps`)."""
     from qvsym.atomic import write_text_atomic
+    from qvsym.results import dumps
 
-    text = json.dumps(data, sort_keys=True, indent=1, default=_default) + "\n"
-    write_text_atomic(path, text)
+    write_text_atomic(path, dumps(data, indent=1))
 
 
-def _default(obj):
+def write_csv(path, columns):
+    """Write ``columns`` (name -> array (M,)) as CSV atomically: a header line, then one row
+    per point; floats as their shortest exact repr, so the file reads back bit for bit."""
     import numpy as np
 
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"cannot write {type(obj).__name__} as JSON")
+    from qvsym.atomic import write_text_atomic
+
+    names = list(columns)
+    data = [np.asarray(columns[n]) for n in names]
+    rows = [",".join(names)]
+    for i in range(len(data[0]) if data else 0):
+        rows.append(",".join(str(bool(c[i])) if c.dtype == bool else repr(float(c[i])) for c in data))
+    write_text_atomic(path, "\n".join(rows) + "\n")
 
 
 def progress_enabled(args):

@@ -15,12 +15,16 @@ from .common import (
     parse_range,
     progress_enabled,
     solver_options,
+    write_csv,
     write_json,
 )
 
 HELP = "amplitude-frequency response curve (IHBM arclength continuation, stability, bifurcations)"
-DESCRIPTION = (HELP + ". Writes omega, harmonics (points x (H+1) amplitudes of --dof), max_abs, stable, "
-               "multipliers ([re, im] pairs) and bifurcations ({type, omega, amplitude}) to --json. "
+DESCRIPTION = (HELP + ". Writes the whole curve to --json, points first: omega, harmonics (points x (H+1) "
+               "amplitudes of --dof), max_abs, coefficients (points x unknowns, every DOF), stable, multipliers "
+               "([re, im] pairs) and bifurcations ({type, omega, amplitude, converged, ...}); "
+               "qvsym.Curve.load reads it back. --csv writes one row per point. A bifurcation where the harmonics "
+               "above H are estimated above 1 % of the response is marked unconverged. "
                "Exit 1 with the computed part saved when Newton fails after step reduction.")
 
 
@@ -38,6 +42,8 @@ def add_arguments(p):
     p.add_argument("--period-doubled", action="store_true",
                    help="also trace the v = 2 branch from every period-doubling point (JSON key 'branches')")
     add_outputs(p)
+    p.add_argument("--csv", metavar="PATH", help="write one row per point (omega, stable, max |q|, harmonic "
+                   "amplitudes and coefficients of every DOF) to PATH")
 
 
 def _dof(text):
@@ -55,6 +61,7 @@ def run(args):
     if args.max_points < 2:
         raise InputError(f"--max-points {args.max_points}: need at least 2 points")
     check_output(args.json, args.force)
+    check_output(args.csv, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)
     dof = _dof(args.dof)
@@ -67,6 +74,9 @@ def run(args):
             if args.json:
                 write_json(args.json, exc.partial.to_json())
                 exc.saved = args.json
+            if args.csv:
+                write_csv(args.csv, exc.partial.table_columns())
+                exc.saved = exc.saved or args.csv
             if args.plot and len(exc.partial) > 1:
                 _plot(exc.partial, args.plot)
         raise
@@ -87,6 +97,8 @@ def run(args):
         if args.period_doubled:
             data["branches"] = [c.to_json(curve.dof) for c in branches]
         write_json(args.json, data)
+    if args.csv:
+        write_csv(args.csv, curve.table_columns())
     if args.plot:
         _plot(curve, args.plot, branches)
     if not args.quiet:
@@ -109,8 +121,12 @@ def _summary(curve):
     out = sys.stdout
     name = curve.layout.coordinates[curve.dof]
     print(f"{curve.model.name}: H = {curve.harmonics}, v = {curve.subharmonic}, {len(curve)} points, "
-          f"{curve.newton_iterations} Newton iterations, {int(curve.stable.sum())} stable; {curve.status}", file=out)
+          f"{curve.newton_iterations} Newton iterations, {int(curve.stable.sum())} stable; {curve.message}", file=out)
     for b in curve.bifurcations:
-        print(f"  {b.kind:16s} w = {b.omega:.6f} rad/s  max|{name}| = {b.amplitude:.6g}", file=out)
+        flag = ""
+        if b.converged is False:
+            flag = (f"  UNCONVERGED: harmonics above H estimated at {b.truncation:.1e} of the response; "
+                    f"check with more --harmonics")
+        print(f"  {b.kind:16s} w = {b.omega:.6f} rad/s  max|{name}| = {b.amplitude:.6g}{flag}", file=out)
     for p in curve.peaks:
         print(f"  peak of a{p.harmonic:<11d} w = {p.omega:.6f} rad/s  a{p.harmonic} = {p.amplitude:.6g}", file=out)

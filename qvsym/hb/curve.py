@@ -4,7 +4,8 @@ bifurcations (amplitude-frequency curve, or amplitude versus a model parameter).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+import logging
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -19,9 +20,15 @@ from qvsym.results import (
     status_fields,
 )
 
-__all__ = ["Curve", "Bifurcation", "Peak", "BIFURCATION_KINDS"]
+__all__ = ["Curve", "Bifurcation", "Peak", "BIFURCATION_KINDS", "TRUNCATION_LIMIT"]
+
+log = logging.getLogger(__name__)
 
 BIFURCATION_KINDS = ("fold", "period-doubling", "neimark-sacker", "branch-point")
+
+#: A bifurcation where the harmonics above H are estimated above this share of the response is
+#: marked unconverged (the same 1 % at which ``frc`` warns about the whole curve).
+TRUNCATION_LIMIT = 1e-2
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +52,10 @@ class Bifurcation:
         Continuation variable at the bifurcation (= omega for a frequency response).
     multipliers : ndarray, shape (2n,), complex, optional
         Floquet multipliers at the bifurcation (Hill's method).
+    truncation : float or None
+        Estimated size of the harmonics above H at the bifurcation and its two neighbouring
+        curve points, relative to the response (see :meth:`Curve.truncation`); None if not
+        assessed. The :class:`Curve` fills it in.
     """
 
     kind: str
@@ -54,10 +65,26 @@ class Bifurcation:
     Q: np.ndarray = field(repr=False)
     value: float
     multipliers: np.ndarray = field(default=None, repr=False)
+    truncation: float | None = None
+
+    @property
+    def converged(self) -> bool | None:
+        """False when the neglected harmonics are estimated above :data:`TRUNCATION_LIMIT` of the
+        response here: the bifurcation may be an artefact of too few harmonics (raise H, or
+        the AFT samples for a non-smooth term, and check that it stays). None if not assessed."""
+        if self.truncation is None:
+            return None
+        return bool(self.truncation <= TRUNCATION_LIMIT)
+
+    def __repr__(self):
+        flag = "" if self.converged is not False else f", unconverged (truncation {self.truncation:.1e})"
+        return f"Bifurcation({self.kind!r}, omega={self.omega:.6g}, amplitude={self.amplitude:.6g}{flag})"
 
     def as_dict(self):
         return {"type": self.kind, "omega": float(self.omega), "amplitude": float(self.amplitude),
-                "value": float(self.value), "index": int(self.index)}
+                "value": float(self.value), "index": int(self.index),
+                "truncation": None if self.truncation is None else float(self.truncation),
+                "converged": self.converged}
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,14 +183,29 @@ class Curve(StatusMixin):
         if self.layout is None:
             object.__setattr__(self, "layout", Layout(tuple(self.model.coordinates), self.harmonics,
                                                       self.subharmonic))
+        if any(b.truncation is None for b in self.bifurcations):
+            object.__setattr__(self, "bifurcations", self._assessed(self.bifurcations))
 
     def __len__(self):
         return int(np.size(self.omega))
+
+    def __repr__(self):
+        bifs = ", ".join(f"{b.kind} {b.value:.4g}" + ("?" if b.converged is False else "") for b in self.bifurcations)
+        var = "omega" if self.parameter is None else self.parameter
+        return (f"Curve({self.model.name!r}, H={self.harmonics}" + (f", v={self.subharmonic}" if self.subharmonic > 1
+                else "") + f", {self.method}, {len(self)} points in {var} {_span(self.values)}, "
+                f"bifurcations [{bifs}], {self.message!r})")
 
     @property
     def size(self) -> int:
         """Number of points M."""
         return len(self)
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """Harmonic coefficients, points first: shape (M, N) (the transpose of ``Q``, which
+        holds one point per column as the solvers use it)."""
+        return np.asarray(self.Q).T
 
     def peak(self, harmonic=1):
         """The highest located peak of the amplitude of ``harmonic`` (a Peak), or None."""
@@ -173,15 +215,18 @@ class Curve(StatusMixin):
     def params_at(self, index):
         """Parameter vector (P,) at point ``index`` (differs from the model's only for a
         parameter continuation)."""
+        return self._params(self.values[index])
+
+    def _params(self, value):
         p = np.array(self.model.parameter_vector(), dtype=float)
         if self.parameter is not None:
-            p[list(self.model.parameter_names).index(self.parameter)] = self.values[index]
+            p[list(self.model.parameter_names).index(self.parameter)] = value
         return p
 
     def amplitudes(self, dof=None):
-        """Amplitudes of harmonics k = 0..H of ``dof`` at every point, shape (H + 1, M)
-        (k = 0 is |Q0|)."""
-        return self.layout.amplitudes(self.Q, self.dof if dof is None else dof)
+        """Amplitudes of harmonics k = 0..H of ``dof`` at every point, shape (M, H + 1),
+        points first (k = 0 is |Q0|)."""
+        return self.layout.amplitudes(self.Q, self.dof if dof is None else dof).T
 
     def truncation(self, chunk=64):
         """First-order estimate of what the harmonics above H would be, relative to the
@@ -189,30 +234,62 @@ class Curve(StatusMixin):
         the neglected part of the residual, J_hh dQ_h = -R_h, in an AFT system with 3H + 2
         harmonics. Above about 1e-2 the harmonic count is too small for the response.
         """
-        from qvsym.hb.system import harmonic_system
-
-        H = self.harmonics
-        hs = harmonic_system(self.model, 3 * H + 2, self.subharmonic, method="aft")
-        n, N = hs.layout.n_dof, self.Q.shape[0]
         worst = 0.0
         for a in range(0, self.Q.shape[1], chunk):
-            Q = np.zeros((hs.size, min(chunk, self.Q.shape[1] - a)))
-            Q[:N] = self.Q[:, a:a + chunk]
-            w = self.omega[a:a + chunk]
-            P = np.array([self.params_at(k) for k in range(a, a + Q.shape[1])]).T
-            R, J, _ = hs.residual_jacobian(Q, w, P)
-            try:
-                dQ = np.linalg.solve(np.moveaxis(J[N:, N:], -1, 0), np.moveaxis(R[N:], -1, 0)[..., None])[..., 0]
-            except np.linalg.LinAlgError:
+            b = min(a + chunk, self.Q.shape[1])
+            P = np.array([self.params_at(k) for k in range(a, b)]).T
+            est = self.truncation_at(self.Q[:, a:b], self.omega[a:b], P)
+            if not np.all(np.isfinite(est)):
                 return float("inf")
-            Q[N:] = -dQ.T
-            amp = np.array([hs.layout.amplitudes(Q, i) for i in range(n)])   # (n, 3H + 3, M)
-            top = np.max(amp[:, 1:H + 1], axis=(0, 1))
-            est = np.max(amp[:, H + 1:], axis=(0, 1))
-            ok = top > 0
-            if np.any(ok):
-                worst = max(worst, float(np.max(est[ok] / top[ok])))
+            worst = max(worst, float(np.max(est, initial=0.0)))
         return worst
+
+    def truncation_at(self, Q, omega, params=None):
+        """The estimate of :meth:`truncation` at given points: Q (N, K), omega (K,) rad/s,
+        params (P, K) (default the model's); returns shape (K,), inf where it cannot be formed."""
+        from qvsym.hb.system import harmonic_system
+
+        Q = np.asarray(Q, dtype=float).reshape(self.layout.size, -1)
+        K = Q.shape[1]
+        P = np.array(self.model.parameter_vector(), dtype=float)[:, None].repeat(K, 1) if params is None \
+            else np.asarray(params, dtype=float)
+        H = self.harmonics
+        hs = harmonic_system(self.model, 3 * H + 2, self.subharmonic, method="aft")
+        n, N = hs.layout.n_dof, Q.shape[0]
+        Qx = np.zeros((hs.size, K))
+        Qx[:N] = Q
+        R, J, _ = hs.residual_jacobian(Qx, np.asarray(omega, dtype=float).reshape(K), P)
+        try:
+            dQ = np.linalg.solve(np.moveaxis(J[N:, N:], -1, 0), np.moveaxis(R[N:], -1, 0)[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            return np.full(K, np.inf)
+        Qx[N:] = -dQ.T
+        amp = np.array([hs.layout.amplitudes(Qx, i) for i in range(n)])   # (n, 3H + 3, K)
+        top = np.max(amp[:, 1:H + 1], axis=(0, 1))
+        est = np.max(amp[:, H + 1:], axis=(0, 1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(top > 0, est / np.where(top > 0, top, 1.0), 0.0)
+
+    def _assessed(self, bifurcations):
+        """``bifurcations`` with ``truncation`` filled in: the estimate at the located point
+        and at the curve points on either side."""
+        todo = [b for b in bifurcations if b.truncation is None]
+        if not todo or self.Q.shape[1] == 0:
+            return list(bifurcations)
+        M = self.Q.shape[1]
+        cols, omegas, params = [], [], []
+        for b in todo:
+            near = [min(max(b.index, 0), M - 1), min(max(b.index + 1, 0), M - 1)]
+            cols += [np.asarray(b.Q, dtype=float)] + [self.Q[:, k] for k in near]
+            omegas += [b.omega] + [self.omega[k] for k in near]
+            params += [self._params(b.value)] + [self.params_at(k) for k in near]
+        try:
+            est = self.truncation_at(np.column_stack(cols), np.array(omegas), np.array(params).T).reshape(-1, 3)
+        except Exception as exc:  # an estimate that cannot be formed leaves the points unassessed
+            log.debug("no truncation estimate at the bifurcations: %s", exc)
+            return list(bifurcations)
+        found = {id(b): float(np.max(e)) for b, e in zip(todo, est)}
+        return [replace(b, truncation=found[id(b)]) if id(b) in found else b for b in bifurcations]
 
     def max_abs_of(self, Q, dof=None, samples=256):
         """max over one period of |q_dof(t)| for coefficients Q (N,) or (N, M) of this layout."""
@@ -222,70 +299,93 @@ class Curve(StatusMixin):
         """max over one period of |q_dof(t)| at every point, shape (M,)."""
         return max_abs(self.layout, self.Q, self.dof if dof is None else dof, samples)
 
+    # -- data ----------------------------------------------------------------------------
     def to_json(self, dof=None):
-        """The documented ``frc --json`` fields (docs/design.md section 12) (plus what is needed to reload)."""
+        """Every field of the curve as plain data (``frc --json``, docs/design.md section 12);
+        :meth:`load` reads it back into an equal Curve. Arrays are points first:
+        ``harmonics`` (M, H + 1) amplitudes and ``max_abs`` (M,) of ``dof``, ``coefficients``
+        (M, N) of all DOFs in the order ``unknowns``, ``multipliers`` (M, 2n) as [re, im]."""
+        from qvsym.model.toml_format import model_to_toml
+
         dof = self.dof if dof is None else dof
-        mult = np.asarray(self.multipliers)
         return {
             "model": self.model.name,
+            "model_toml": model_to_toml(self.model),
             "params": dict(self.model.params),
+            "coordinates": list(self.layout.coordinates),
             "harmonics_order": self.harmonics,
             "subharmonic": self.subharmonic,
             "dof": self.layout.coordinates[self.layout.dof(dof)],
+            "curve_dof": self.layout.coordinates[self.dof],
             "parameter": self.parameter,
-            "values": np.asarray(self.values).tolist(),
-            "omega": np.asarray(self.omega).tolist(),
-            "harmonics": self.amplitudes(dof).T.tolist(),
-            "max_abs": self.max_abs(dof).tolist(),
+            "values": np.asarray(self.values),
+            "omega": np.asarray(self.omega),
+            "unknowns": list(self.layout.names),
+            "coefficients": self.coefficients,
+            "harmonics": self.amplitudes(dof),
+            "max_abs": self.max_abs(dof),
             "stable": [bool(s) for s in self.stable],
-            "multipliers": [[[float(m.real), float(m.imag)] if np.isfinite(m) else None for m in row]
-                            for row in mult],  # None where not computed (stability=False)
-            "bifurcations": [dict(b.as_dict(), amplitude=float(self.max_abs_of(b.Q, dof)))
+            "multipliers": _complex_rows(self.multipliers),
+            "bifurcations": [dict(b.as_dict(), amplitude=float(self.max_abs_of(b.Q, dof)),
+                                  curve_amplitude=float(b.amplitude), Q=np.asarray(b.Q),
+                                  multipliers=None if b.multipliers is None else _complex_rows([b.multipliers])[0])
                              for b in self.bifurcations],
             "peaks": [{"harmonic": int(p.harmonic), "omega": float(p.omega), "value": float(p.value),
-                       "amplitude": float(p.amplitude), "max_abs": float(p.max_abs)} for p in self.peaks],
+                       "amplitude": float(p.amplitude), "max_abs": float(p.max_abs), "index": int(p.index),
+                       "Q": np.asarray(p.Q)} for p in self.peaks],
             **status_fields(self),
             "method": self.method,
             "newton_iterations": int(self.newton_iterations),
             "stability_fallbacks": int(self.stability_fallbacks),
         }
 
+    def to_dataframe(self, dof=None):
+        """The points as a pandas DataFrame (pandas is imported only here): one row per point
+        with the continuation variable, omega, stable, max |q| of every DOF, the harmonic
+        amplitudes ``<q>_a<k>`` of every DOF and the coefficients ``<q>__c<k>``, ``<q>__s<k>``.
+        ``dof`` is accepted for symmetry with :meth:`to_json` (every DOF is included)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            from qvsym.errors import InputError
+
+            raise InputError("to_dataframe needs pandas: pip install pandas") from None
+        return pd.DataFrame(self.table_columns())
+
+    def table_columns(self) -> dict:
+        """Ordered columns of :meth:`to_dataframe` and ``frc --csv``: name -> array (M,)."""
+        cols = {}
+        if self.parameter is not None:
+            cols[self.parameter] = np.asarray(self.values)
+        cols["omega"] = np.asarray(self.omega)
+        cols["stable"] = np.asarray(self.stable, dtype=bool)
+        for i, c in enumerate(self.layout.coordinates):
+            cols[f"{c}_max_abs"] = self.max_abs(i)
+            for k, a in enumerate(self.amplitudes(i).T):
+                cols[f"{c}_a{k}"] = a
+        for name, column in zip(self.layout.names, np.asarray(self.Q)):
+            cols[name] = column
+        return cols
+
     # -- persistence -------------------------------------------------------------------
-    def _meta(self):
-        from qvsym.model.toml_format import model_to_toml
-
-        return {"model_toml": model_to_toml(self.model), "harmonics": self.harmonics,
-                "subharmonic": self.subharmonic, "parameter": self.parameter, "status": int(self.status),
-                "message": self.message,
-                "method": self.method, "dof": self.dof, "newton_iterations": int(self.newton_iterations),
-                "stability_fallbacks": int(self.stability_fallbacks),
-                "bifurcations": [b.as_dict() for b in self.bifurcations],
-                "peaks": [{"omega": float(p.omega), "value": float(p.value), "harmonic": int(p.harmonic),
-                           "amplitude": float(p.amplitude), "max_abs": float(p.max_abs), "index": int(p.index),
-                           "Q": np.asarray(p.Q).tolist()} for p in self.peaks]}
-
     def save(self, path):
-        """Write the curve to ``path`` (.npz: arrays + metadata; .json: everything as JSON)."""
+        """Write the curve to ``path`` (.json: :meth:`to_json`; .npz: arrays and that JSON
+        without them); :meth:`load` reads either back."""
         from qvsym.atomic import write_bytes_atomic, write_text_atomic
 
         path = str(path)
-        meta = self._meta()
-        nb, n = len(self.bifurcations), self.layout.n_dof
-        bQ = np.array([b.Q for b in self.bifurcations]).reshape(nb, self.layout.size)
-        bmu = np.array([_mult_or_nan(b.multipliers, n) for b in self.bifurcations]).reshape(nb, 2 * n)
+        data = self.to_json()
         if path.endswith(".json"):
-            data = dict(self.to_json(), _meta=meta, Q=np.asarray(self.Q).tolist(),
-                        bifurcation_Q=bQ.tolist(),
-                        bifurcation_multipliers=[[[m.real, m.imag] for m in row] for row in bmu])
             write_text_atomic(path, dumps(data, indent=None))
             return path
         import io
 
+        arrays = {k: data.pop(k) for k in ("coefficients", "values", "omega")}
+        for k in ("multipliers", "stable", "harmonics", "max_abs"):   # stored as arrays, or derived
+            data.pop(k)
         buf = io.BytesIO()
-        np.savez_compressed(buf, Q=self.Q, omega=self.omega, values=self.values, stable=self.stable,
-                            multipliers=self.multipliers, bifurcation_Q=bQ,
-                            bifurcation_multipliers=bmu,
-                            meta=np.array(json.dumps(meta, sort_keys=True)))
+        np.savez_compressed(buf, multipliers=self.multipliers, stable=self.stable,
+                            meta=np.array(dumps(data, indent=None)), **arrays)
         if not path.endswith(".npz"):
             path += ".npz"
         write_bytes_atomic(path, buf.getvalue())
@@ -293,41 +393,46 @@ class Curve(StatusMixin):
 
     @classmethod
     def load(cls, path):
-        """Read a curve written by :meth:`save`."""
-        from qvsym.model.toml_format import model_from_toml
-
+        """Read a curve written by :meth:`save` or by ``qvsym frc --json``."""
         path = str(path)
         if path.endswith(".json"):
             with open(path) as fh:
                 data = json.load(fh)
-            meta = data["_meta"]
-            Q = np.array(data["Q"], dtype=float)
-            omega = np.array(data["omega"], dtype=float)
-            values = np.array(data["values"], dtype=float)
-            stable = np.array(data["stable"], dtype=bool)
-            mult = np.array([[m if m is not None else [np.nan, np.nan] for m in row] for row in data["multipliers"]],
-                            dtype=float)
-            mult = mult[..., 0] + 1j * mult[..., 1] if mult.size else np.zeros((len(omega), 0), complex)
-            bQ = np.array(data["bifurcation_Q"], dtype=float)
-            bm = np.array(data["bifurcation_multipliers"], dtype=float)
-            bmu = bm[..., 0] + 1j * bm[..., 1] if bm.size else np.zeros((0, 0), complex)
-        else:
-            with np.load(path, allow_pickle=False) as z:
-                meta = json.loads(str(z["meta"]))
-                Q, omega, values, stable = z["Q"], z["omega"], z["values"], z["stable"]
-                mult, bQ, bmu = z["multipliers"], z["bifurcation_Q"], z["bifurcation_multipliers"]
-        model = model_from_toml(meta["model_toml"], source=path)
-        bifs = [Bifurcation(b["type"], b["omega"], b["amplitude"], b["index"], bQ[i], b["value"],
-                            bmu[i] if len(bmu) else None)
-                for i, b in enumerate(meta["bifurcations"])]
+            if "_meta" in data:
+                return _load_v0(cls, data, path)
+            return cls.from_json(data, source=path)
+        with np.load(path, allow_pickle=False) as z:
+            data = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in ("coefficients", "values", "omega", "stable", "multipliers")}
+        data.update(coefficients=arrays["coefficients"], values=arrays["values"], omega=arrays["omega"])
+        return cls.from_json(data, source=path, stable=arrays["stable"], multipliers=arrays["multipliers"])
+
+    @classmethod
+    def from_json(cls, data, source="<json>", stable=None, multipliers=None):
+        """The Curve of :meth:`to_json` data (``stable`` and ``multipliers`` arrays may be
+        given instead of their JSON lists)."""
+        from qvsym.model.toml_format import model_from_toml
+
+        model = model_from_toml(data["model_toml"], source=source)
+        n = model.n_dof
+        Q = np.array(data["coefficients"], dtype=float).reshape(-1, n * (2 * data["harmonics_order"] + 1)).T
+        omega = np.array(data["omega"], dtype=float)
+        mult = _complex_array(data["multipliers"], 2 * n) if multipliers is None else np.asarray(multipliers)
+        bifs = [Bifurcation(b["type"], b["omega"], b.get("curve_amplitude", b["amplitude"]), b["index"],
+                            np.array(b["Q"], dtype=float), b["value"],
+                            None if b.get("multipliers") is None else _complex_array([b["multipliers"]], 2 * n)[0],
+                            b.get("truncation"))
+                for b in data["bifurcations"]]
         peaks = [Peak(p["omega"], p["value"], p["harmonic"], p["amplitude"], p["max_abs"], p["index"],
-                      np.array(p["Q"], dtype=float)) for p in meta.get("peaks", [])]
-        status, message = _status_of(meta)
-        return cls(model=model, harmonics=meta["harmonics"], subharmonic=meta["subharmonic"], omega=omega,
-                   parameter=meta["parameter"], values=values, Q=Q, stable=stable, multipliers=mult,
-                   bifurcations=bifs, status=status, message=message, method=meta["method"], dof=meta["dof"],
-                   newton_iterations=meta["newton_iterations"], peaks=peaks,
-                   stability_fallbacks=meta.get("stability_fallbacks", 0))
+                      np.array(p["Q"], dtype=float)) for p in data.get("peaks", [])]
+        coords = list(model.coordinates)
+        return cls(model=model, harmonics=data["harmonics_order"], subharmonic=data["subharmonic"], omega=omega,
+                   parameter=data["parameter"], values=np.array(data["values"], dtype=float), Q=Q,
+                   stable=np.array(data["stable"] if stable is None else stable, dtype=bool), multipliers=mult,
+                   bifurcations=bifs, status=int(data["status"]), message=data["message"], method=data["method"],
+                   dof=coords.index(data.get("curve_dof", data["dof"])),
+                   newton_iterations=int(data["newton_iterations"]), peaks=peaks,
+                   stability_fallbacks=int(data.get("stability_fallbacks", 0)))
 
     # -- figure ------------------------------------------------------------------------
     def plot(self, ax=None, dof=None, harmonic=None, **line):
@@ -339,14 +444,44 @@ class Curve(StatusMixin):
         return plot_curve(self, ax=ax, dof=dof, harmonic=harmonic, **line)
 
 
-def _status_of(meta):
-    """(status code, message) from saved metadata; files of qvsym 0.1 stored the message only."""
+def _span(values):
+    v = np.asarray(values, dtype=float)
+    return f"[{v.min():.4g}, {v.max():.4g}]" if v.size else "[]"
+
+
+def _complex_rows(rows):
+    """(M, k) complex -> nested lists of [re, im] (None where not computed)."""
+    return [[[float(m.real), float(m.imag)] if np.isfinite(m) else None for m in row] for row in np.asarray(rows)]
+
+
+def _complex_array(rows, width):
+    """Inverse of :func:`_complex_rows`: shape (M, width) complex, nan for None."""
+    out = np.full((len(rows), width), np.nan + 0j)
+    for i, row in enumerate(rows):
+        for j, m in enumerate(row or []):
+            if m is not None and m[0] is not None:
+                out[i, j] = complex(m[0], m[1])
+    return out
+
+
+def _load_v0(cls, data, path):
+    """A curve saved as JSON by qvsym 0.1 (``_meta`` block, Q as (N, M))."""
+    meta = data["_meta"]
     status = meta["status"]
     if isinstance(status, str):
-        code = COMPLETE if status.startswith("complete") else STOPPED if status.startswith(("stopped", "running")) \
+        status = COMPLETE if status.startswith("complete") else STOPPED if status.startswith(("stopped", "running")) \
             else FAILED
-        return code, status
-    return int(status), meta.get("message", MESSAGES.get(int(status), ""))
+    new = dict(data, model_toml=meta["model_toml"], harmonics_order=meta["harmonics"],
+               coefficients=np.array(data["Q"], dtype=float).T, status=int(status),
+               message=meta.get("message", MESSAGES.get(int(status), "")), method=meta["method"],
+               newton_iterations=meta["newton_iterations"], stability_fallbacks=meta.get("stability_fallbacks", 0),
+               curve_dof=None, peaks=meta.get("peaks", []),
+               bifurcations=[dict(b, Q=q, multipliers=m) for b, q, m in
+                             zip(meta["bifurcations"], data["bifurcation_Q"], data["bifurcation_multipliers"])])
+    from qvsym.model.toml_format import model_from_toml
+
+    new["curve_dof"] = list(model_from_toml(meta["model_toml"], source=path).coordinates)[meta["dof"]]
+    return cls.from_json(new, source=path)
 
 
 def max_abs(layout, Q, dof=0, samples=256):
@@ -373,10 +508,3 @@ def max_abs(layout, Q, dof=0, samples=256):
     refined = np.abs(np.einsum("mk,km->m", E, c))
     out = np.maximum(best, np.where(np.isfinite(refined), refined, 0.0))
     return float(out[0]) if one else out
-
-
-
-def _mult_or_nan(mu, n):
-    if mu is None:
-        return np.full(2 * n, np.nan + 0j)
-    return np.asarray(mu, dtype=complex)

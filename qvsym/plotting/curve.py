@@ -5,7 +5,10 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["plot_curve", "BIFURCATION_MARKERS"]
+__all__ = ["plot_curve", "BIFURCATION_MARKERS", "UNCONVERGED_LABEL"]
+
+#: legend entry of the cross drawn over a bifurcation marked unconverged (too few harmonics)
+UNCONVERGED_LABEL = "unconverged in H (x)"
 
 #: marker and colour of each kind of bifurcation point
 BIFURCATION_MARKERS = {"fold": ("o", "k"), "period-doubling": ("s", "C3"), "neimark-sacker": ("D", "C2"),
@@ -27,7 +30,7 @@ def plot_curve(curve, ax=None, dof=None, harmonic=None, **line):
         y = curve.max_abs(dof)
         ylabel = f"max |{name}(t)|"
     else:
-        y = curve.amplitudes(dof)[int(harmonic)]
+        y = curve.amplitudes(dof)[:, int(harmonic)]
         ylabel = f"|{name}| harmonic {harmonic}"
     x = np.asarray(curve.values)
     color = line.pop("color", "C0")
@@ -52,6 +55,10 @@ def plot_curve(curve, ax=None, dof=None, harmonic=None, **line):
         ax.plot([b.value], [yb], m, color=c, mfc="none", ms=7,
                 label=b.kind if b.kind not in shown else None)
         shown.add(b.kind)
+        if b.converged is False:   # the harmonics above H are not negligible here
+            ax.plot([b.value], [yb], "x", color="C3", ms=9, mew=1.2,
+                    label=UNCONVERGED_LABEL if UNCONVERGED_LABEL not in shown else None)
+            shown.add(UNCONVERGED_LABEL)
     unit = dict(getattr(curve.model, "units", ()) or ())
     if curve.parameter is None:
         ax.set_xlabel("excitation frequency ω (rad/s)")

@@ -34,7 +34,9 @@ def plot_map(result, path=None, ax=None):
     """Draw a sweep: categorical motion map with legend, or a colour map with colorbar.
 
     A 1-D sweep is drawn as a curve (amplitude, exponent) or a strip of coloured points
-    (motion). Returns the matplotlib figure; saves it to ``path`` if given.
+    (motion). Draws on ``ax`` if given (else a new figure of the current backend); saves
+    the figure to ``path`` if given. Returns the matplotlib Axes (one panel; a colour bar
+    belongs to it).
     """
     spec = result.spec
     if ax is None:
@@ -47,7 +49,8 @@ def plot_map(result, path=None, ax=None):
     ax.set_xlabel(axis_label(spec, spec.x))
     if spec.quantity == "poincare":
         if spec.y is not None:
-            raise InputError("a 2-D grid of Poincare samples has no figure: draw a 1-D sweep, or map --quantity motion")
+            raise InputError("a 2-D grid of Poincare samples has no figure: draw a 1-D sweep, or map "
+                             "quantity='motion'")
         coord = spec.model.coordinates[spec.dof]
         K = z.shape[-1]
         ax.plot(np.repeat(xv, K), z[:, spec.dof, :].ravel(), ",", color="k", alpha=0.6)
@@ -97,4 +100,4 @@ def plot_map(result, path=None, ax=None):
         from qvsym.plotting.style import save_figure
 
         save_figure(fig, path, close=False)
-    return fig
+    return ax

@@ -6,7 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 __all__ = ["plot_simulation", "plot_simulation_overview", "plot_time_history", "plot_spectrum",
-           "plot_phase_portrait"]
+           "plot_phase_portrait", "readable_ticks"]
 
 
 def plot_simulation(sim, b=0, dof=0, ax=None):
@@ -48,6 +48,7 @@ def plot_simulation_overview(sim, b=0, dof=0, fig=None):
     axes[1].set_ylabel(f"d{name}/dt ({unit}/s)")
     axes[1].set_title("phase portrait")
     axes[1].legend(fontsize=7)
+    readable_ticks(axes[1])
     return fig
 
 
@@ -88,4 +89,18 @@ def plot_phase_portrait(q, qd, poincare=None, ax=None, coordinate="x", units=("m
     ax.set_xlabel(f"{coordinate} ({units[0]})")
     ax.set_ylabel(f"{coordinate}' ({units[1]})")
     ax.legend(loc="best", fontsize="small")
+    readable_ticks(ax)
+    return ax
+
+
+def readable_ticks(ax, nbins=5):
+    """At most ``nbins`` ticks per axis, with a common power of ten moved to the axis end
+    (so labels such as 0.0125 0.0150 0.0175 do not run into each other in a small panel)."""
+    from matplotlib.ticker import MaxNLocator, ScalarFormatter
+
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(MaxNLocator(nbins=nbins))
+        fmt = ScalarFormatter(useMathText=True)
+        fmt.set_powerlimits((-2, 3))
+        axis.set_major_formatter(fmt)
     return ax

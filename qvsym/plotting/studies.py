@@ -9,8 +9,9 @@ __all__ = ["plot_family", "plot_verification"]
 
 
 def plot_family(study, ax=None, dof=None):
-    """One figure: the curves (stable solid, unstable dashed, bifurcations marked), one
-    colour per value; or stacked bifurcation diagrams."""
+    """The curves of an frc study on one Axes (stable solid, unstable dashed, bifurcations
+    marked, one colour per value), returned; or stacked bifurcation diagrams, one panel per
+    value (``ax`` may then be a sequence of Axes, one per member), and the Figure returned."""
     unit = dict(study.model.units).get(study.parameter, "")
     if study.kind == "frc":
         if ax is None:
@@ -26,14 +27,23 @@ def plot_family(study, ax=None, dof=None):
         ax.legend(handles=handles, fontsize="small", loc="upper left")
         ax.set_title(f"{study.model.name}: influence of {study.parameter}")
         return ax
-    fig, axes = plt.subplots(len(study.items), 1, figsize=(7.5, 2.4 * len(study.items)), sharex=True,
-                             squeeze=False)
-    for a, v, d in zip(axes[:, 0], study.values, study.items):
+    if ax is None:
+        fig, axes = plt.subplots(len(study.items), 1, figsize=(7.5, 2.4 * len(study.items)), sharex=True,
+                                 squeeze=False)
+        axes = list(axes[:, 0])
+    else:
+        axes = list(ax) if hasattr(ax, "__len__") else [ax]
+        if len(axes) != len(study.items):
+            from qvsym.errors import InputError
+
+            raise InputError(f"a bifurcation study has {len(study.items)} panels: give that many Axes as ax")
+        fig = axes[0].figure
+    for a, v, d in zip(axes, study.values, study.items):
         d.plot(ax=a)
         a.set_title(f"{study.parameter} = {v:g} {unit}", fontsize="small")
     fig.suptitle(f"{study.model.name}: bifurcation diagrams for several {study.parameter}")
     fig.tight_layout()
-    return axes[0, 0]
+    return fig
 
 
 def plot_verification(verification, ax=None):

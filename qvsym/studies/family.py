@@ -57,8 +57,9 @@ class Study(StatusMixin):
                 "members": [it.to_json(dof) if self.kind == "frc" else it.to_json() for it in self.items]}
 
     def plot(self, ax=None, dof=None):
-        """One figure: the curves (stable solid, unstable dashed, bifurcations marked), one
-        colour per value; or stacked bifurcation diagrams."""
+        """The curves on one Axes (stable solid, unstable dashed, bifurcations marked, one
+        colour per value), returned; or stacked bifurcation diagrams, one panel per value, and
+        their Figure returned (``ax``: a sequence of Axes, one per member)."""
         from qvsym.plotting.studies import plot_family
 
         return plot_family(self, ax=ax, dof=dof)

@@ -267,7 +267,7 @@ def section_superharmonic(rep, ctx):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
-    A = c.amplitudes()
+    A = c.amplitudes().T   # (H + 1, points): one row per harmonic
     for k in range(0, min(H, 4) + 1):
         ax.semilogy(c.omega, np.maximum(A[k], 1e-12), label=f"k = {k}" + (" (DC)" if k == 0 else ""))
     for frac, name in ((1 / 3, "w_n/3"), (1 / 2, "w_n/2"), (1.0, "w_n")):

@@ -345,7 +345,8 @@ class SweepResult(StatusMixin):
         return result_json(self)
 
     def plot(self, path=None, ax=None):
-        """Draw the map (or the 1-D curve); save to ``path`` if given. Returns the figure."""
+        """Draw the map (or the 1-D curve) on ``ax`` or a new figure; save to ``path`` if given.
+        Returns the matplotlib Axes."""
         from qvsym.plotting.maps import plot_map
 
         return plot_map(self, path=path, ax=ax)
