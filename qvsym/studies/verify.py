@@ -254,7 +254,7 @@ def sample_points(curve, per_branch=3, margin=0.1, peaks=True, samples=None):
     if peaks:
         for pk in curve.peaks:
             for bi, (i0, i1) in enumerate(branches):
-                if i0 <= pk.index and pk.index + 1 < i1:
+                if i0 <= pk.index < i1:   # a peak just before a fold: its left neighbour is stable
                     add(pk.omega, pk.Q, bi)
     for bi, (i0, i1) in enumerate(branches):
         lo, hi = w[i0:i1].min(), w[i0:i1].max()
@@ -389,36 +389,45 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
                      f"(coefficient error {coef[j]:.2g}): that solution is not an attractor of the equations")
     ref = None
     if refine:
-        counts = np.bincount(branch)
-        shared = [j for j in range(omegas.size) if np.sum(np.isclose(omegas, omegas[j], rtol=1e-12)) > 1]
-        j = shared[-1] if shared else int(np.argmax(counts[branch]))
-        errs, merrs, sims = [], [], []
-        for S in refine_steps:
-            if 2 * harmonics >= S * curve.subharmonic:
-                raise InputError(f"refinement step count {S} is too few for H = {harmonics}")
-            s = _run(curve, Q[:, [j]], omegas[[j]], S, periods, transient, backend)
-            _, _, _, _, _, c, m = _compare(curve, dof, Q[:, [j]], omegas[[j]], s)
-            sims.append(s)
-            errs.append(c[0])
-            merrs.append(m[0])
-        floors = {}
-        for h in (int(h) * curve.subharmonic for h in floor_harmonics):  # H' counts harmonics of w t / v
-            if h < harmonics:
-                try:
-                    Qh = _solution_at(curve, Q[:, j], omegas[j], h, samples)
-                except ConvergenceError:
-                    notes.append(f"no H = {h} solution found at omega = {omegas[j]:.6g} rad/s for the floor study")
-                    continue
-                scale = np.max(curve.layout.amplitudes(Q[:, j], dof))
-                floors[int(h)] = np.array([_coefficient_error(Qh, s, scale) for s in sims])
-        ref = Refinement(float(omegas[j]), int(branch[j]), harmonics, tuple(int(s) for s in refine_steps),
-                         np.array(errs), np.array(merrs), floors)
+        ref = _refinement(curve, dof, Q, omegas, branch, periods, transient, refine_steps, floor_harmonics,
+                          backend, samples, notes)
     return Verification(curve=curve, harmonics=harmonics, dof=dof, omega=omegas, branch=branch, Q=Q,
                         hb_harmonics=hb_amp, newmark_harmonics=nm_amp, hb_max_abs=hb_max,
                         newmark_max_abs=nm_max, harmonic_error=harm, coefficient_error=coef,
                         max_abs_error=mx, diverged=diverged, steps_per_period=int(steps_per_period),
                         periods=int(periods), transient=int(transient), tolerance=float(tolerance),
                         refinement=ref, notes=notes)
+
+
+def _refinement(curve, dof, Q, omegas, branch, periods, transient, refine_steps, floor_harmonics, backend,
+                samples, notes):
+    """The :class:`Refinement` study at the last coexisting-branch point (or on the largest branch)."""
+    harmonics = curve.harmonics
+    counts = np.bincount(branch)
+    shared = [j for j in range(omegas.size) if np.sum(np.isclose(omegas, omegas[j], rtol=1e-12)) > 1]
+    j = shared[-1] if shared else int(np.argmax(counts[branch]))
+    errs, merrs, sims = [], [], []
+    for S in refine_steps:
+        if 2 * harmonics >= S * curve.subharmonic:
+            raise InputError(f"refinement step count {S} is too few for H = {harmonics}")
+        s = _run(curve, Q[:, [j]], omegas[[j]], S, periods, transient, backend)
+        _, _, _, _, _, c, m = _compare(curve, dof, Q[:, [j]], omegas[[j]], s)
+        sims.append(s)
+        errs.append(c[0])
+        merrs.append(m[0])
+    floors = {}
+    for h in (int(h) * curve.subharmonic for h in floor_harmonics):  # H' counts harmonics of w t / v
+        if h < harmonics:
+            try:
+                Qh = _solution_at(curve, Q[:, j], omegas[j], h, samples)
+            except ConvergenceError:
+                notes.append(f"no H = {h} solution found at omega = {omegas[j]:.6g} rad/s for the floor study")
+                continue
+            scale = np.max(curve.layout.amplitudes(Q[:, j], dof))
+            floors[int(h)] = np.array([_coefficient_error(Qh, s, scale) for s in sims])
+    ref = Refinement(float(omegas[j]), int(branch[j]), harmonics, tuple(int(s) for s in refine_steps),
+                     np.array(errs), np.array(merrs), floors)
+    return ref
 
 
 def _default_periods(curve, omegas, transient):
