@@ -123,8 +123,10 @@ def test_generate_then_frc_in_a_new_process_uses_exactly_that_module(tmp_path, n
     assert _snapshot(target) == before                        # nothing rewritten, no second copy
     if named:
         assert not cache.exists() or not [f for f in _snapshot(cache) if f.endswith(".py")]
-    repo_generated = Path(__file__).resolve().parent.parent / "generated"
-    assert not list(repo_generated.glob("my_oscillator*"))   # never into the package
+    import qvsym.generated
+
+    for d in (Path(__file__).resolve().parent.parent / "generated", Path(qvsym.generated.__file__).parent):
+        assert not list(d.glob("my_oscillator*"))             # never into the package
 
 
 def test_header_regeneration_command_of_a_user_module_runs_as_written(tmp_path):
@@ -153,7 +155,11 @@ def test_header_regeneration_command_of_a_committed_module_runs_as_written(tmp_p
     assert argv == ["generate", "duffing", "--harmonics", "1"]
     out = _qvsym(argv, dict(os.environ, QVSYM_CACHE_DIR=str(tmp_path)))
     assert out.returncode == 0, out.stderr
-    assert Path(out.stdout.split()[-1]) == path and path.read_bytes() == text
+    # in a checkout it rewrites generated/duffing_h1.py; in an installed qvsym it names the
+    # committed module of the package: either way that module, unchanged, and no other copy
+    written = Path(out.stdout.split()[-1])
+    assert written.name == "duffing_h1.py" and written.parent.name == "generated"
+    assert written.read_bytes() == text and path.read_bytes() == text
     assert not list(tmp_path.iterdir())
 
 
