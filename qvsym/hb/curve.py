@@ -67,6 +67,13 @@ class Bifurcation:
     multipliers: np.ndarray = field(default=None, repr=False)
     truncation: float | None = None
 
+    def __post_init__(self):   # plain Python numbers, so lists of them print as numbers
+        for name in ("omega", "amplitude", "value"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "index", int(self.index))
+        if self.truncation is not None:
+            object.__setattr__(self, "truncation", float(self.truncation))
+
     @property
     def converged(self) -> bool | None:
         """False when the neglected harmonics are estimated above :data:`TRUNCATION_LIMIT` of the
@@ -115,6 +122,12 @@ class Peak:
     max_abs: float
     index: int
     Q: np.ndarray = field(repr=False)
+
+    def __post_init__(self):
+        for name in ("omega", "value", "amplitude", "max_abs"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "harmonic", int(self.harmonic))
+        object.__setattr__(self, "index", int(self.index))
 
 
 @dataclass(frozen=True, eq=False)
