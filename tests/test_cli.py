@@ -148,11 +148,15 @@ def test_every_solving_subcommand_accepts_the_shared_solver_options(name):
 
 
 def test_verify_runs_with_method_aft(tmp_path, capsys):
-    path = tmp_path / "v.json"
+    path, csv = tmp_path / "v.json", tmp_path / "v.csv"
     code, out, _ = run(["verify", "duffing", "--omega", "0.5:1.2", "--harmonics", "3", "--method", "aft",
-                        "--aft-samples", "64", "--points", "1", "--no-refine", "--json", str(path)], capsys)
+                        "--aft-samples", "64", "--points", "1", "--no-refine", "--json", str(path),
+                        "--csv", str(csv)], capsys)
     data = json.loads(path.read_text())
     assert code == 0 and data["frc"]["method"] == "aft" and data["passed"]
+    rows = csv.read_text().splitlines()
+    assert len(rows) == len(data["points"]) + 1 and rows[0].startswith("omega,branch,hb_a0")
+    assert [float(r.split(",")[0]) for r in rows[1:]] == [p["omega"] for p in data["points"]]
 
 
 def test_aft_samples_without_aft_names_the_cli_options(capsys):

@@ -12,6 +12,7 @@ from .common import (
     model_from_args,
     parse_range,
     solver_options,
+    write_csv,
     write_json,
 )
 
@@ -35,6 +36,7 @@ def add_arguments(p):
     p.add_argument("--tolerance", type=float, default=1e-3, help="relative agreement required (default 1e-3)")
     p.add_argument("--no-refine", action="store_true", help="skip the dt refinement study")
     add_outputs(p)
+    p.add_argument("--csv", metavar="PATH", help="write one row per checked point (the table) to PATH")
 
 
 def run(args):
@@ -51,6 +53,7 @@ def run(args):
     if not args.tolerance > 0:
         raise InputError(f"--tolerance {args.tolerance}: must be positive")
     check_output(args.json, args.force)
+    check_output(args.csv, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)
     dof = int(args.dof) if str(args.dof).isdigit() else args.dof
@@ -59,6 +62,8 @@ def run(args):
                     tolerance=args.tolerance, refine=not args.no_refine)
     if args.json:
         write_json(args.json, result.to_json())
+    if args.csv:
+        write_csv(args.csv, result.table_columns())
     if args.plot:
         from qvsym.plotting.style import save_figure
 

@@ -166,6 +166,25 @@ class Verification(StatusMixin):
                 lines.append(f"  {S:5d}  {r.error[j]:14.3e}  {order}  {r.max_abs_error[j]:7.1e}{fl}")
         return "\n".join(lines)
 
+    def table_columns(self) -> dict:
+        """The rows of :meth:`table` as columns (name -> array (K,)), for ``verify --csv``."""
+        cols = {"omega": self.omega, "branch": self.branch}
+        for who, amp in (("hb", self.hb_harmonics), ("newmark", self.newmark_harmonics)):
+            for k in range(amp.shape[1]):
+                cols[f"{who}_a{k}"] = amp[:, k]
+        cols.update(hb_max_abs=self.hb_max_abs, newmark_max_abs=self.newmark_max_abs,
+                    harmonic_error=self.harmonic_error, coefficient_error=self.coefficient_error,
+                    max_abs_error=self.max_abs_error, diverged=self.diverged, passed=self.passed)
+        return cols
+
+    def to_dataframe(self):
+        """The checked points as a pandas DataFrame (pandas is imported only here)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise InputError("to_dataframe needs pandas: pip install pandas") from None
+        return pd.DataFrame(self.table_columns())
+
     def to_json(self):
         """Plain data (lists) for ``qvsym verify --json``."""
         out = {
