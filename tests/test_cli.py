@@ -149,7 +149,7 @@ def test_every_solving_subcommand_accepts_the_shared_solver_options(name):
 
 def test_verify_runs_with_method_aft(tmp_path, capsys):
     path, csv = tmp_path / "v.json", tmp_path / "v.csv"
-    code, out, _ = run(["verify", "duffing", "--omega", "0.5:1.2", "--harmonics", "3", "--method", "aft",
+    code, out, _ = run(["verify", "duffing", "--omega", "1.0:1.4", "--harmonics", "7", "--method", "aft",
                         "--aft-samples", "64", "--points", "1", "--no-refine", "--json", str(path),
                         "--csv", str(csv)], capsys)
     data = json.loads(path.read_text())
