@@ -111,15 +111,15 @@ def test_figures_categorical_legend_and_colorbar():
     spec = SweepSpec(model=model, x=Axis("omega", 10.0, 20.0, 3), y=Axis("me", 5.0, 6.0, 2), quantity="motion",
                      periods=150, transient=50, steps_per_period=64, chunk_size=6)
     result = run_sweep(spec, backend="serial")
-    fig = result.plot()
-    ax = fig.axes[0]
+    ax = result.plot()                      # one panel: the Axes (its colour bar or legend belongs to it)
+    fig = ax.figure
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     expected = sorted({int(c) for c in result.fields["motion"].ravel()})
     assert labels == [f"period-{c}" for c in expected] and "period-2" in labels
     assert ax.get_xlabel() == "exciter frequency ω (rad/s)" and ax.get_ylabel() == "me (kg m)"
     spec = SweepSpec(model=model, x=Axis("omega", 10.0, 20.0, 3), y=Axis("me", 5.0, 6.0, 2), periods=40,
                      steps_per_period=32, chunk_size=6)
-    fig = run_sweep(spec, backend="serial").plot()
+    fig = run_sweep(spec, backend="serial").plot().figure
     assert fig.axes[1].get_ylabel() == "steady-state max |x| (m)"  # the colorbar
 
 
@@ -137,7 +137,7 @@ def test_poincare_sweep_is_a_fresh_start_bifurcation_diagram(tmp_path):
     np.testing.assert_allclose(x[1, 2::2], x[1, 0:-2:2], rtol=1e-6)
     again = run_sweep(spec, store=tmp_path / "s", backend="serial")
     assert again.computed == () and np.array_equal(again.fields["poincare"], P)
-    fig = result.plot(tmp_path / "bif.png")
+    fig = result.plot(tmp_path / "bif.png").figure
     assert fig.axes[0].get_ylabel() == "x(kT) (m)" and (tmp_path / "bif.png").stat().st_size > 5000
 
 
