@@ -39,7 +39,7 @@ def test_plot_methods_keep_the_backend_they_find(tmp_path):
     code = ("import matplotlib, qvsym\n"
             "before = matplotlib.get_backend()\n"
             "qvsym.frc('duffing', omega=(0.5, 2.5), harmonics=1).plot()\n"
-            "qvsym.simulate('duffing', 1.0, periods=5, steps_per_period=32).plot()\n"
+            "qvsym.simulate('duffing', 1.0, periods=5, steps_per_period=32, backend='numpy').plot()\n"
             "print(before, matplotlib.get_backend())\n")
     env = dict(os.environ, MPLBACKEND="svg")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
@@ -61,7 +61,7 @@ def test_one_panel_plots_return_the_axes_they_drew_on_and_multi_panel_the_figure
     assert {ln.get_linestyle() for ln in ax.lines if ln.get_label() in ("stable", "unstable")} == {"-", "--"}
     fig, given = plt.subplots()
     assert curve.plot(ax=given) is given and len(given.lines) > 2
-    sim = qvsym.simulate("duffing", 1.0, periods=5, steps_per_period=32)
+    sim = qvsym.simulate("duffing", 1.0, periods=5, steps_per_period=32, backend="numpy")   # no JIT: the figure is under test
     assert sim.plot(ax=given) is given
     assert isinstance(plot_simulation_overview(sim), Figure)
     plt.close("all")
