@@ -28,7 +28,7 @@ def coordinate_latex(name: str) -> str:
 
 
 def _accent(accent, base):
-    """``\dot{z}_{s}``: the accent on the letter, not on the subscript."""
+    """``\\dot{z}_{s}``: the accent on the letter, not on the subscript."""
     letter, sep, rest = base.partition("_")
     return rf"\{accent}{{{letter}}}{sep}{rest}"
 
