@@ -125,12 +125,12 @@ def test_quadratic_terms_feed_dc_and_even_harmonics():
 
 
 def test_new_nonlinear_term_end_to_end(tmp_path, rng, monkeypatch):
-    """A bump-stop k5 x^5 and a damper d x^2 x_dot added in a TOML file: generated on first
-    use into the cache, reused on the second, and equal to AFT."""
-    path = tmp_path / "bump.toml"
+    """A progressive spring k5 x^5 (symmetric, so not a bump stop) and a damper d x^2 x_dot added
+    in a TOML file: generated on first use into the cache, reused on the second, and equal to AFT."""
+    path = tmp_path / "progressive.toml"
     path.write_text("""
 [model]
-name = "bump-stop"
+name = "progressive-spring"
 coordinates = ["x"]
 [parameters]
 m = 365.0
@@ -161,7 +161,7 @@ x = "me*w**2*cos(w*t)"
 
     cache = os.environ["QVSYM_CACHE_DIR"]
     files = sorted(os.listdir(cache))
-    assert any(f.startswith("bump_stop_h5_") for f in files)
+    assert any(f.startswith("progressive_spring_h5_") for f in files)
     mtime = {f: os.stat(os.path.join(cache, f)).st_mtime_ns for f in files}
     qvsym.harmonic_system(model, 5)  # reused, not rebuilt
     assert {f: os.stat(os.path.join(cache, f)).st_mtime_ns for f in files} == mtime
