@@ -18,7 +18,9 @@ def multi_valued():
 
 @pytest.fixture(scope="module")
 def verification(multi_valued):
-    return verify(multi_valued, omega=(3.0, 14.0), harmonics=7, steps_per_period=512)
+    # S = 2048: the located peak sits next to the upper fold, where the phase is most sensitive to
+    # Newmark's period error (coefficient gap 1.3e-3 at S = 512, 3.1e-4 at 1024, 7.8e-5 at 2048: dt^2)
+    return verify(multi_valued, omega=(3.0, 14.0), harmonics=7, steps_per_period=2048)
 
 
 def test_quarter_vehicle_ihbm_and_newmark_agree_on_every_stable_branch(verification):
@@ -32,10 +34,25 @@ def test_quarter_vehicle_ihbm_and_newmark_agree_on_every_stable_branch(verificat
     pair = v.omega == shared[0]
     lo, hi = sorted(v.newmark_max_abs[pair])
     assert hi > 3 * lo  # two distinct coexisting steady states, both reached by Newmark
-    # the documented tolerance: 1e-3 relative at S = 512 and H = 7 (measured below 1e-4)
+    # the documented tolerance 1e-3 relative, at H = 7 (measured below 1e-4 at S = 2048)
     assert v.passed.all() and v.tolerance == 1e-3
     assert np.all(v.errors < 2e-4)
     assert not v.diverged.any()
+
+
+def test_default_points_include_the_located_peaks_on_stable_branches(verification):
+    """The resonances are checked: every peak the curve located on a stable branch is one of the
+    verified points (same frequency, same branch), and Newmark confirms its amplitude there."""
+    from qvsym.studies.verify import stable_branches
+
+    v = verification
+    branches = [b for b in stable_branches(v.curve) if b[1] - b[0] >= 2]
+    on_stable = [(pk, bi) for pk in v.curve.peaks for bi, (i0, i1) in enumerate(branches) if i0 <= pk.index < i1]
+    assert on_stable, "the me = 1.5 kg m curve has its primary resonance on a stable branch"
+    for pk, bi in on_stable:
+        hit = np.flatnonzero((v.branch == bi) & np.isclose(v.omega, pk.omega, rtol=1e-9, atol=0))
+        assert hit.size == 1, (pk.omega, v.omega)
+        assert v.passed[hit[0]]
 
 
 def test_refinement_falls_as_dt_squared_to_the_truncation_floor(verification):
