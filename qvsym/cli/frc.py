@@ -9,30 +9,32 @@ from qvsym.errors import ConvergenceError, InputError
 from .common import (
     add_model,
     add_outputs,
+    add_solver_options,
     check_output,
     model_from_args,
     parse_range,
     progress_enabled,
+    solver_options,
+    write_csv,
     write_json,
 )
 
 HELP = "amplitude-frequency response curve (IHBM arclength continuation, stability, bifurcations)"
-DESCRIPTION = (HELP + ". Writes omega, harmonics (points x (H+1) amplitudes of --dof), max_abs, stable, "
-               "multipliers ([re, im] pairs) and bifurcations ({type, omega, amplitude}) to --json, with "
-               "'outputs' (--output) and 'comfort' (--comfort) when asked. "
+DESCRIPTION = (HELP + ". Writes the whole curve to --json, points first: omega, harmonics (points x (H+1) "
+               "amplitudes of --dof), max_abs, coefficients (points x unknowns, every DOF), stable, multipliers "
+               "([re, im] pairs) and bifurcations ({type, omega, amplitude, converged, ...}); "
+               "'outputs' (--output), 'comfort' (--comfort) and 'backbones' (--backbone) when asked; "
+               "qvsym.Curve.load reads it back. --csv writes one row per point. A bifurcation where the harmonics "
+               "above H are estimated above 1 % of the response is marked unconverged. "
                "Exit 1 with the computed part saved when Newton fails after step reduction.")
 
 
 def add_arguments(p):
     add_model(p)
-    p.add_argument("--harmonics", "-H", type=int, default=5, metavar="H", help="number of harmonics (default 5)")
+    add_solver_options(p, harmonics=5)
     p.add_argument("--omega", required=True, metavar="LO:HI", help="frequency range in rad/s, e.g. 0.2:30")
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or coordinate name) for amplitudes (default 0)")
     p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
-    p.add_argument("--method", choices=["closed-form", "aft"], default="closed-form",
-                   help="closed-form generated residuals (default) or AFT")
-    p.add_argument("--aft-samples", type=int, metavar="N",
-                   help="AFT phases per period (with --method aft; non-smooth terms need 1024 or more)")
     p.add_argument("--max-points", type=int, default=5000, metavar="N", help="stop after N points (default 5000)")
     p.add_argument("--no-stability", action="store_true", help="skip the Floquet multipliers")
     p.add_argument("--direction", choices=["up", "down"], default="up",
@@ -52,6 +54,8 @@ def add_arguments(p):
                         "dynamic tire load ratio) in --json (key 'comfort') and a summary; with --plot, the "
                         "ride-comfort figure")
     add_outputs(p)
+    p.add_argument("--csv", metavar="PATH", help="write one row per point (omega, stable, max |q|, harmonic "
+                   "amplitudes and coefficients of every DOF) to PATH")
 
 
 def _dof(text):
@@ -63,31 +67,31 @@ def run(args):
     from qvsym.hb.continuation import frc
 
     lo, hi = parse_range(args.omega, "--omega", positive=True)
-    if args.harmonics < 1:
-        raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
+    solver = solver_options(args)
     if args.subharmonic < 1:
         raise InputError(f"--subharmonic {args.subharmonic}: v must be at least 1")
-    if args.aft_samples is not None and (args.method != "aft" or args.aft_samples < 4):
-        raise InputError("--aft-samples N needs --method aft and N >= 4")
     if args.max_points < 2:
         raise InputError(f"--max-points {args.max_points}: need at least 2 points")
     if args.plot and args.output and args.comfort:
         raise InputError("--plot draws one figure: give --output NAME (transmissibility) or --comfort, not both")
     check_output(args.json, args.force)
+    check_output(args.csv, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)
     _check_responses(model, args)
     dof = _dof(args.dof)
     try:
-        curve = frc(model, omega=(lo, hi), harmonics=args.harmonics, subharmonic=args.subharmonic,
-                    method=args.method, dof=dof, max_points=args.max_points,
+        curve = frc(model, omega=(lo, hi), subharmonic=args.subharmonic, dof=dof, max_points=args.max_points,
                     stability=not args.no_stability, progress=progress_enabled(args),
-                    direction=1.0 if args.direction == "up" else -1.0, samples=args.aft_samples)
+                    direction=1.0 if args.direction == "up" else -1.0, **solver)
     except ConvergenceError as exc:
         if exc.partial is not None:
             if args.json:
                 write_json(args.json, exc.partial.to_json())
                 exc.saved = args.json
+            if args.csv:
+                write_csv(args.csv, exc.partial.table_columns())
+                exc.saved = exc.saved or args.csv
             if args.plot and len(exc.partial) > 1:
                 _plot(exc.partial, args.plot)
         raise
@@ -127,6 +131,8 @@ def run(args):
         if comfort is not None:
             data["comfort"] = comfort.to_json()
         write_json(args.json, data)
+    if args.csv:
+        write_csv(args.csv, curve.table_columns())
     if args.plot:
         if comfort is not None:
             from qvsym.plotting.style import save_figure
@@ -216,8 +222,12 @@ def _summary(curve):
     out = sys.stdout
     name = curve.layout.coordinates[curve.dof]
     print(f"{curve.model.name}: H = {curve.harmonics}, v = {curve.subharmonic}, {len(curve)} points, "
-          f"{curve.newton_iterations} Newton iterations, {int(curve.stable.sum())} stable; {curve.status}", file=out)
+          f"{curve.newton_iterations} Newton iterations, {int(curve.stable.sum())} stable; {curve.message}", file=out)
     for b in curve.bifurcations:
-        print(f"  {b.kind:16s} w = {b.omega:.6f} rad/s  max|{name}| = {b.amplitude:.6g}", file=out)
+        flag = ""
+        if b.converged is False:
+            flag = (f"  UNCONVERGED: harmonics above H estimated at {b.truncation:.1e} of the response; "
+                    f"check with more --harmonics")
+        print(f"  {b.kind:16s} w = {b.omega:.6f} rad/s  max|{name}| = {b.amplitude:.6g}{flag}", file=out)
     for p in curve.peaks:
         print(f"  peak of a{p.harmonic:<11d} w = {p.omega:.6f} rad/s  a{p.harmonic} = {p.amplitude:.6g}", file=out)
