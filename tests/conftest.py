@@ -8,11 +8,20 @@ import pytest
 PRESET_NAMES = ["quarter-vehicle", "duffing", "quarter-car-2dof", "quarter-car-2dof-exciter", "half-car-4dof"]
 
 
+@pytest.fixture(scope="session")
+def _session_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("qvsym-cache")
+
+
 @pytest.fixture(autouse=True)
-def _isolated_cache(tmp_path_factory, monkeypatch):
-    """Every test gets its own generated-module cache, so user-model generation is tested
-    for real and never touches the developer's cache."""
-    monkeypatch.setenv("QVSYM_CACHE_DIR", str(tmp_path_factory.mktemp("qvsym-cache")))
+def _isolated_cache(_session_cache, monkeypatch):
+    """The test session gets its own cache (generated modules, compiled kernels and object
+    code), so user-model generation is tested for real and never touches the developer's
+    cache. It is shared by the tests of the session: a model's kernels compile once per run,
+    not once per test. Tests of the cache itself (what is written, rebuilt, never written)
+    point QVSYM_CACHE_DIR at a folder of their own."""
+    monkeypatch.setenv("QVSYM_CACHE_DIR", str(_session_cache))
+    monkeypatch.delenv("QVSYM_GENERATED", raising=False)
     monkeypatch.setenv("MPLBACKEND", "Agg")
 
 

@@ -80,7 +80,11 @@ def _qvsym(args, env, **kw):
 
 
 def _snapshot(folder):
-    return {p.name: p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()} if folder.exists() else {}
+    """The generated modules and model files in ``folder`` (compiled object code and numba
+    caches that solvers add beside them are not generated modules)."""
+    if not folder.exists():
+        return {}
+    return {p.name: p.read_bytes() for p in sorted(folder.glob("*")) if p.is_file() and p.suffix in (".py", ".toml")}
 
 
 def _header_command(text):

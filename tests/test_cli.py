@@ -84,6 +84,7 @@ def test_study_json_and_figure(tmp_path, capsys):
     assert len(folds[0]) == 2 and len(folds[1]) == 0   # more damping removes the jumps
 
 
+@pytest.mark.slow  # a full regeneration (about 2 CPU-minutes); test_generated checks the same byte for byte
 def test_generate_check_passes(capsys):
     code, out, _ = run(["generate", "--check"], capsys)
     assert code == 0 and "up to date" in out
@@ -170,14 +171,14 @@ def test_frc_json_loads_back_into_the_same_curve(tmp_path, capsys):
     from qvsym.hb.curve import Curve
 
     path, csv = tmp_path / "frc.json", tmp_path / "frc.csv"
-    code, out, _ = run(["frc", "quarter-car-2dof", "--set", "cs=200", "--set", "me=2", "--harmonics", "3",
+    code, out, _ = run(["frc", "quarter-car-2dof-exciter", "--set", "cs=200", "--set", "me=2", "--harmonics", "3",
                         "--omega", "60:90", "--dof", "zu", "--json", str(path), "--csv", str(csv)], capsys)
     assert code == 0
     loaded = Curve.load(path)
     # the same computation in Python (the CLI JSON is byte-reproducible, so this is the same curve)
     import qvsym
 
-    model = qvsym.load_model("quarter-car-2dof").with_params(cs=200.0, me=2.0)
+    model = qvsym.load_model("quarter-car-2dof-exciter").with_params(cs=200.0, me=2.0)
     ref = qvsym.frc(model, omega=(60.0, 90.0), harmonics=3, dof="zu")
     assert loaded.Q.shape == ref.Q.shape == (2 * 7, len(ref))            # all DOFs
     assert np.array_equal(loaded.Q, ref.Q) and np.array_equal(loaded.omega, ref.omega)
@@ -197,7 +198,7 @@ def test_frc_json_loads_back_into_the_same_curve(tmp_path, capsys):
     assert ref.amplitudes().shape == (len(ref), 4)
     # one line of repr, naming model, H, points and bifurcations
     text = repr(loaded)
-    assert "\n" not in text and len(text) < 300 and "quarter-car-2dof" in text and "H=3" in text
+    assert "\n" not in text and len(text) < 300 and "quarter-car-2dof-exciter" in text and "H=3" in text
     assert f"{len(ref)} points" in text and "neimark-sacker" in text
     # the CSV: one row per point, values exact
     rows = csv.read_text().splitlines()

@@ -112,7 +112,7 @@ def test_output_harmonics_against_newmark(road_point):
     S, periods = 512, 80
     q0, v0 = initial_state(system.layout, Q[:, None], np.array([omega]))
     sim = qvsym.simulate(model, omega, periods=periods, steps_per_period=S, x0=q0, v0=v0, transient=60,
-                         max_harmonic=5)
+                         max_harmonic=5, record="all")
     hb = system.output_harmonics(Q, omega)
     p = model.params
     # (1) Simulation.output (post-processing of the run's Fourier coefficients)
@@ -303,7 +303,8 @@ def test_frc_output_and_comfort_on_the_command_line(tmp_path, capsys):
     Tz = np.array(data["outputs"]["zs"]["transmissibility"]) @ [1, 1j]
     np.testing.assert_allclose(np.abs(T), np.array(data["omega"]) ** 2 * np.abs(Tz), rtol=1e-6)
     js2, png2 = tmp_path / "c.json", tmp_path / "c.png"
-    assert main(["frc", "quarter-car-2dof", "-H", "1", "--omega", "2:20", "--comfort", "--json", str(js2),
+    # H = 3: at H = 1 the Hill check of this 2-DOF car hands most points to monodromy (0.7 s each)
+    assert main(["frc", "quarter-car-2dof", "-H", "3", "--omega", "2:20", "--comfort", "--json", str(js2),
                  "--plot", str(png2)]) == 0
     assert "wk_body_acc" in capsys.readouterr().out and png2.stat().st_size > 5000
     comfort = json.loads(js2.read_text())["comfort"]

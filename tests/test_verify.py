@@ -131,6 +131,7 @@ def test_verify_cli(tmp_path, capsys):
     assert main(["verify", "duffing", "--omega", "2:1"]) == 2
 
 
+@pytest.mark.slow  # about a minute: the exciter 2-DOF car at H = 5 and its Newmark runs
 def test_verify_flags_ihbm_solutions_newmark_does_not_confirm():
     # quarter-car-2dof-exciter, H = 5: at large amplitude (body amplitude > 0.3 m) the relative
     # velocity is so large that the c2 v^2 damper term (v' = -(c2/m) v^2 blows up for v < 0)

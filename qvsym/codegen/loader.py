@@ -76,23 +76,32 @@ def module_is_fresh(mod, model, harmonics=None, subharmonic=1) -> str | None:
     return None
 
 
-def _committed(model, name, harmonics, subharmonic, reasons):
-    """The fresh committed module ``name`` of ``model``, or None (reasons appended)."""
-    for d in committed_dirs():
-        path = d / f"{name}.py"
+def _first_fresh(paths, stale_reason, fingerprint, reasons, label=""):
+    """The first module in ``paths`` for which ``stale_reason(mod)`` is None, or None.
+
+    Broken files and stale modules of the same model are noted in ``reasons`` (``label``
+    names the kind of place, e.g. "committed "), then bypassed."""
+    for path in paths:
         if not path.is_file():
             continue
         try:
             mod = _load_file(path)
-        except Exception as exc:  # a broken committed file is reported, then bypassed
+        except Exception as exc:  # a broken file is reported, then bypassed
             reasons.append(f"{path.name}: cannot be loaded ({type(exc).__name__})")
             continue
-        why = module_is_fresh(mod, model, harmonics, subharmonic)
+        why = stale_reason(mod)
         if why is None:
             return mod
-        if getattr(mod, "FINGERPRINT", None) == model.fingerprint:
-            reasons.append(f"committed {path.name} is stale: {why}")
+        if getattr(mod, "FINGERPRINT", None) == fingerprint:
+            reasons.append(f"{label}{path.name} is stale: {why}")
     return None
+
+
+def _committed(model, name, harmonics, subharmonic, reasons):
+    """The fresh committed module ``name`` of ``model``, or None (reasons appended)."""
+    return _first_fresh([d / f"{name}.py" for d in committed_dirs()],
+                        lambda mod: module_is_fresh(mod, model, harmonics, subharmonic), model.fingerprint, reasons,
+                        "committed ")
 
 
 def find_module(model, harmonics=None, subharmonic=1):
@@ -175,25 +184,16 @@ def load_second_order(model, harmonics, subharmonic=1, generate=True):
     directional derivatives of dR/dQ, dR/dw, dR/dp and of the velocity Jacobian.
 
     Same search order and rules as :func:`load_module` (committed folders, then the user
-    module folder, never a stale or corrupted module); generates it into the user module folder on first use
-    (this step imports SymPy). Raises GenerationError if ``generate`` is False and none is found.
+    module folder, never a stale or corrupted module); generates it into the user module
+    folder on first use (this step imports SymPy). Raises GenerationError if ``generate`` is False and none is found.
     """
     name = second_order_name(model, harmonics, subharmonic)
     reasons = []
     paths = [d / f"{name}.py" for d in committed_dirs()] + [user_dir() / f"{name}_{model.fingerprint}.py"]
-    for path in paths:
-        if not path.is_file():
-            continue
-        try:
-            mod = _load_file(path)
-        except Exception as exc:  # a broken file is reported, then bypassed
-            reasons.append(f"{path.name}: cannot be loaded ({type(exc).__name__}); rebuilding it")
-            continue
-        why = _second_order_is_fresh(mod, model, harmonics, subharmonic)
-        if why is None:
-            return mod
-        if getattr(mod, "FINGERPRINT", None) == model.fingerprint:
-            reasons.append(f"{path.name} is stale: {why}")
+    mod = _first_fresh(paths, lambda mod: _second_order_is_fresh(mod, model, harmonics, subharmonic),
+                       model.fingerprint, reasons)
+    if mod is not None:
+        return mod
     if not generate:
         raise GenerationError(f"no second-order module {name} for model {model.name!r}; run `qvsym generate` for it")
     for r in reasons:
@@ -207,6 +207,7 @@ def load_second_order(model, harmonics, subharmonic=1, generate=True):
         write_atomic(cpath, second_order_module_source(model, harmonics, subharmonic))
     except OSError as exc:
         raise GenerationError(
-            f"cannot write the generated module to {cpath.parent} ({exc.strerror}); set QVSYM_GENERATED (or QVSYM_CACHE_DIR) to a writable folder"
+            f"cannot write the generated module to {cpath.parent} ({exc.strerror}); "
+            "set QVSYM_GENERATED (or QVSYM_CACHE_DIR) to a writable folder"
         ) from None
     return _load_file(cpath)

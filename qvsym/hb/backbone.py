@@ -340,7 +340,7 @@ def backbones_for_curve(curve, *, margin=1.05, harmonics=None):
         ref = lin.dominant_dof(j + 1)
         if curve.subharmonic > curve.harmonics:
             break
-        a_max = margin * float(np.max(curve.amplitudes(ref)[curve.subharmonic]))   # harmonic of w itself
+        a_max = margin * float(np.max(curve.amplitudes(ref)[:, curve.subharmonic]))   # harmonic of w itself
         if not a_max > 0:
             continue
         try:

@@ -105,7 +105,7 @@ def weighted_rms(response, weighting=WK):
     weighting = WEIGHTINGS.get(weighting, weighting) if isinstance(weighting, str) else weighting
     if not isinstance(weighting, Weighting):
         raise InputError(f"unknown weighting {weighting!r}; use one of {', '.join(WEIGHTINGS)}")
-    amp = response.amplitudes()[1:]                      # (H, M)
+    amp = response.amplitudes().T[1:]                    # (H, M)
     gain = weighting(response.frequencies()[1:])          # (H, M)
     return np.sqrt(0.5 * np.sum((gain * amp) ** 2, axis=0))
 

@@ -473,8 +473,9 @@ class NonlinearMode(StatusMixin):
         return max_abs(self.layout, Q, i)
 
     def amplitudes(self, dof=None):
-        """Amplitudes of harmonics 0..H of ``dof`` at every point, shape (H + 1, M)."""
-        return self.layout.amplitudes(self.Q, self.dof if dof is None else dof)
+        """Amplitudes of harmonics 0..H of ``dof`` at every point, shape (M, H + 1), points
+        first like :meth:`qvsym.hb.curve.Curve.amplitudes`."""
+        return self.layout.amplitudes(self.Q, self.dof if dof is None else dof).T
 
     def truncation(self):
         """Largest amplitude of harmonic H relative to harmonic 1 over the branch (all DOFs): a
@@ -561,7 +562,7 @@ class NonlinearMode(StatusMixin):
             "energy": self.energy.tolist(),
             "max_abs": {c: self.max_abs(i).tolist() for i, c in enumerate(coords)},
             "deflection": {c: self.deflection(i).tolist() for i, c in enumerate(coords)},
-            "harmonics": self.amplitudes().T.tolist(),
+            "harmonics": self.amplitudes().tolist(),
             "equilibrium": self.equilibrium.tolist(),
             "linear_omega": float(self.linear.omega[self.mode - 1]),
             "linear_damping_ratio": float(self.linear.damping_ratio[self.mode - 1]),

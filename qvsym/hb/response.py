@@ -64,9 +64,10 @@ class Response:
         return int(np.size(self.omega))
 
     def amplitudes(self):
-        """Amplitudes of harmonics k = 0..H, shape (H + 1, M): |O0| and sqrt(Oc_k^2 + Os_k^2)."""
+        """Amplitudes of harmonics k = 0..H, shape (M, H + 1), points first like
+        :meth:`qvsym.hb.curve.Curve.amplitudes`: |O0| and sqrt(Oc_k^2 + Os_k^2)."""
         c = np.asarray(self.coefficients, dtype=float)
-        return np.vstack([np.abs(c[0])[None], np.hypot(c[1::2], c[2::2])])
+        return np.vstack([np.abs(c[0])[None], np.hypot(c[1::2], c[2::2])]).T
 
     def phasor(self, k=None):
         """Complex amplitude Oc_k - i Os_k of harmonic k (default v, the exciter frequency),
@@ -112,7 +113,7 @@ class Response:
     def to_json(self):
         """Plain data: name, unit, omega, amplitudes (M x (H + 1)), rms, max_abs."""
         return {"name": self.name, "kind": self.kind, "unit": self.unit,
-                "omega": np.asarray(self.omega).tolist(), "harmonics": self.amplitudes().T.tolist(),
+                "omega": np.asarray(self.omega).tolist(), "harmonics": self.amplitudes().tolist(),
                 "rms": self.rms().tolist(), "max_abs": self.max_abs().tolist()}
 
 

@@ -85,7 +85,7 @@ def plot_mode(mode, ax=None, dof=None, quantity="max_abs", **line):
     unit = mode.model.coordinate_unit(name)
     choices = {"max_abs": (mode.max_abs, f"max |{name}(t)|"),
                "deflection": (mode.deflection, f"max |{name}(t) - {name}_eq|"),
-               "amplitude": (lambda k: mode.amplitudes(k)[1], f"|{name}| harmonic 1")}
+               "amplitude": (lambda k: mode.amplitudes(k)[:, 1], f"|{name}| harmonic 1")}
     if quantity not in choices:
         raise InputError(f"quantity {quantity!r}: use one of {', '.join(choices)}")
     values, ylabel = choices[quantity]

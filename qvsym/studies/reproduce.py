@@ -664,7 +664,7 @@ def section_modes(rep, ctx):
     s.table(["preset", "mode", "w (rad/s)", "f (Hz)", "damping ratio", "dominant", "proportional damping"], rows)
     base, H = ctx["base"], ctx["H"]
     curves = [frc(base.with_params(me=me), omega=(3.0, 14.0), harmonics=H) for me in ctx["me_values"][:3]]
-    a_max = 1.05 * max(float(np.max(c.amplitudes()[1])) for c in curves)
+    a_max = 1.05 * max(float(np.max(c.amplitudes()[:, 1])) for c in curves)
     bb = backbone(base, 1, amplitude=(0.0, a_max), harmonics=H)
     damped = nonlinear_mode(base, 1, amplitude=(0.0, a_max), harmonics=H)
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
