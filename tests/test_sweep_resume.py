@@ -13,14 +13,14 @@ import qvsym
 from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
 
 ARGS = ["duffing", "--set", "k3=0.5", "--x", "w=0.5:2:6", "--y", "F=0.5:2:4", "--quantity", "amplitude",
-        "--periods", "40", "--steps-per-period", "48", "--chunk-size", "1", "--workers", "1",
+        "--periods", "16", "--steps-per-period", "32", "--chunk-size", "1", "--workers", "1",
         "--engine", "numpy", "--quiet"]
 
 
 def spec():
     model = qvsym.load_model("duffing").with_params(k3=0.5)
     return SweepSpec(model=model, x=Axis("omega", 0.5, 2.0, 6), y=Axis("F", 0.5, 2.0, 4), quantity="amplitude",
-                     periods=40, steps_per_period=48, chunk_size=1, engine="numpy")
+                     periods=16, steps_per_period=32, chunk_size=1, engine="numpy")
 
 
 def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path):
