@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Problem", "FixedParamsProblem", "ContinuationSettings", "BranchPoint", "scale_of", "tangent", "correct"]
+__all__ = ["Problem", "FixedParamsProblem", "ContinuationSettings", "BranchPoint", "scale_of", "tangent", "keeps_direction",
+           "correct"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +92,14 @@ class BranchPoint:
 def scale_of(Q, lam_scale, q_floor):
     """Scale vector (N + 1,) of the unknowns (Q, lam): max |Q| (at least ``q_floor``), then ``lam_scale``."""
     return np.concatenate([np.full(Q.size, max(float(np.max(np.abs(Q))), q_floor)), [lam_scale]])
+
+
+def keeps_direction(old, new, min_cos):
+    """True when the tangent of ``new`` turns by less than arccos(``min_cos``) from that of
+    ``old`` (both BranchPoint-like: ``t`` in the unknowns scaled by their own ``scale``); the
+    step-acceptance test of every tracer."""
+    t_old = old.t * old.scale / new.scale
+    return bool(t_old @ new.t / np.linalg.norm(t_old) >= min_cos)
 
 
 def tangent(J, Jl, scale, border):

@@ -37,6 +37,7 @@ from qvsym.hb.branch import (
     FixedParamsProblem,
     Problem,
     correct,
+    keeps_direction,
     scale_of,
     tangent,
 )
@@ -255,7 +256,7 @@ def continue_branch(problem, lam_range, **options):
 
 def _trace_python(trace, bar):
     """The reference loop: one step at a time, multipliers and test functions per point."""
-    opts, settings, problem = trace.options, trace.settings, trace.problem
+    opts, settings = trace.options, trace.settings
     ds = _first_step(settings)
     while True:
         if len(trace.points) >= opts.max_points:
@@ -586,10 +587,8 @@ def _advance(trace, ds):
                 new = trace.point(y_new, J, Jl, cur.t * cur.scale, it, ds)
             except np.linalg.LinAlgError:
                 new = None
-            if new is not None:
-                t_old = cur.t * cur.scale / new.scale
-                if t_old @ new.t / np.linalg.norm(t_old) >= settings.min_cos:
-                    return new, ds
+            if new is not None and keeps_direction(cur, new, settings.min_cos):
+                return new, ds
         ds *= 0.5
     _fail(trace, cur)
     return None, ds

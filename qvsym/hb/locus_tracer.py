@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from qvsym.hb.branch import BranchPoint, ContinuationSettings, correct, tangent
+from qvsym.hb.branch import BranchPoint, ContinuationSettings, correct, keeps_direction, tangent
 from qvsym.results import COMPLETE, FAILED, STOPPED
 
 __all__ = ["Box", "LocusPoint", "locus_scale", "locus_point", "trace_locus", "locate_special_points",
@@ -100,10 +100,8 @@ def _advance(cur, box, settings, ds):
                 new = locus_point(problem, out[0], box, cur.t * cur.scale, out[-1], ds)
             except (np.linalg.LinAlgError, ValueError):
                 new = None
-            if new is not None:
-                t_old = cur.t * cur.scale / new.scale
-                if t_old @ new.t / np.linalg.norm(t_old) >= settings.min_cos:
-                    return new, ds
+            if new is not None and keeps_direction(cur, new, settings.min_cos):
+                return new, ds
         ds *= 0.5
     return None, ds
 
