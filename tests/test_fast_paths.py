@@ -177,11 +177,22 @@ def test_any_problem_still_runs_on_the_generic_loop():
         continue_branch(Doubled(hs), (0.5, 2.5), engine="compiled")
 
 
+def _set_distance(a, b):
+    """Largest distance from a member of either multiplier set to the nearest of the other
+    (both ways: a set with one multiplier twice and its conjugate missing is not equal)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return max(float(np.max(np.min(np.abs(a[:, None] - b[None, :]), axis=1))),
+               float(np.max(np.min(np.abs(b[:, None] - a[None, :]), axis=1))))
+
+
 @pytest.mark.parametrize("name,H,omega,params", [("quarter-vehicle", 5, (0.5, 25.0), {"me": 1.5}),
-                                                  ("quarter-car-2dof-exciter", 5, (60.0, 90.0), {"cs": 200.0, "me": 2.0})])
+                                                  ("quarter-car-2dof-exciter", 5, (60.0, 90.0), {"cs": 200.0, "me": 2.0}),
+                                                  ("quarter-car-2dof", 3, (2.0, 20.0), {})])
 def test_batched_multipliers_equal_the_point_by_point_ones(name, H, omega, params):
     # the second case crosses both Neimark-Sacker points of NEIMARK_SACKER_EXAMPLE (four
-    # multipliers, complex pairs on and off the unit circle)
+    # multipliers, complex pairs on and off the unit circle); in the third, followed
+    # exponents once ended on shifted copies of one family (a multiplier twice, its
+    # conjugate missing) between two agreeing full solutions
     model = qvsym.load_model(name).with_params(**params)
     curve = qvsym.frc(model, omega=omega, harmonics=H, stability=False, engine="python")
     hs = harmonic_system(model, H)
@@ -190,7 +201,7 @@ def test_batched_multipliers_equal_the_point_by_point_ones(name, H, omega, param
     ref = np.array([floquet_multipliers(hs, curve.Q[:, k], curve.omega[k], J_Q=J[k])[0] for k in range(len(curve))])
     for track in (False, True):
         mu, _ = floquet_multipliers_batch(hs, curve.Q, curve.omega, P, J, track=track)
-        worst = max(max(float(np.min(np.abs(r - x))) for x in m) for m, r in zip(mu, ref))
+        worst = max(_set_distance(m, r) for m, r in zip(mu, ref))
         assert worst < 1e-9, (track, worst)
 
 
@@ -200,6 +211,21 @@ def test_truncation_estimate_equals_curve_truncation(name, H, v, method):
     omega = {"duffing": (0.5, 2.5), "quarter-vehicle": (24.0, 34.0), "quarter-car-2dof": (5.0, 90.0)}[name]
     curve = qvsym.frc(name, omega=omega, harmonics=H, subharmonic=v, method=method, stability=False)
     assert truncation_of(curve) == pytest.approx(curve.truncation(), rel=1e-10)
+
+
+def test_bifurcation_truncation_equals_the_aft_estimate():
+    # the estimate stored on each bifurcation comes from Fourier coefficients along the
+    # orbit; the reference is Curve.truncation_at (the 3H + 2 AFT system) at the same points
+    curve = qvsym.frc(qvsym.load_model("quarter-vehicle").with_params(me=1.5), omega=(0.5, 25.0), harmonics=5)
+    assert len(curve.bifurcations) == 2
+    M = len(curve)
+    for b in curve.bifurcations:
+        near = [min(max(b.index, 0), M - 1), min(b.index + 1, M - 1)]
+        Q = np.column_stack([b.Q] + [curve.Q[:, k] for k in near])
+        omega = np.array([b.omega] + [curve.omega[k] for k in near])
+        ref = float(np.max(curve.truncation_at(Q, omega)))
+        assert b.truncation == pytest.approx(ref, rel=1e-10)
+        assert 0.0 < b.truncation < 1e-2
 
 
 def test_family_members_equal_single_traces():

@@ -59,8 +59,9 @@ def differences(a, b):
     out["points"] = max(float(np.max(np.abs(a.Q - b.Q))) / scale, float(np.max(np.abs(a.values - b.values))))
     worst = 0.0
     for x, y in zip(np.asarray(a.multipliers), np.asarray(b.multipliers)):
-        if np.all(np.isfinite(x)) and np.all(np.isfinite(y)):
-            worst = max(worst, max(float(np.min(np.abs(y - v))) for v in x))
+        if np.all(np.isfinite(x)) and np.all(np.isfinite(y)):  # as sets, both ways
+            gap = np.abs(x[:, None] - y[None, :])
+            worst = max(worst, float(np.max(np.min(gap, axis=1))), float(np.max(np.min(gap, axis=0))))
     out["multipliers"] = worst
     out["bifurcations"] = max([max(abs(x.value - y.value), abs(x.amplitude - y.amplitude))
                                for x, y in zip(a.bifurcations, b.bifurcations)] or [0.0])

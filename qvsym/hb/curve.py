@@ -291,6 +291,16 @@ class Curve(StatusMixin):
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(top > 0, est / np.where(top > 0, top, 1.0), 0.0)
 
+    def _fast_truncation(self, Q, omega, params):
+        """:meth:`truncation_at` from the Fourier coefficients along the orbits
+        (:func:`qvsym.hb.aft.truncation_ratio`: the same value without building the
+        (3H + 2)-harmonic AFT system, which costs more than the estimate itself)."""
+        from qvsym.codegen.loader import time_domain
+        from qvsym.hb.aft import truncation_ratio
+
+        est = truncation_ratio(time_domain(self.model), self.layout, Q, omega, params, per_point=True)
+        return np.where(np.isnan(est), 0.0, est)
+
     def _assessed(self, bifurcations):
         """``bifurcations`` with ``truncation`` filled in: the estimate at the located point
         and at the curve points on either side."""
@@ -305,7 +315,7 @@ class Curve(StatusMixin):
             omegas += [b.omega] + [self.omega[k] for k in near]
             params += [self._params(b.value)] + [self.params_at(k) for k in near]
         try:
-            est = self.truncation_at(np.column_stack(cols), np.array(omegas), np.array(params).T).reshape(-1, 3)
+            est = self._fast_truncation(np.column_stack(cols), np.array(omegas), np.array(params).T).reshape(-1, 3)
         except Exception as exc:  # an estimate that cannot be formed leaves the points unassessed
             log.debug("no truncation estimate at the bifurcations: %s", exc)
             return list(bifurcations)

@@ -318,6 +318,8 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
 TRACK_SYNC = 16
 #: a followed exponent whose eigenvector centroid exceeds this is handed back to the full selection
 TRACK_CENTROID = 0.5
+#: a followed multiplier whose conjugate is not in its set to this (relative) is handed back too
+CONJUGATE_TOLERANCE = 1e-8
 
 
 def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branches=None):
@@ -479,6 +481,22 @@ def _same_multipliers(a, b, T):
     return all(np.min(np.abs(mb - x)) <= 1e-9 * max(1.0, abs(x)) for x in ma)
 
 
+def _plausible_sets(s, T):
+    """(K,) bool: the multipliers exp(s T) of each row of followed exponents ``s`` (K, E),
+    T (K,) s, form a set the full selection could return: closed under conjugation (the
+    system is real) and without the same multiplier twice (two exponents that followed
+    shifted copies of one family onto each other)."""
+    mu = np.exp(np.minimum(s.real * T[:, None], 300.0)) * np.exp(1j * s.imag * T[:, None])
+    size = np.maximum(np.abs(mu), 1e-300)
+    gap = np.abs(mu[:, :, None] - mu[:, None, :])                        # (K, E, E)
+    E = s.shape[1]
+    twice = np.any(np.triu(gap <= DUPLICATE_TOLERANCE * size[:, :, None], 1), axis=(1, 2)) if E > 1 \
+        else np.zeros(len(s), dtype=bool)
+    mirror = np.min(np.abs(mu[:, :, None] - np.conj(mu)[:, None, :]), axis=2)   # (K, E)
+    closed = np.all(mirror <= CONJUGATE_TOLERANCE * np.maximum(size, 1.0), axis=1)
+    return closed & ~twice
+
+
 def _tracked_exponents(track, B0, B1, layout, omega, exps, starts):
     """Fill ``exps`` (M, 2n): full solutions every TRACK_SYNC points of each branch (branch
     k covers points starts[k] .. starts[k+1] - 1), exponents followed in between (see
@@ -532,7 +550,8 @@ def _tracked_exponents(track, B0, B1, layout, omega, exps, starts):
                 exps[m] = e
             need.extend(m for m in range(off, b) if m not in known)
             inner = np.arange(a + 1, off)
-        bad = ~ok[inner] | np.any(np.abs(centroid[inner]) > TRACK_CENTROID, axis=1)
+        bad = ~ok[inner] | np.any(np.abs(centroid[inner]) > TRACK_CENTROID, axis=1) | \
+            ~_plausible_sets(out_s[inner], T[inner])
         need.extend(inner[bad].tolist())
         exps[inner[~bad]] = out_s[inner[~bad]]
     if need:
