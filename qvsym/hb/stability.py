@@ -315,7 +315,7 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
 
 
 #: points between full eigenvalue computations when the exponents are followed along a branch
-TRACK_SYNC = 16
+TRACK_SYNC = 32
 #: a followed exponent whose eigenvector centroid exceeds this is handed back to the full selection
 TRACK_CENTROID = 0.5
 #: a followed multiplier whose conjugate is not in its set to this (relative) is handed back too
