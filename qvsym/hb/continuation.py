@@ -676,9 +676,9 @@ def _build(trace, bifurcations, in_progress=False):
         omega = lam.copy()
     else:
         omega = np.full(lam.shape, float(problem.omega_params(lam[0])[0]))
-    mu = np.array([p.mu if p.mu is not None else np.full(2 * n, np.nan + 0j) for p in points])
-    stable = np.array([bool(np.all(np.abs(m) <= 1 + STABILITY_TOLERANCE)) if p.mu is not None else False
-                       for m, p in zip(mu, points)])
+    mu = np.array([p.mu if p.mu is not None else np.full(2 * n, np.nan + 0j) for p in points]).reshape(-1, 2 * n)
+    known = np.array([p.mu is not None for p in points], dtype=bool)
+    stable = known & np.all(np.abs(mu) <= 1 + STABILITY_TOLERANCE, axis=1)
     status, message = trace.status, trace.message
     if in_progress:
         status, message = STOPPED, f"in progress: checkpoint after {len(points)} points"
