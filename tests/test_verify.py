@@ -158,3 +158,32 @@ def test_period_two_branch_is_confirmed_by_newmark():
     # the half-frequency harmonic (k = 1 of w t / 2) is what period doubling adds
     assert np.all(v.newmark_harmonics[:, 1] > 0.01)
     np.testing.assert_allclose(v.refinement.order, 2.0, atol=0.05)
+
+
+def test_a_gap_that_falls_as_dt_squared_is_rerun_with_finer_steps(multi_valued):
+    # the peak next to the upper fold (9.92 rad/s) misses 1e-3 at S = 512 only through
+    # Newmark's O(dt^2) period error: twice the steps must cut the gap about 4x and pass
+    curve = qvsym.frc(multi_valued, omega=(0.5, 25.0), harmonics=7)
+    fixed = verify(None, curve=curve, refine=False, max_steps_per_period=512)
+    assert np.all(fixed.point_steps == 512) and not fixed.passed.all()
+    finer = verify(None, curve=curve, refine=False)
+    rerun = np.flatnonzero(finer.point_steps > 512)
+    assert finer.passed.all() and rerun.size >= 1
+    np.testing.assert_array_equal(rerun, np.flatnonzero(~fixed.passed))
+    assert np.all(finer.point_steps[rerun] == 1024)
+    ratio = fixed.errors[rerun] / finer.errors[rerun]
+    assert np.all((ratio > 3.0) & (ratio < 5.0))        # dt^2: 4 per halving of dt
+    assert any("dt^2" in n for n in finer.notes)
+    assert [p["steps_per_period"] for p in finer.to_json()["points"]] == finer.point_steps.tolist()
+
+
+def test_a_truncation_gap_is_not_rerun_away():
+    # duffing at H = 1: the IHBM solution itself is off by about 1e-2 near resonance (the
+    # neglected third harmonic); more Newmark steps do not close that gap, so the points stay
+    # failed at the base step and no rerun is reported
+    curve = qvsym.frc("duffing", omega=(1.5, 2.0), harmonics=1)
+    v = verify(None, curve=curve, refine=False, per_branch=1, peaks=False, periods=40, transient=20)
+    assert (~v.passed).sum() >= 1 and np.all(v.point_steps == 512)
+    assert not any("dt^2" in n for n in v.notes)
+    with pytest.raises(qvsym.errors.InputError, match="max_steps_per_period"):
+        verify(None, curve=curve, refine=False, max_steps_per_period=256)

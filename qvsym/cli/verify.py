@@ -32,6 +32,9 @@ def add_arguments(p):
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or name) compared (default 0)")
     p.add_argument("--points", type=int, default=3, metavar="N", help="points per stable branch (default 3)")
     p.add_argument("--steps-per-period", type=int, default=512, metavar="S", help="Newmark steps per period (default 512)")
+    p.add_argument("--max-steps-per-period", type=int, metavar="S",
+                   help="rerun a point that misses the tolerance with doubled steps while its gap falls as dt^2, "
+                        "up to S steps per period (default 4x --steps-per-period; equal to it: no reruns)")
     p.add_argument("--periods", type=int, metavar="N", help="periods integrated (default: from the damping)")
     p.add_argument("--tolerance", type=float, default=1e-3, help="relative agreement required (default 1e-3)")
     p.add_argument("--no-refine", action="store_true", help="skip the dt refinement study")
@@ -48,6 +51,9 @@ def run(args):
                              ("--points", args.points, 1), ("--steps-per-period", args.steps_per_period, 4)):
         if value < low:
             raise InputError(f"{name} {value}: must be at least {low}")
+    top = args.max_steps_per_period
+    if top is not None and top < args.steps_per_period:
+        raise InputError(f"--max-steps-per-period {top}: must be at least --steps-per-period ({args.steps_per_period})")
     if args.periods is not None and args.periods < 2:
         raise InputError(f"--periods {args.periods}: must be at least 2")
     if not args.tolerance > 0:
@@ -59,7 +65,7 @@ def run(args):
     dof = int(args.dof) if str(args.dof).isdigit() else args.dof
     result = verify(model, omega=(lo, hi), subharmonic=args.subharmonic, dof=dof, **solver,
                     per_branch=args.points, steps_per_period=args.steps_per_period, periods=args.periods,
-                    tolerance=args.tolerance, refine=not args.no_refine)
+                    tolerance=args.tolerance, refine=not args.no_refine, max_steps_per_period=top)
     if args.json:
         write_json(args.json, result.to_json())
     if args.csv:

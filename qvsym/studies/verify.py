@@ -90,6 +90,10 @@ class Verification(StatusMixin):
     tolerance : float
         Each of the three errors must stay below it for a point to pass.
     refinement : Refinement or None
+    point_steps : ndarray of int, shape (K,)
+        Steps per period of the Newmark run each point's errors come from: ``steps_per_period``,
+        or more where the gap at ``steps_per_period`` fell as dt^2 when the step was halved
+        (see :func:`verify`, ``max_steps_per_period``).
     output_error : dict name -> ndarray (K,)
         For every output of the model: max_k |O_k(Newmark) - O_k(IHBM)| / max_k |O_k(IHBM)| over
         the cosine and sine coefficients k = 0..H (closed-form IHBM output harmonics against
@@ -117,6 +121,11 @@ class Verification(StatusMixin):
     refinement: Refinement | None = None
     notes: list = field(default_factory=list)
     output_error: dict = field(default_factory=dict)
+    point_steps: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.point_steps is None:
+            object.__setattr__(self, "point_steps", np.full(np.shape(self.omega), int(self.steps_per_period)))
 
     @property
     def model(self):
@@ -151,13 +160,13 @@ class Verification(StatusMixin):
         lines = [f"IHBM (H = {self.harmonics}) vs Newmark (S = {self.steps_per_period} steps/period, "
                  f"{self.periods} periods, last {self.periods - self.transient} for the DFT), dof {name}",
                  f"{'omega':>10s} {'branch':>6s} {'a1 IHBM':>11s} {'a1 Newmark':>11s} {'max|q| IHBM':>12s} "
-                 f"{'max|q| NM':>12s} {'harm err':>9s} {'coef err':>9s} {'max err':>9s}  ok"]
+                 f"{'max|q| NM':>12s} {'harm err':>9s} {'coef err':>9s} {'max err':>9s}  ok   S"]
         for j in range(self.omega.size):
             lines.append(f"{self.omega[j]:10.5f} {self.branch[j]:6d} {self.hb_harmonics[j, 1]:11.5e} "
                          f"{self.newmark_harmonics[j, 1]:11.5e} {self.hb_max_abs[j]:12.5e} "
                          f"{self.newmark_max_abs[j]:12.5e} {self.harmonic_error[j]:9.2e} "
                          f"{self.coefficient_error[j]:9.2e} {self.max_abs_error[j]:9.2e}  "
-                         f"{'yes' if self.passed[j] else 'NO'}")
+                         f"{'yes' if self.passed[j] else 'NO ':3s} {int(self.point_steps[j]):4d}")
         lines.append(f"{int(self.passed.sum())} of {self.omega.size} points agree within {self.tolerance:g}")
         for name, err in self.output_error.items():
             lines.append(f"output {name}: largest relative harmonic difference {np.nanmax(err):.2e}")
@@ -181,7 +190,8 @@ class Verification(StatusMixin):
                 cols[f"{who}_a{k}"] = amp[:, k]
         cols.update(hb_max_abs=self.hb_max_abs, newmark_max_abs=self.newmark_max_abs,
                     harmonic_error=self.harmonic_error, coefficient_error=self.coefficient_error,
-                    max_abs_error=self.max_abs_error, diverged=self.diverged, passed=self.passed)
+                    max_abs_error=self.max_abs_error, diverged=self.diverged, passed=self.passed,
+                    steps_per_period=self.point_steps)
         return cols
 
     def to_dataframe(self):
@@ -212,7 +222,8 @@ class Verification(StatusMixin):
                  "harmonic_error": float(self.harmonic_error[j]),
                  "coefficient_error": float(self.coefficient_error[j]),
                  "max_abs_error": float(self.max_abs_error[j]),
-                 "diverged": bool(self.diverged[j]), "passed": bool(self.passed[j])}
+                 "diverged": bool(self.diverged[j]), "passed": bool(self.passed[j]),
+                 "steps_per_period": int(self.point_steps[j])}
                 for j in range(self.omega.size)],
             "passed": bool(self.passed.all()),
             "output_error": {n: e.tolist() for n, e in self.output_error.items()},
@@ -343,7 +354,8 @@ def _run(curve, Q, omega, steps_per_period, periods, transient, backend="auto"):
 def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per_branch=3,
            steps_per_period=512, periods=None, transient=None, tolerance=TOLERANCE, refine=True,
            refine_steps=(64, 128, 256, 512, 1024, 2048, 4096), floor_harmonics=(1, 3),
-           backend="auto", method="closed-form", samples=None, peaks=True) -> Verification:
+           backend="auto", method="closed-form", samples=None, peaks=True,
+           max_steps_per_period=None) -> Verification:
     """Check an IHBM frequency-response curve against Newmark integration.
 
     Parameters
@@ -362,6 +374,13 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
         see :func:`sample_points`).
     steps_per_period : int
         Newmark steps per forcing period (the tolerance is documented at 512).
+    max_steps_per_period : int, optional
+        A point that misses the tolerance at ``steps_per_period`` is run again with twice
+        the steps, while its gap keeps falling at least 2.5x per halving of dt (Newmark's
+        O(dt^2) period error: near a fold, where the response is most sensitive to phase,
+        512 steps per period can be too few) and up to this many steps (default 4x
+        ``steps_per_period``; equal to it: no reruns). A gap that does not fall is not a
+        time-step error and is reported at ``steps_per_period``.
     periods, transient : int, optional
         Periods integrated and discarded before the DFT; by default the transient lets the
         start-up mismatch decay by 1e-6 at the model's slowest linear damping rate (at
@@ -407,10 +426,19 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
         periods, transient = _default_periods(curve, omegas, transient)
     elif transient is None:
         transient = periods // 2
+    top = 4 * steps_per_period if max_steps_per_period is None else int(max_steps_per_period)
+    if top < steps_per_period:
+        raise InputError(f"max_steps_per_period = {top} is below steps_per_period = {steps_per_period}")
     sim = _run(curve, Q, omegas, steps_per_period, periods, transient, backend)
     hb_amp, nm_amp, hb_max, nm_max, harm, coef, mx = _compare(curve, dof, Q, omegas, sim)
     diverged = sim.diverged | ~(coef < 0.1)
     notes = list(sim.messages)
+    outputs = output_errors(curve, Q, omegas, sim)
+    steps = np.full(omegas.size, int(steps_per_period))
+    cols = {"nm_amp": nm_amp, "nm_max": nm_max, "harm": harm, "coef": coef, "mx": mx}
+    _rerun_finer(curve, dof, Q, omegas, cols, outputs, steps, ~diverged, (periods, transient, backend),
+                 tolerance, top, notes)
+    nm_amp, nm_max, harm, coef, mx = (cols[k] for k in ("nm_amp", "nm_max", "harm", "coef", "mx"))
     for j in np.flatnonzero(~sim.diverged & ~(coef < 0.1)):
         notes.append(f"the run from omega = {omegas[j]:.6g} rad/s (branch {branch[j]}) left the IHBM orbit "
                      f"(coefficient error {coef[j]:.2g}): that solution is not an attractor of the equations")
@@ -423,7 +451,46 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
                         newmark_max_abs=nm_max, harmonic_error=harm, coefficient_error=coef,
                         max_abs_error=mx, diverged=diverged, steps_per_period=int(steps_per_period),
                         periods=int(periods), transient=int(transient), tolerance=float(tolerance),
-                        refinement=ref, notes=notes, output_error=output_errors(curve, Q, omegas, sim))
+                        refinement=ref, notes=notes, output_error=outputs, point_steps=steps)
+
+
+#: a rerun with twice the steps per period must cut the gap at least this much to count as dt^2
+DT2_FALL = 2.5
+
+
+def _rerun_finer(curve, dof, Q, omegas, cols, outputs, steps, candidates, run, tolerance, top, notes):
+    """Run the points that miss ``tolerance`` again with doubled steps per period while their
+    gap falls as dt^2 (at least DT2_FALL per doubling), up to ``top`` steps; the columns of
+    ``cols`` (errors, Newmark amplitudes), ``outputs`` and ``steps`` are updated in place."""
+    periods, transient, backend = run
+
+    def worst(j):
+        return max(cols["harm"][j], cols["coef"][j], cols["mx"][j])
+
+    first = {}
+    todo = [j for j in np.flatnonzero(candidates) if worst(j) > tolerance]
+    while todo and 2 * steps[todo[0]] <= top:
+        S = 2 * int(steps[todo[0]])
+        sim = _run(curve, Q[:, todo], omegas[todo], S, periods, transient, backend)
+        _, nm_amp, _, nm_max, harm, coef, mx = _compare(curve, dof, Q[:, todo], omegas[todo], sim)
+        out = output_errors(curve, Q[:, todo], omegas[todo], sim)
+        keep = []
+        for r, j in enumerate(todo):
+            new = max(harm[r], coef[r], mx[r])
+            if sim.diverged[r] or not new * DT2_FALL <= worst(j):
+                continue  # not a time-step error: the point keeps its gap at the coarser step
+            first.setdefault(j, (int(steps[j]), worst(j)))
+            for key, value in (("nm_amp", nm_amp), ("nm_max", nm_max), ("harm", harm), ("coef", coef), ("mx", mx)):
+                cols[key][j] = value[r]
+            for name, err in out.items():
+                outputs[name][j] = err[r]
+            steps[j] = S
+            if new > tolerance:
+                keep.append(j)
+        todo = keep
+    for j, (S0, e0) in sorted(first.items()):
+        notes.append(f"omega = {omegas[j]:.6g} rad/s: the gap {e0:.2e} at {S0} steps per period fell to "
+                     f"{worst(j):.2e} at {int(steps[j])} (Newmark's dt^2 error, not the IHBM solution's)")
 
 
 def output_errors(curve, Q, omega, sim):
