@@ -435,10 +435,9 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
     notes = list(sim.messages)
     outputs = output_errors(curve, Q, omegas, sim)
     steps = np.full(omegas.size, int(steps_per_period))
-    cols = {"nm_amp": nm_amp, "nm_max": nm_max, "harm": harm, "coef": coef, "mx": mx}
+    cols = {"nm_amp": nm_amp, "nm_max": nm_max, "harm": harm, "coef": coef, "mx": mx}  # updated in place
     _rerun_finer(curve, dof, Q, omegas, cols, outputs, steps, ~diverged, (periods, transient, backend),
                  tolerance, top, notes)
-    nm_amp, nm_max, harm, coef, mx = (cols[k] for k in ("nm_amp", "nm_max", "harm", "coef", "mx"))
     for j in np.flatnonzero(~sim.diverged & ~(coef < 0.1)):
         notes.append(f"the run from omega = {omegas[j]:.6g} rad/s (branch {branch[j]}) left the IHBM orbit "
                      f"(coefficient error {coef[j]:.2g}): that solution is not an attractor of the equations")
