@@ -5,6 +5,11 @@ H = 7, w 0.5 .. 25 rad/s, stability and location on), ``qvsym.frc_family`` (all 
 the same compiled calls) against 64 calls of ``qvsym.frc`` in the same run; ratio = single
 calls / batched (issue goal: at least 8), with the largest difference between a batched
 member and its single trace (``extra``; goal 1e-9). Quick: 8 members.
+
+``extra`` also says where the time goes: the cost per point of single and batched calls, and
+the time a member saves by being traced in the batch. A single ``qvsym.frc`` already runs the
+compiled core and the batched multipliers over all its points, so what batching can still
+save is the cost per call that does not scale with the points.
 """
 
 from __future__ import annotations
@@ -44,7 +49,14 @@ def run(quick=False):
     for a, b in zip(study.items, singles):
         for key, value in differences(a, b).items():
             worst[key] = max(worst.get(key, 0.0), value)
-    extra = {"members": B, "points": int(sum(len(c) for c in singles)), "status": study.status, "goal": 8.0,
+    points = int(sum(len(c) for c in singles))
+    # where a single call's time goes: the part a batch can save is what does not scale with
+    # the points (set-up, start, Python per call); the rest (Hill eigenvalues, truncation
+    # estimate, location) costs the same per point batched or not
+    extra = {"members": B, "points": points, "status": study.status, "goal": 8.0,
+             "single_ms_per_call": 1e3 * t_single / B, "single_us_per_point": 1e6 * t_single / points,
+             "batched_us_per_point": 1e6 * t_batch / points,
+             "saved_ms_per_member": 1e3 * (t_single - t_batch) / B,
              **{f"max_difference_{k}": v for k, v in worst.items()}}
     return [Row(GROUP, f"{B} FRCs quarter-vehicle c1 150..800, me=1.5, H=7: frc_family vs {B} qvsym.frc calls",
                 t_batch, "s", t_single, f"{B} single qvsym.frc calls", t_single / t_batch, extra)]
