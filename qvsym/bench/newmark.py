@@ -5,10 +5,13 @@ Rows (steps/s = trajectory-steps per second, each step a full Newton solve):
 - scalar (B = 1), batch 100 and batch 1000 on quarter-vehicle, numpy and numba, in one run;
   the ratio of each numba row is numba / numpy;
 - the issue's case: ``qvsym.simulate`` with its defaults on 1000 frequencies x 300 periods x
-  128 steps per period (3.84e7 steps), run in a fresh process so that its peak resident
-  memory (``resource.getrusage``) is its own; against a plain C -O2 loop of the same scheme
-  and Newton test (hand-written quarter-vehicle force, compiled here when a C compiler is on
-  PATH) in the same run: issue goal at least 0.5 of the C speed and under 300 MB; the same
+  128 steps per period (3.84e7 steps), run in a fresh process and measured there: its own
+  peak resident memory (``VmHWM``, see :mod:`qvsym.bench.memory`; ``ru_maxrss`` of a child
+  would carry the bench process's high-water mark), the RSS before the call and the peak of
+  what the call allocates (``tracemalloc``), with a verdict on the 300 MB goal; against a
+  plain C -O2 loop of the same scheme and Newton test (hand-written quarter-vehicle force,
+  compiled here when a C compiler is on PATH) in the same run: issue goal at least 0.5 of
+  the C speed and under 300 MB; the same
   batch with ``record="all"`` is reported by the memory it needs (not run: about 1 GB);
 - the public path against the kernel alone on the same prepared batch (issue: as fast);
 - a bump-stop (Max) model on the compiled kernel against the numpy engine.
@@ -96,31 +99,45 @@ def _throughput(model, B, periods, S, backend):
 
 
 _SUBPROCESS = r"""
-import json, resource, sys, time
+import json, sys, time
 import numpy as np
 import qvsym
+from qvsym.bench.memory import peak_rss_mb, rss_mb, traced
 from qvsym.time.newmark import simulate
 B, periods, S = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
 model = qvsym.load_model("quarter-vehicle")
 simulate(model, [5.0, 7.0], periods=2, steps_per_period=S)  # load the kernel (warm disk cache)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-t0 = time.perf_counter()
-sim = simulate(model, np.linspace(2.0, 30.0, B), periods=periods, steps_per_period=S)
-seconds = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"seconds": seconds, "steps": sim.steps, "iterations": sim.newton_iterations,
-                  "maxrss_mb": peak / 1024, "maxrss_before_mb": before / 1024, "backend": sim.backend}))
+omega = np.linspace(2.0, 30.0, B)
+report = {"rss_before_mb": rss_mb(), "peak_rss_before_mb": peak_rss_mb()[0]}
+with traced(report):
+    t0 = time.perf_counter()
+    sim = simulate(model, omega, periods=periods, steps_per_period=S)
+    report["seconds"] = time.perf_counter() - t0
+report["peak_rss_mb"], report["peak_source"] = peak_rss_mb()
+report.update(steps=sim.steps, iterations=sim.newton_iterations, backend=sim.backend)
+print(json.dumps(report))
 """
 
 
 def _simulate_in_fresh_process(B, periods, S):
-    """qvsym.simulate with its defaults in a new interpreter: (seconds, steps, peak RSS MB, ...)."""
-    import json
-    import sys
+    """qvsym.simulate with its defaults in a new interpreter, measured there (see
+    :mod:`qvsym.bench.memory`): seconds, steps, peak RSS, RSS before the call, traced peak."""
+    from .memory import run_child
 
-    out = subprocess.run([sys.executable, "-c", _SUBPROCESS, str(B), str(periods), str(S)], check=True,
-                         capture_output=True, text=True, timeout=3600).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    return run_child(_SUBPROCESS, B, periods, S)
+
+
+def _memory_extra(fresh, goal_mb=300.0):
+    """The memory fields of the simulate row, with a plain verdict on the issue's goal."""
+    peak = fresh["peak_rss_mb"]
+    met = peak < goal_mb
+    return {"peak_rss_mb": round(peak, 1), "peak_rss_source": fresh["peak_source"],
+            "rss_before_call_mb": round(fresh["rss_before_mb"], 1) if fresh["rss_before_mb"] is not None else None,
+            "call_allocated_peak_mb": round(fresh["traced_peak_mb"], 1), "memory_goal_mb": goal_mb,
+            "memory_goal_met": met,
+            "memory_verdict": f"peak RSS {peak:.0f} MB {'<' if met else '>='} {goal_mb:.0f} MB goal: "
+                              f"{'met' if met else 'NOT met'} (the call itself allocates "
+                              f"{fresh['traced_peak_mb']:.1f} MB)"}
 
 
 def _bump_stop():
@@ -186,8 +203,7 @@ def run(quick=False):
     rate = fresh["steps"] / fresh["seconds"]
     base = c_baseline(B, periods, S)
     stored_gb = (periods * S + 1) * B * 3 * 8 / 1e9
-    extra = {"wall_s": round(fresh["seconds"], 3), "peak_rss_mb": round(fresh["maxrss_mb"], 1),
-             "rss_before_call_mb": round(fresh["maxrss_before_mb"], 1), "memory_goal_mb": 300,
+    extra = {"wall_s": round(fresh["seconds"], 3), **_memory_extra(fresh),
              "record_all_would_store_gb": round(stored_gb, 3), "backend": fresh["backend"],
              "newton_per_step": fresh["iterations"] / max(fresh["steps"], 1), "goal_ratio": 0.5}
     if base is not None:
