@@ -99,6 +99,8 @@ def test_engines_agree_and_fallback(monkeypatch):
     assert [r.backend for r in runs] == BACKENDS
     np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-12 * np.max(np.abs(runs[0].q)))
     np.testing.assert_allclose(runs[0].poincare, runs[1].poincare, rtol=1e-10, atol=1e-14)
+    c = runs[0].coefficients
+    np.testing.assert_allclose(runs[1].coefficients, c, rtol=0, atol=1e-12 * np.max(np.abs(c)))
     monkeypatch.setenv("QVSYM_NO_NUMBA", "1")
     auto = simulate(model, [5.0, 12.0, 40.0], record="all", periods=6, steps_per_period=64, transient=3)
     assert auto.backend == "numpy"
@@ -134,6 +136,35 @@ def test_poincare_samples_fall_on_periods(linear):
     dec = simulate(linear, [0.9, 1.7], record="all", periods=12, steps_per_period=32, transient=4, x0=0.1,
                    decimate=8)
     np.testing.assert_array_equal(dec.q, sim.q[:, ::8])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("subharmonic", [1, 2])
+def test_harmonics_are_the_dft_of_the_steady_samples(backend, subharmonic):
+    # The engines sum the DFT window by phase (one add per step) and take the DFT of those v S
+    # sums at the end. Independent check: the DFT of the stored samples themselves, every term
+    # summed exactly (math.fsum) with cos/sin evaluated afresh; the difference is round-off.
+    import math
+
+    model = qvsym.load_model("quarter-vehicle")
+    S, periods, transient, H = 64, 21, 10, 6
+    sim = simulate(model, [4.0, 9.0, 23.0], x0=0.01, record="steady", periods=periods, steps_per_period=S,
+                   transient=transient, max_harmonic=H, subharmonic=subharmonic, backend=backend)
+    steady = periods - transient
+    first = periods - (steady // subharmonic) * subharmonic  # first period of the window
+    n_dft = (periods - first) * S
+    s = first * S + np.arange(n_dft)  # the window's steps; the stored samples start at transient S
+    q = sim.q[0, (first - transient) * S:(first - transient) * S + n_dft]
+    theta = 2 * np.pi * s / (subharmonic * S)
+    worst = 0.0
+    for b in range(3):
+        ref = [math.fsum(q[:, b]) / n_dft]
+        for k in range(1, H + 1):
+            ref += [2 * math.fsum(q[:, b] * np.cos(k * theta)) / n_dft, 2 * math.fsum(q[:, b] * np.sin(k * theta)) / n_dft]
+        err = np.abs(sim.coefficients[0, :, b] - ref) / np.max(np.abs(ref))
+        worst = max(worst, float(err.max()))
+    assert worst < 2e-14  # round-off of O(vS) terms on sums of 1e3 samples (measured 1e-15)
+    assert np.max(np.abs(sim.coefficients[0, 1])) > 1e-4  # a real response, not zeros
 
 
 def test_batch_of_parameters_and_initial_states():

@@ -286,6 +286,7 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
         Mb = np.empty((n, n))
         pb = np.empty(P)
         acc = np.zeros((n, 2 * H + 1))
+        bins = np.zeros((n, vS))  # DFT window summed by phase: one add per step, the DFT at the end
         for i in range(P):
             pb[i] = p[i, b]
         for i in range(n):
@@ -320,10 +321,7 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
                 poincare[n + i, 0, b] = v[i]
         if dft_first == 0:
             for i in range(n):
-                acc[i, 0] += q[i]
-                for k in range(1, H + 1):
-                    acc[i, 2 * k - 1] += q[i] * cos_t[0, k]
-                    acc[i, 2 * k] += q[i] * sin_t[0, k]
+                bins[i, 0] += q[i]
         nit = 0
         mx = np.zeros(n)
         code = 0
@@ -401,10 +399,7 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
                         mx[i] = abs(q[i])
             if s >= dft_first and s < dft_last:
                 for i in range(n):
-                    acc[i, 0] += q[i]
-                    for k in range(1, H + 1):
-                        acc[i, 2 * k - 1] += q[i] * cos_t[jdft, k]
-                        acc[i, 2 * k] += q[i] * sin_t[jdft, k]
+                    bins[i, jdft] += q[i]
             if s == next_store and sidx < n_stored:
                 for i in range(n):
                     dense_q[i, sidx, b] = q[i]
@@ -417,6 +412,11 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
                     poincare[i, kk, b] = q[i]
                     poincare[n + i, kk, b] = v[i]
         for i in range(n):
+            for j in range(vS):
+                acc[i, 0] += bins[i, j]
+                for k in range(1, H + 1):
+                    acc[i, 2 * k - 1] += bins[i, j] * cos_t[j, k]
+                    acc[i, 2 * k] += bins[i, j] * sin_t[j, k]
             for k in range(2 * H + 1):
                 coef[i, k, b] = acc[i, k]
         iters[b] = nit

@@ -479,7 +479,9 @@ class _NumpyRun:
         self.a = _solve(self.M, -f)
         self.c0 = 1.0 / (beta * self.dt * self.dt)
         self.c1 = gamma / (beta * self.dt)
-        self.coef = np.zeros((n, 2 * plan.max_harmonic + 1, B))
+        # the DFT window summed by phase j = s mod vS (one add per step); the DFT of these sums
+        # at the end (finish) equals the DFT of the samples, with fewer roundings
+        self.bins = np.zeros((n, plan.subharmonic * plan.steps_per_period, B))
         self.mx = np.zeros((n, B))
         self.iters = self.steps = 0
         self.record(0)
@@ -546,20 +548,16 @@ class _NumpyRun:
         self.out["max_abs"][:, gone] = np.nan
         keep = ~bad
         self.alive = self.alive[keep]
-        for name in ("q", "v", "a", "w", "p", "dt", "c0", "c1", "M", "coef", "mx"):
+        for name in ("q", "v", "a", "w", "p", "dt", "c0", "c1", "M", "bins", "mx"):
             setattr(self, name, getattr(self, name)[..., keep])
 
     def record(self, s):
-        """The DFT sum, the dense history and the Poincare samples at step s."""
+        """The DFT phase sums, the dense history and the Poincare samples at step s."""
         plan, out, q = self.plan, self.out, self.q
         S, n = plan.steps_per_period, q.shape[0]
         dft_first = plan.dft_start * S
-        if 0 < s and dft_first <= s < dft_first + (plan.periods - plan.dft_start) * S:  # s = 0: see finish
-            j = s % (plan.subharmonic * S)
-            self.coef[:, 0] += q * self.cos_t[j, 0]
-            if plan.max_harmonic:
-                self.coef[:, 1::2] += q[:, None, :] * self.cos_t[j, 1:, None]
-                self.coef[:, 2::2] += q[:, None, :] * self.sin_t[j, 1:, None]
+        if dft_first <= s < dft_first + (plan.periods - plan.dft_start) * S:
+            self.bins[:, s % (plan.subharmonic * S)] += q
         if plan.store and s >= plan.store_first and (s - plan.store_first) % plan.decimate == 0:
             k = (s - plan.store_first) // plan.decimate
             out["dense_q"][:, k, self.alive] = q
@@ -574,14 +572,13 @@ class _NumpyRun:
         plan, out, alive = self.plan, self.out, self.alive
         H, B = plan.max_harmonic, q0.shape[1]
         n_dft = (plan.periods - plan.dft_start) * plan.steps_per_period
-        coef = self.coef
-        if plan.dft_start == 0:  # the sample at s = 0 belongs to the window too, added last as before
-            coef0 = np.zeros_like(coef)
-            q0a = q0[:, alive]
-            coef0[:, 0] = q0a
+        coef = np.zeros((q0.shape[0], 2 * H + 1, alive.size))
+        for j in range(self.bins.shape[1]):  # the order of the kernel's sum, phase by phase
+            bj = self.bins[:, j]
+            coef[:, 0] += bj
             if H:
-                coef0[:, 1::2] = q0a[:, None, :] * self.cos_t[0, 1:, None]
-            coef = coef + coef0
+                coef[:, 1::2] += bj[:, None, :] * self.cos_t[j, 1:, None]
+                coef[:, 2::2] += bj[:, None, :] * self.sin_t[j, 1:, None]
         scale = np.full(2 * H + 1, 2.0 / n_dft)
         scale[0] = 1.0 / n_dft
         out["coef"][:, :, alive] = coef * scale[None, :, None]
