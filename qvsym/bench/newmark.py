@@ -11,8 +11,9 @@ Rows (steps/s = trajectory-steps per second, each step a full Newton solve):
   what the call allocates (``tracemalloc``), with a verdict on the 300 MB goal; against a
   plain C -O2 loop of the same scheme and Newton test (hand-written quarter-vehicle force,
   compiled here when a C compiler is on PATH) in the same run: issue goal at least 0.5 of
-  the C speed and under 300 MB; the same
-  batch with ``record="all"`` is reported by the memory it needs (not run: about 1 GB);
+  the C speed and under 300 MB. The ratio is of wall times; ``ratio_cpu_time`` is the same
+  ratio of the CPU time of each process, less disturbed when other work shares the cores.
+  The same batch with ``record="all"`` is reported by the memory it needs (not run: about 1 GB);
 - the public path against the kernel alone on the same prepared batch (issue: as fast);
 - a bump-stop (Max) model on the compiled kernel against the numpy engine.
 """
@@ -42,7 +43,7 @@ int main(int argc, char **argv) {
     int B = atoi(argv[1]), periods = atoi(argv[2]), S = atoi(argv[3]);
     double m = 365, c1 = 250, c2 = 300, k1 = 17.9e3, k2 = 1.8e5, k3 = 7.2e6, me = 5.5;
     double beta = 0.25, gamma = 0.5, tol = 1e-10, sum = 0; long iters = 0, steps = 0;
-    struct timespec t0, t1; clock_gettime(CLOCK_MONOTONIC, &t0);
+    struct timespec t0, t1, u0, u1; clock_gettime(CLOCK_MONOTONIC, &t0); clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &u0);
     for (int b = 0; b < B; b++) {
         double w = 2.0 + 28.0 * b / (B > 1 ? B - 1 : 1), dt = 2 * M_PI / (w * S);
         double c0 = 1 / (beta * dt * dt), cc = gamma / (beta * dt);
@@ -62,15 +63,18 @@ int main(int argc, char **argv) {
         }
         sum += q;
     }
-    clock_gettime(CLOCK_MONOTONIC, &t1);
-    printf("%ld %ld %.9f %.17g\n", steps, iters, (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec), sum);
+    clock_gettime(CLOCK_MONOTONIC, &t1); clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &u1);
+    printf("%ld %ld %.9f %.17g %.9f\n", steps, iters, (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec), sum,
+           (u1.tv_sec - u0.tv_sec) + 1e-9 * (u1.tv_nsec - u0.tv_nsec));
     return 0;
 }
 """
 
 
 def c_baseline(B=1000, periods=300, S=128):
-    """Run the plain C loop; (steps/s, iterations per step) or None without a C compiler."""
+    """Run the plain C loop: {"rate": steps per wall second, "cpu_rate": steps per CPU second of
+    the process, "newton_per_step", "sum_final_q" (m, sum of the final states, to check that the
+    loop integrates what qvsym does)}, or None without a C compiler."""
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if cc is None:
         return None
@@ -84,8 +88,9 @@ def c_baseline(B=1000, periods=300, S=128):
                                  text=True, timeout=600).stdout.split()
         except (subprocess.SubprocessError, OSError):
             return None
-    steps, iters, seconds = int(out[0]), int(out[1]), float(out[2])
-    return steps / seconds, iters / steps
+    steps, iters, seconds, cpu = int(out[0]), int(out[1]), float(out[2]), float(out[4])
+    return {"rate": steps / seconds, "cpu_rate": steps / cpu, "newton_per_step": iters / steps,
+            "sum_final_q": float(out[3])}
 
 
 def _throughput(model, B, periods, S, backend):
@@ -110,9 +115,9 @@ simulate(model, [5.0, 7.0], periods=2, steps_per_period=S)  # load the kernel (w
 omega = np.linspace(2.0, 30.0, B)
 report = {"rss_before_mb": rss_mb(), "peak_rss_before_mb": peak_rss_mb()[0]}
 with traced(report):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim = simulate(model, omega, periods=periods, steps_per_period=S)
-    report["seconds"] = time.perf_counter() - t0
+    report["seconds"], report["cpu_seconds"] = time.perf_counter() - t0, time.process_time() - c0
 report["peak_rss_mb"], report["peak_source"] = peak_rss_mb()
 report.update(steps=sim.steps, iterations=sim.newton_iterations, backend=sim.backend)
 print(json.dumps(report))
@@ -207,8 +212,10 @@ def run(quick=False):
              "record_all_would_store_gb": round(stored_gb, 3), "backend": fresh["backend"],
              "newton_per_step": fresh["iterations"] / max(fresh["steps"], 1), "goal_ratio": 0.5}
     if base is not None:
-        c_rate, c_it = base
-        extra["c_newton_per_step"] = c_it
+        c_rate = base["rate"]
+        cpu_ratio = fresh["steps"] / fresh["cpu_seconds"] / base["cpu_rate"]
+        extra.update(c_newton_per_step=base["newton_per_step"], cpu_seconds=round(fresh["cpu_seconds"], 3),
+                     ratio_cpu_time=round(cpu_ratio, 3), speed_goal_met=bool(rate / c_rate >= 0.5))
         rows.append(Row(GROUP, f"qvsym.simulate {B} freq x {periods} periods x {S} steps vs plain C -O2 loop", rate,
                         "steps/s", baseline=c_rate, baseline_name="C -O2 loop (same scheme)", ratio=rate / c_rate,
                         extra=extra))
