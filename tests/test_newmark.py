@@ -139,15 +139,15 @@ def test_poincare_samples_fall_on_periods(linear):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize("subharmonic", [1, 2])
-def test_harmonics_are_the_dft_of_the_steady_samples(backend, subharmonic):
+@pytest.mark.parametrize("subharmonic,H", [(1, 6), (2, 6), (2, 0)])
+def test_harmonics_are_the_dft_of_the_steady_samples(backend, subharmonic, H):
     # The engines sum the DFT window by phase (one add per step) and take the DFT of those v S
     # sums at the end. Independent check: the DFT of the stored samples themselves, every term
     # summed exactly (math.fsum) with cos/sin evaluated afresh; the difference is round-off.
     import math
 
     model = qvsym.load_model("quarter-vehicle")
-    S, periods, transient, H = 64, 21, 10, 6
+    S, periods, transient = 64, 21, 10
     sim = simulate(model, [4.0, 9.0, 23.0], x0=0.01, record="steady", periods=periods, steps_per_period=S,
                    transient=transient, max_harmonic=H, subharmonic=subharmonic, backend=backend)
     steady = periods - transient
@@ -164,7 +164,7 @@ def test_harmonics_are_the_dft_of_the_steady_samples(backend, subharmonic):
         err = np.abs(sim.coefficients[0, :, b] - ref) / np.max(np.abs(ref))
         worst = max(worst, float(err.max()))
     assert worst < 2e-14  # round-off of O(vS) terms on sums of 1e3 samples (measured 1e-15)
-    assert np.max(np.abs(sim.coefficients[0, 1])) > 1e-4  # a real response, not zeros
+    assert np.max(np.abs(sim.coefficients[0, min(H, 1)])) > 1e-5  # a real response (or mean), not zeros
 
 
 def test_batch_of_parameters_and_initial_states():

@@ -286,7 +286,10 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
         Mb = np.empty((n, n))
         pb = np.empty(P)
         acc = np.zeros((n, 2 * H + 1))
-        bins = np.zeros((n, vS))  # DFT window summed by phase: one add per step, the DFT at the end
+        # the DFT window summed by phase (one add per step), the DFT of the sums at the end; with
+        # H = 0 only the mean is wanted: one bin, the plain sum
+        hb = 1 if H > 0 else 0
+        bins = np.zeros((n, vS if H > 0 else 1))
         for i in range(P):
             pb[i] = p[i, b]
         for i in range(n):
@@ -399,7 +402,7 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
                         mx[i] = abs(q[i])
             if s >= dft_first and s < dft_last:
                 for i in range(n):
-                    bins[i, jdft] += q[i]
+                    bins[i, jdft * hb] += q[i]
             if s == next_store and sidx < n_stored:
                 for i in range(n):
                     dense_q[i, sidx, b] = q[i]
@@ -412,7 +415,7 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
                     poincare[i, kk, b] = q[i]
                     poincare[n + i, kk, b] = v[i]
         for i in range(n):
-            for j in range(vS):
+            for j in range(bins.shape[1]):
                 acc[i, 0] += bins[i, j]
                 for k in range(1, H + 1):
                     acc[i, 2 * k - 1] += bins[i, j] * cos_t[j, k]

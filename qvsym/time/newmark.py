@@ -480,8 +480,9 @@ class _NumpyRun:
         self.c0 = 1.0 / (beta * self.dt * self.dt)
         self.c1 = gamma / (beta * self.dt)
         # the DFT window summed by phase j = s mod vS (one add per step); the DFT of these sums
-        # at the end (finish) equals the DFT of the samples, with fewer roundings
-        self.bins = np.zeros((n, plan.subharmonic * plan.steps_per_period, B))
+        # at the end (finish) equals the DFT of the samples, with fewer roundings. Without
+        # harmonics (H = 0: the mean only) one bin, so a large batch needs no (n, vS, B) array
+        self.bins = np.zeros((n, plan.subharmonic * plan.steps_per_period if plan.max_harmonic else 1, B))
         self.mx = np.zeros((n, B))
         self.iters = self.steps = 0
         self.record(0)
@@ -557,7 +558,7 @@ class _NumpyRun:
         S, n = plan.steps_per_period, q.shape[0]
         dft_first = plan.dft_start * S
         if dft_first <= s < dft_first + (plan.periods - plan.dft_start) * S:
-            self.bins[:, s % (plan.subharmonic * S)] += q
+            self.bins[:, s % (plan.subharmonic * S) if plan.max_harmonic else 0] += q
         if plan.store and s >= plan.store_first and (s - plan.store_first) % plan.decimate == 0:
             k = (s - plan.store_first) // plan.decimate
             out["dense_q"][:, k, self.alive] = q
