@@ -19,10 +19,13 @@ print(repr(float(hs.residual(np.full(hs.size, 0.1), 1.3)[1])))
 """
 
 
-def test_concurrent_generation_of_the_same_model_does_not_corrupt_the_cache(tmp_path):
+# Two processes started together race for the same entry (one per core of a 2-core CI machine);
+# four, twice the CPU, is the slow twin.
+@pytest.mark.parametrize("n", [2, pytest.param(4, marks=pytest.mark.slow)])
+def test_concurrent_generation_of_the_same_model_does_not_corrupt_the_cache(tmp_path, n):
     env = dict(os.environ, QVSYM_CACHE_DIR=str(tmp_path))
     procs = [subprocess.Popen([sys.executable, "-c", SCRIPT], env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(4)]
+                              stderr=subprocess.PIPE, text=True) for _ in range(n)]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), [e for _, e in outs]
     values = {o.strip() for o, _ in outs}

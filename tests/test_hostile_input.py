@@ -46,10 +46,15 @@ def polynomial_models(draw):
     return model
 
 
+# "generated": the generated numpy functions, i.e. the projection itself; "compiled": the
+# system's methods, which run the generated text compiled to machine code (a few seconds of
+# LLVM per random model, so the slow twin; the compiled code equals the numpy functions on
+# every preset in test_fast_paths.test_compiled_closed_form_equals_the_numpy_module).
+@pytest.mark.parametrize("path", ["generated", pytest.param("compiled", marks=pytest.mark.slow)])
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.function_scoped_fixture])
 @given(model=polynomial_models(), seed=st.integers(0, 2**31 - 1))
-def test_random_polynomial_models_round_trip_and_closed_form_equals_aft(model, seed):
+def test_random_polynomial_models_round_trip_and_closed_form_equals_aft(model, seed, path):
     back = model_from_toml(model_to_toml(model))
     assert back == model and back.params == model.params
     hs = qvsym.harmonic_system(back, 2)
@@ -58,7 +63,9 @@ def test_random_polynomial_models_round_trip_and_closed_form_equals_aft(model, s
     Q = rng.normal(size=(hs.size, 3)) * 0.3
     w = rng.uniform(0.3, 3.0, 3)
     for fn in ("residual", "jacobian", "jacobian_params"):
-        a, b = getattr(hs, fn)(Q, w), getattr(af, fn)(Q, w)
+        closed = getattr(hs, fn) if path == "compiled" else (
+            lambda Q, w, f=getattr(hs.module, fn): f(Q, w, hs.params))
+        a, b = closed(Q, w), getattr(af, fn)(Q, w)
         for x, y in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple) else (b,)):
             assert np.max(np.abs(x - y)) <= 1e-11 * max(np.max(np.abs(y)), 1e-300)
 
