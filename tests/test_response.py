@@ -290,8 +290,10 @@ def test_nondimensional_road_car_keeps_dimensional_outputs():
 
 def test_frc_output_and_comfort_on_the_command_line(tmp_path, capsys):
     js, png = tmp_path / "frc.json", tmp_path / "tr.png"
-    argv = ["frc", "quarter-car-2dof", "--set", "ks3=0", "-H", "1", "--omega", "2:40", "--output", "body_acc",
-            "--output", "zs", "--hz", "--json", str(js), "--plot", str(png)]
+    # --no-stability: the claims are about outputs, not stability (which at H = 1 hands most
+    # points of this 2-DOF car to monodromy, 0.7 s each)
+    argv = ["frc", "quarter-car-2dof", "--set", "ks3=0", "-H", "1", "--no-stability", "--omega", "2:40",
+            "--output", "body_acc", "--output", "zs", "--hz", "--json", str(js), "--plot", str(png)]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "output body_acc: max RMS" in out and png.stat().st_size > 5000
@@ -303,7 +305,8 @@ def test_frc_output_and_comfort_on_the_command_line(tmp_path, capsys):
     Tz = np.array(data["outputs"]["zs"]["transmissibility"]) @ [1, 1j]
     np.testing.assert_allclose(np.abs(T), np.array(data["omega"]) ** 2 * np.abs(Tz), rtol=1e-6)
     js2, png2 = tmp_path / "c.json", tmp_path / "c.png"
-    # H = 3: at H = 1 the Hill check of this 2-DOF car hands most points to monodromy (0.7 s each)
+    # H = 3: at H = 1 the Hill check of this 2-DOF car hands most points to monodromy (0.7 s each);
+    # comfort needs the stability (it reports the largest values on the stable parts)
     assert main(["frc", "quarter-car-2dof", "-H", "3", "--omega", "2:20", "--comfort", "--json", str(js2),
                  "--plot", str(png2)]) == 0
     assert "wk_body_acc" in capsys.readouterr().out and png2.stat().st_size > 5000
