@@ -1,6 +1,7 @@
 """Shared fixtures: the presets are the canonical example systems of the test suite."""
 
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -41,3 +42,27 @@ def pytest_report_header(config):
     import qvsym
 
     return f"qvsym from {os.path.dirname(qvsym.__file__)}"
+
+
+DRIFT_TEST = "test_every_committed_module_is_regenerated_byte_for_byte_under_two_hash_seeds"
+
+
+def pytest_collection_finish(session):
+    """When the drift test is to run, regenerate generated/ for it in the background from the
+    start (about two CPU-minutes of SymPy on the core the serial suite leaves idle)."""
+    if not session.config.option.collectonly and any(item.name == DRIFT_TEST for item in session.items):
+        import regeneration
+
+        regeneration.start_in_background()
+
+
+def pytest_sessionfinish(session):
+    regeneration = sys.modules.get("regeneration")
+    if regeneration is not None:
+        regeneration.stop_background()
+
+
+def pytest_runtest_teardown(item):
+    regeneration = sys.modules.get("regeneration")
+    if regeneration is not None:
+        regeneration.advance_background()

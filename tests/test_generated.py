@@ -1,74 +1,34 @@
 """generated/ is written only by the generator: regenerating it reproduces it byte for byte."""
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+import regeneration
 
 REPO = Path(__file__).resolve().parent.parent
 
 
-# check_committed on a share of the committed modules: argv[1] the folder, argv[2] the share
-# as JSON [first-order {preset: {v: [H]}}, second-order {...}]; prints {"stale": [...], "extra": [...]}
-_CHECK = ("import json, sys; from qvsym.codegen import writer; "
-          "first, second = ({m: {int(v): hs for v, hs in by_v.items()} for m, by_v in d.items()} "
-          "for d in json.loads(sys.argv[2])); "
-          "writer.COMMITTED, writer.COMMITTED_SECOND_ORDER = first, second; "
-          "stale, extra = writer.check_committed(sys.argv[1]); "
-          "print(json.dumps({'stale': stale, 'extra': extra}))")
-
-
-def _shares(n_dof_of):
-    """The committed modules split into two shares of about equal generation time (largest
-    first, each to the lighter share). Time grows about as n_dof**2 * H**1.5, a second-order
-    companion costs about 1.6 first-order modules (measured on the presets with cProfile)."""
-    from qvsym.codegen import writer
-
-    units = [(1.0, "first", m, v, H) for m, by_v in writer.COMMITTED.items() for v, hs in by_v.items() for H in hs]
-    units += [(1.6, "second", m, v, H) for m, by_v in writer.COMMITTED_SECOND_ORDER.items()
-              for v, hs in by_v.items() for H in hs]
-    units.sort(key=lambda u: -u[0] * n_dof_of(u[2]) ** 2 * u[4] ** 1.5)
-    shares, load = [({}, {}), ({}, {})], [0.0, 0.0]
-    for factor, kind, m, v, H in units:
-        i = 0 if load[0] <= load[1] else 1
-        load[i] += factor * n_dof_of(m) ** 2 * H ** 1.5
-        shares[i][0 if kind == "first" else 1].setdefault(m, {}).setdefault(v, []).append(H)
-    return shares
-
-
-def _regenerate(shares_and_seeds):
-    """Run check_committed on each share in its own process (in parallel), under its own
-    PYTHONHASHSEED; returns [(seed, returncode, output)]."""
-    import json
-
-    procs = []
-    for share, seed in shares_and_seeds:
-        env = dict(os.environ, PYTHONHASHSEED=seed)
-        procs.append((seed, subprocess.Popen(
-            [sys.executable, "-c", _CHECK, str(REPO / "generated"), json.dumps(share)], env=env,
-            cwd=REPO / "tests", stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)))
-    return [(seed, p.returncode, out) for seed, p in procs for out, _ in [p.communicate(timeout=900)]]
-
-
 def test_every_committed_module_is_regenerated_byte_for_byte_under_two_hash_seeds():
     """Every committed module is regenerated once and compared byte for byte; the modules are
-    split over two processes with different hash seeds, so each half is reproduced under a
-    seed other than the one it was written with, in half the wall time of two full runs.
+    split into two shares checked in other processes under different hash seeds, so each is
+    reproduced under a seed other than the one it was written with. The default session
+    starts them in the background when it collects this test (tests/regeneration.py).
     (Every module under both seeds: the slow twin below.)"""
     import json
 
     from qvsym.codegen import writer
-    from qvsym.model.catalog import load_model
 
-    shares = _shares(lambda name: load_model(name).n_dof)
+    jobs, results = regeneration.background_results()
+    assert [seed for _, seed in jobs] == [seed for seed, _, _ in results] == list(regeneration.SEEDS)
     # the shares cover every committed module exactly once
     for which, full in ((0, writer.COMMITTED), (1, writer.COMMITTED_SECOND_ORDER)):
-        got = sorted((m, v, H) for s in shares for m, by_v in s[which].items() for v, hs in by_v.items() for H in hs)
+        got = sorted((m, int(v), H) for share, _ in jobs for m, by_v in share[which].items()
+                     for v, hs in by_v.items() for H in hs)
         assert got == sorted((m, v, H) for m, by_v in full.items() for v, hs in by_v.items() for H in hs)
     extras = []
-    for seed, code, out in _regenerate(zip(shares, ("0", "12345"))):
+    for seed, code, out in results:
         assert code == 0, f"PYTHONHASHSEED={seed}: {out}"
         result = json.loads(out.strip().splitlines()[-1])
         assert result["stale"] == [], f"PYTHONHASHSEED={seed}: stale {result['stale']}"
@@ -84,7 +44,7 @@ def test_regeneration_is_byte_identical_under_two_hash_seeds():
     from qvsym.codegen import writer
 
     full = (writer.COMMITTED, writer.COMMITTED_SECOND_ORDER)
-    for seed, code, out in _regenerate([(full, "0"), (full, "12345")]):
+    for seed, code, out in regeneration.regenerate_in_parallel([(full, s) for s in regeneration.SEEDS]):
         assert code == 0, f"PYTHONHASHSEED={seed}: {out}"
         assert json.loads(out.strip().splitlines()[-1]) == {"stale": [], "extra": []}, f"PYTHONHASHSEED={seed}: {out}"
 
