@@ -228,7 +228,10 @@ def test_bifurcation_truncation_equals_the_aft_estimate():
         assert 0.0 < b.truncation < 1e-2
 
 
-def test_family_members_equal_single_traces():
+def test_family_members_equal_single_traces(monkeypatch):
+    from qvsym.hb import continuation
+
+    monkeypatch.setattr(continuation, "FAMILY_GROUP", 3)  # two batches: 3 members, then 1
     model = qvsym.load_model("quarter-vehicle").with_params(me=1.5)
     values = [150.0, 250.0, 400.0, 800.0]
     study = qvsym.frc_family(model, vary={"c1": values}, omega=(0.5, 25.0), harmonics=5)

@@ -934,15 +934,23 @@ def frc_many(models, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="close
     start_lam = None
     if isinstance(start, tuple) and len(start) == 2 and np.ndim(start[1]) == 0:
         start, start_lam = start[0], float(start[1])
-    results = continue_branches([Problem(s) for s in systems], (lo, hi), start=start, start_lam=start_lam,
-                                direction=direction, dof=dof, max_points=max_points, stability=stability,
-                                progress=progress, max_step=max_step, engine=engine)
-    curves = [r.partial if isinstance(r, ConvergenceError) else r for r in results]
-    ratios = _truncations(curves)
-    for curve, ratio, r in zip(curves, ratios, results):
-        if not isinstance(r, ConvergenceError):
-            warn_truncation(curve, ratio)
+    results = []
+    for a in range(0, len(systems), FAMILY_GROUP):
+        group = continue_branches([Problem(s) for s in systems[a:a + FAMILY_GROUP]], (lo, hi), start=start,
+                                  start_lam=start_lam, direction=direction, dof=dof, max_points=max_points,
+                                  stability=stability, progress=progress, max_step=max_step, engine=engine)
+        curves = [r.partial if isinstance(r, ConvergenceError) else r for r in group]
+        for curve, ratio, r in zip(curves, _truncations(curves), group):
+            if not isinstance(r, ConvergenceError):
+                warn_truncation(curve, ratio)
+        results += group
     return results
+
+
+#: members of a family traced in one batch by :func:`frc_many`; larger batches are slower per
+#: point (their stacked arrays, Hill matrices and truncation samples, outgrow the CPU caches:
+#: 64 members at once took 5.6 s, four batches of 16 4.7 s, on the quarter vehicle at H = 7)
+FAMILY_GROUP = 16
 
 
 def _truncations(curves):
