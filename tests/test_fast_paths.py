@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import qvsym
-from qvsym.bench.frc import differences
+from qvsym.bench.frc import differences, set_distance
 from qvsym.errors import ConvergenceError, InputError
 from qvsym.hb.branch import Problem
 from qvsym.hb.continuation import continue_branch, continue_branches, truncation_of
@@ -177,14 +177,6 @@ def test_any_problem_still_runs_on_the_generic_loop():
         continue_branch(Doubled(hs), (0.5, 2.5), engine="compiled")
 
 
-def _set_distance(a, b):
-    """Largest distance from a member of either multiplier set to the nearest of the other
-    (both ways: a set with one multiplier twice and its conjugate missing is not equal)."""
-    a, b = np.asarray(a), np.asarray(b)
-    return max(float(np.max(np.min(np.abs(a[:, None] - b[None, :]), axis=1))),
-               float(np.max(np.min(np.abs(b[:, None] - a[None, :]), axis=1))))
-
-
 @pytest.mark.parametrize("name,H,omega,params", [("quarter-vehicle", 5, (0.5, 25.0), {"me": 1.5}),
                                                   ("quarter-car-2dof-exciter", 5, (60.0, 90.0), {"cs": 200.0, "me": 2.0}),
                                                   ("quarter-car-2dof", 3, (2.0, 20.0), {})])
@@ -201,7 +193,7 @@ def test_batched_multipliers_equal_the_point_by_point_ones(name, H, omega, param
     ref = np.array([floquet_multipliers(hs, curve.Q[:, k], curve.omega[k], J_Q=J[k])[0] for k in range(len(curve))])
     for track in (False, True):
         mu, _ = floquet_multipliers_batch(hs, curve.Q, curve.omega, P, J, track=track)
-        worst = max(_set_distance(m, r) for m, r in zip(mu, ref))
+        worst = max(set_distance(m, r) for m, r in zip(mu, ref))
         assert worst < 1e-9, (track, worst)
 
 

@@ -46,6 +46,14 @@ def _errors(curve):
             "peak_omega_error": abs(peak.omega - PYHARM_REF["peak_omega"]), "fold_error": fe}
 
 
+def set_distance(a, b):
+    """Largest distance from a member of either set of numbers (multipliers) to the nearest
+    member of the other: both ways, so a set with one multiplier twice and its conjugate
+    missing is not equal to the right one."""
+    gap = np.abs(np.asarray(a)[:, None] - np.asarray(b)[None, :])
+    return max(float(np.max(np.min(gap, axis=1))), float(np.max(np.min(gap, axis=0))))
+
+
 def differences(a, b):
     """Largest differences between two curves of the same trace (compiled and reference
     paths, or a batched and a single trace): points, multipliers (as sets), located
@@ -59,9 +67,8 @@ def differences(a, b):
     out["points"] = max(float(np.max(np.abs(a.Q - b.Q))) / scale, float(np.max(np.abs(a.values - b.values))))
     worst = 0.0
     for x, y in zip(np.asarray(a.multipliers), np.asarray(b.multipliers)):
-        if np.all(np.isfinite(x)) and np.all(np.isfinite(y)):  # as sets, both ways
-            gap = np.abs(x[:, None] - y[None, :])
-            worst = max(worst, float(np.max(np.min(gap, axis=1))), float(np.max(np.min(gap, axis=0))))
+        if np.all(np.isfinite(x)) and np.all(np.isfinite(y)):
+            worst = max(worst, set_distance(x, y))
     out["multipliers"] = worst
     out["bifurcations"] = max([max(abs(x.value - y.value), abs(x.amplitude - y.amplitude))
                                for x, y in zip(a.bifurcations, b.bifurcations)] or [0.0])

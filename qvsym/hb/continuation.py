@@ -904,9 +904,10 @@ def frc_many(models, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="close
              max_points=5000, stability=True, progress=False, max_step=None, direction=1.0, samples=None, *,
              engine="auto"):
     """:func:`frc` for several models that differ only in parameter values (a family), traced
-    together: one generated module, every branch advanced in the same compiled calls with
-    its own step control, the multipliers and the truncation estimate of all points in
-    batched calls. Each curve equals what :func:`frc` gives for its model alone.
+    together, :data:`FAMILY_GROUP` members at a time: one generated module, the branches of a
+    batch advanced in the same compiled calls, each with its own step control, the
+    multipliers and the truncation estimate of their points in batched calls. Each curve
+    equals what :func:`frc` gives for its model alone.
 
     Parameters
     ----------

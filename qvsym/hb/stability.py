@@ -167,9 +167,13 @@ def _select(s, vec, layout, omega, select, indices=False):
     return (s[chosen], chosen) if indices else s[chosen]
 
 
+def _capped_exp(sT):
+    """exp(sT) with |exp(sT)| <= e^300 (no overflow): the multipliers of exponents s times T."""
+    return np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)
+
+
 def _to_multipliers(s, subharmonic, omega):
-    sT = s * 2.0 * np.pi * subharmonic / float(omega)
-    mu = np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)  # |mu| <= e^300: no overflow
+    mu = _capped_exp(s * 2.0 * np.pi * subharmonic / float(omega))
     return mu[np.argsort(-np.abs(mu), kind="stable")]
 
 
@@ -388,7 +392,7 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
         starts = np.unique(np.concatenate([[0], np.asarray([] if branches is None else branches, dtype=int)]))
         _tracked_exponents(tracker, B0, B1, layout, omega, exps, starts)
     sT = exps * T[:, None]
-    mu = np.exp(np.minimum(sT.real, 300.0)) * np.exp(1j * sT.imag)
+    mu = _capped_exp(sT)
     mu = np.take_along_axis(mu, np.argsort(-np.abs(mu), axis=1, kind="stable"), axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         got = np.sum(np.log(np.abs(mu)), axis=1)
@@ -445,7 +449,7 @@ def _select_many(s, vec, layout, omega):
     order = np.argsort(score, axis=1, kind="stable")[:, :2 * n]
     cand = np.take_along_axis(s, order, axis=1)                        # (M, 2n) in pick order
     T = (2.0 * np.pi * v / omega)[:, None]
-    mu = np.exp(np.minimum(cand.real * T, 300.0)) * np.exp(1j * cand.imag * T)
+    mu = _capped_exp(cand * T)
     ok = np.ones(count, dtype=bool)
     for j in range(1, 2 * n):
         for i in range(j):
@@ -486,12 +490,10 @@ def _plausible_sets(s, T):
     T (K,) s, form a set the full selection could return: closed under conjugation (the
     system is real) and without the same multiplier twice (two exponents that followed
     shifted copies of one family onto each other)."""
-    mu = np.exp(np.minimum(s.real * T[:, None], 300.0)) * np.exp(1j * s.imag * T[:, None])
+    mu = _capped_exp(s * T[:, None])
     size = np.maximum(np.abs(mu), 1e-300)
     gap = np.abs(mu[:, :, None] - mu[:, None, :])                        # (K, E, E)
-    E = s.shape[1]
-    twice = np.any(np.triu(gap <= DUPLICATE_TOLERANCE * size[:, :, None], 1), axis=(1, 2)) if E > 1 \
-        else np.zeros(len(s), dtype=bool)
+    twice = np.any(np.triu(gap <= DUPLICATE_TOLERANCE * size[:, :, None], 1), axis=(1, 2))
     mirror = np.min(np.abs(mu[:, :, None] - np.conj(mu)[:, None, :]), axis=2)   # (K, E)
     closed = np.all(mirror <= CONJUGATE_TOLERANCE * np.maximum(size, 1.0), axis=1)
     return closed & ~twice
