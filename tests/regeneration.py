@@ -19,11 +19,11 @@ SEEDS = ("0", "12345")
 
 # check_committed on a share of the committed modules: argv[1] the folder, argv[2] the share
 # as JSON [first-order {preset: {v: [H]}}, second-order {...}]; prints {"stale": [...], "extra": [...]}
-CHECK = ("import json, sys; from qvsym.codegen import writer; "
+CHECK = ("import json, sys; from qvsym.codegen import committed; "
          "first, second = ({m: {int(v): hs for v, hs in by_v.items()} for m, by_v in d.items()} "
          "for d in json.loads(sys.argv[2])); "
-         "writer.COMMITTED, writer.COMMITTED_SECOND_ORDER = first, second; "
-         "stale, extra = writer.check_committed(sys.argv[1]); "
+         "committed.COMMITTED, committed.COMMITTED_SECOND_ORDER = first, second; "
+         "stale, extra = committed.check_committed(sys.argv[1]); "
          "print(json.dumps({'stale': stale, 'extra': extra}))")
 
 _background = {}
@@ -33,10 +33,10 @@ def shares(n_dof_of):
     """The committed modules split into two shares of about equal generation time (largest
     first, each to the lighter share). Time grows about as n_dof**2 * H**1.5, a second-order
     companion costs about 1.6 first-order modules (measured on the presets)."""
-    from qvsym.codegen import writer
+    from qvsym.codegen import committed
 
-    units = [(1.0, "first", m, v, H) for m, by_v in writer.COMMITTED.items() for v, hs in by_v.items() for H in hs]
-    units += [(1.6, "second", m, v, H) for m, by_v in writer.COMMITTED_SECOND_ORDER.items()
+    units = [(1.0, "first", m, v, H) for m, by_v in committed.COMMITTED.items() for v, hs in by_v.items() for H in hs]
+    units += [(1.6, "second", m, v, H) for m, by_v in committed.COMMITTED_SECOND_ORDER.items()
               for v, hs in by_v.items() for H in hs]
     units.sort(key=lambda u: -u[0] * n_dof_of(u[2]) ** 2 * u[4] ** 1.5)
     result, load = [({}, {}), ({}, {})], [0.0, 0.0]

@@ -1,8 +1,9 @@
 """The package's structure stays as docs/architecture.md draws it.
 
-These tests read the source with ``ast`` (nothing is imported): stage packages import only
-stages below them, no module imports another's private names, there are no import circles,
-library code never switches the matplotlib backend, and long functions say why they are long.
+These tests read the source with ``ast`` (nothing is imported): every package imports only
+what its floor may import, no module imports another's private names, there are no import
+circles, library code never switches the matplotlib backend, long functions say why they are
+long, no module is over 700 lines and no package holds more than a quarter of the library.
 """
 
 import ast
@@ -12,17 +13,51 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "qvsym"
 
-#: Floors from the bottom up: a module may import its own floor and the floors below it.
-#: ``plotting`` stands apart: it may import any floor (for labels and constants), and the
-#: floors call it only lazily, inside a plot method, so no solver imports matplotlib.
-FLOORS = ["base", "model", "codegen", "hb", "time", "dynamics", "sweep", "studies", "front"]
+#: What each floor may import directly, besides its own modules and the base modules; a floor
+#: may import everything these may (the closure is taken below). The stages of the data flow
+#: (model -> codegen -> hb -> time -> dynamics -> sweep) are a line; the capabilities built on
+#: the harmonic-balance core (locus, modal, vehicle) are side rooms that import the core and
+#: never the other way round; ``plotting`` stands apart: it may import any floor (for labels
+#: and constants), and the floors call it only lazily, inside a plot method, so no solver
+#: imports matplotlib.
+MAY_IMPORT = {
+    "base": set(),
+    "model": {"base"},
+    "codegen": {"model"},
+    "hb": {"codegen"},
+    "time": {"hb"},
+    "dynamics": {"time"},
+    "sweep": {"dynamics"},
+    "locus": {"hb"},
+    "modal": {"hb"},
+    "vehicle": {"sweep", "modal"},
+    "studies": {"sweep", "locus", "modal", "vehicle"},
+    "front": {"studies"},
+}
+
+#: The floor of each top-level name under qvsym/ (a package is its own floor unless named here).
 FLOOR_OF = {"errors": "base", "atomic": "base", "results": "base", "": "base", "__main__": "front",
-            "model": "model", "codegen": "codegen", "hb": "hb", "time": "time", "dynamics": "dynamics",
-            "sweep": "sweep", "studies": "studies", "cli": "front", "bench": "front", "plotting": "plotting",
-            "generated": "codegen"}
+            "cli": "front", "bench": "front", "plotting": "plotting", "generated": "codegen"}
+
+
+def _below(floor, seen=None):
+    """Every floor reachable from ``floor`` along MAY_IMPORT (not ``floor`` itself unless in a circle)."""
+    seen = set() if seen is None else seen
+    for below in MAY_IMPORT[floor]:
+        if below not in seen:
+            seen.add(below)
+            _below(below, seen)
+    return seen
+
+
+ALLOWED = {floor: _below(floor) | {"base"} for floor in MAY_IMPORT}
 
 #: functions longer than this many lines need a ``# long: <reason>`` comment on or above their def
 MAX_FUNCTION_LINES = 100
+#: no module is longer than this (no exception comment: split it along a seam a reader can name)
+MAX_MODULE_LINES = 700
+#: no package holds more than this share of the library's lines
+MAX_PACKAGE_SHARE = 0.25
 
 
 def _modules():
@@ -76,12 +111,17 @@ def _imports(module):
 def _floor(module):
     parts = module.split(".")
     key = parts[1] if len(parts) > 1 else ""
-    return FLOOR_OF.get(key)
+    return FLOOR_OF.get(key, key if key in MAY_IMPORT else None)
 
 
 def test_every_module_has_a_floor():
     missing = [m for m in MODULES if _floor(m) is None]
-    assert not missing, f"modules outside the declared floors (add them to FLOOR_OF and docs/architecture.md): {missing}"
+    assert not missing, f"modules outside the declared floors (add them to MAY_IMPORT and docs/architecture.md): {missing}"
+
+
+def test_the_floors_form_no_circle():
+    for floor in MAY_IMPORT:
+        assert floor not in _below(floor), f"{floor} may import itself through {sorted(_below(floor))}"
 
 
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if not m.startswith("qvsym.generated")))
@@ -90,12 +130,11 @@ def test_imports_point_down(module):
     bad = []
     for target, _, line in _imports(module):
         theirs = _floor(target)
-        if target == "qvsym" or theirs == "base" or theirs == mine:
+        if target == "qvsym" or theirs == mine or mine == "plotting" or theirs == "plotting":
             continue
-        if mine == "plotting" or theirs == "plotting":
-            continue
-        elif FLOORS.index(theirs) > FLOORS.index(mine):
-            bad.append(f"line {line}: {mine} imports {target}, a higher floor ({theirs})")
+        if theirs not in ALLOWED[mine]:
+            bad.append(f"line {line}: {mine} imports {target} ({theirs}), which {mine} may not import "
+                       f"(it may import {', '.join(sorted(ALLOWED[mine]))})")
     assert not bad, f"{module}: " + "; ".join(bad)
 
 
@@ -141,6 +180,10 @@ def test_the_graph_walker_sees_imports():
     targets = {t for t, _, _ in _imports("qvsym.hb.continuation")}
     assert "qvsym.hb.branch" in targets and "qvsym.hb.detection" in targets
     assert _floor("qvsym.hb.continuation") == "hb" and _floor("qvsym.cli.frc") == "front"
+    assert _floor("qvsym.locus.loci") == "locus" and _floor("qvsym.vehicle.comfort") == "vehicle"
+    # the side rooms import the core, never the other way round, and not each other
+    assert "hb" in ALLOWED["locus"] and "locus" not in ALLOWED["hb"] and "modal" not in ALLOWED["locus"]
+    assert "sweep" in ALLOWED["vehicle"] and "vehicle" not in ALLOWED["sweep"]
 
 
 def test_library_never_switches_the_matplotlib_backend():
@@ -186,3 +229,25 @@ def test_long_functions_say_why():
                     bad.append(f"{module}.{node.name} ({length} lines)")
     assert not bad, (f"functions over {MAX_FUNCTION_LINES} lines without a '# long: <reason>' comment "
                      f"on or above the def: {bad}")
+
+
+def _library_modules():
+    return {m: v for m, v in MODULES.items() if not m.startswith("qvsym.generated")}
+
+
+def test_no_module_is_over_700_lines():
+    long = {m: len(path.read_text().splitlines()) for m, (path, _, _) in _library_modules().items()}
+    bad = sorted(f"{m} ({n} lines)" for m, n in long.items() if n > MAX_MODULE_LINES)
+    assert not bad, f"modules over {MAX_MODULE_LINES} lines (split them along a seam a reader can name): {bad}"
+
+
+def test_no_package_holds_more_than_a_quarter_of_the_library():
+    lines = {}
+    for m, (path, _, _) in _library_modules().items():
+        parts = m.split(".")
+        key = parts[1] if len(parts) > 2 or (len(parts) == 2 and MODULES[m][2]) else "(base)"
+        lines[key] = lines.get(key, 0) + len(path.read_text().splitlines())
+    total = sum(lines.values())
+    bad = {k: f"{n / total:.1%}" for k, n in lines.items() if n > MAX_PACKAGE_SHARE * total}
+    assert total > 10000 and len(lines) > 10, (total, lines)   # the walker saw the library
+    assert not bad, f"packages over {MAX_PACKAGE_SHARE:.0%} of the library's {total} lines: {bad}"

@@ -65,7 +65,7 @@ def test_period_doubling_located_exactly(lower_branch):
 
 
 def test_branch_switching_onto_period_two(lower_branch):
-    from qvsym.hb.continuation import point_at
+    from qvsym.hb.frc import point_at
     from qvsym.hb.switching import switch_to_period_doubled
 
     pd = min((b for b in lower_branch.bifurcations if b.kind == "period-doubling"), key=lambda b: b.omega)

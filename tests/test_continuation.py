@@ -1,4 +1,4 @@
-"""Continuation (qvsym.hb.continuation, qvsym.hb.curve) against exact and published values."""
+"""Continuation (qvsym.hb.frc, qvsym.hb.continuation, qvsym.hb.curve) against exact and published values."""
 
 import numpy as np
 import pytest
@@ -116,7 +116,7 @@ def test_parameter_continuation_matches_frequency_curve():
     model = qvsym.load_model("duffing")
     frc = qvsym.frc(model, omega=(0.5, 1.2), harmonics=3)
     w = 1.2
-    path = qvsym.hb.continuation.continue_parameter(model, "F", (0.2, 1.0), w, harmonics=3)
+    path = qvsym.hb.frc.continue_parameter(model, "F", (0.2, 1.0), w, harmonics=3)
     assert path.parameter == "F" and path.values[0] == 0.2 and path.values[-1] == 1.0
     assert np.all(path.omega == w)
     # at F = 1 the end point is the frequency curve's end point at w = 1.2
@@ -170,19 +170,20 @@ def test_failure_keeps_the_partial_curve(tmp_path, monkeypatch):
     curve = qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, max_points=10)
     assert len(curve) == 10 and curve.status == STOPPED and curve.message.startswith("stopped")
     import qvsym.hb.continuation as cont
+    import qvsym.hb.trace as trace
 
-    real, calls = cont.correct, []
+    real, calls = trace.correct, []
 
     def failing(*args, **kw):  # the corrector stops converging after 30 steps
         calls.append(1)
         return real(*args, **kw) if len(calls) <= 30 else None
 
-    monkeypatch.setattr(cont, "correct", failing)
-    monkeypatch.setattr(cont, "_compiled_lane", lambda problem, engine: None)  # the Python loop calls correct
+    monkeypatch.setattr(trace, "correct", failing)
+    monkeypatch.setattr(cont, "compiled_lane", lambda problem, engine: None)  # the Python loop calls correct
     with pytest.raises(ConvergenceError) as info:
-        cont.frc("duffing", omega=(0.5, 2.5), harmonics=3, checkpoint=str(tmp_path / "p.npz"))
+        qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, checkpoint=str(tmp_path / "p.npz"))
     partial = info.value.partial
-    assert partial is not None and 20 <= len(partial) <= 30
+    assert partial is not None and 20 <= len(partial) <= 31   # the start and at most 30 steps
     assert "did not converge" in str(info.value) and f"{partial.omega[-1]:.6g}" in str(info.value)
     saved = qvsym.Curve.load(tmp_path / "p.npz")
     assert saved.message == str(info.value) and saved.status == FAILED and not saved.success
@@ -213,16 +214,17 @@ def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
     import json
 
     import qvsym.hb.continuation as cont
+    import qvsym.hb.trace as trace
     from qvsym.cli import main
 
-    real, calls = cont.correct, []
+    real, calls = trace.correct, []
 
     def failing(*args, **kw):
         calls.append(1)
         return real(*args, **kw) if len(calls) <= 30 else None
 
-    monkeypatch.setattr(cont, "correct", failing)
-    monkeypatch.setattr(cont, "_compiled_lane", lambda problem, engine: None)  # the Python loop calls correct
+    monkeypatch.setattr(trace, "correct", failing)
+    monkeypatch.setattr(cont, "compiled_lane", lambda problem, engine: None)  # the Python loop calls correct
     out = tmp_path / "p.json"
     assert main(["frc", "duffing", "-H", "3", "--omega", "0.5:2.5", "--json", str(out), "--quiet"]) == 1
     data = json.loads(out.read_text())
@@ -235,7 +237,7 @@ def test_cli_frc_failure_saves_partial(tmp_path, monkeypatch, capsys):
 def test_undamped_duffing_period_converges_to_elliptic(w0, eps, A, T_ref):
     from scipy.special import ellipk
 
-    from qvsym.hb.continuation import free_periodic
+    from qvsym.hb.frc import free_periodic
 
     W = np.sqrt(w0**2 + eps * A**2)
     T_exact = 4 * ellipk(eps * A**2 / (2 * W**2)) / W
@@ -257,7 +259,7 @@ def test_parameter_continuation_in_the_exciter_amplitude():
     # amplitude versus me at w = 9 rad/s from the small linear response: it stays on the
     # low branch, which at me = 1.5 is the end of the frequency curve traced down from 30
     model = qvsym.load_model("quarter-vehicle")
-    path = qvsym.hb.continuation.continue_parameter(model, "me", (0.5, 1.5), 9.0, harmonics=3)
+    path = qvsym.hb.frc.continue_parameter(model, "me", (0.5, 1.5), 9.0, harmonics=3)
     assert path.values[-1] == 1.5 and path.status == COMPLETE and path.success and np.all(path.omega == 9.0)
     low = qvsym.frc(model.with_params(me=1.5), omega=(9.0, 30.0), harmonics=3, direction=-1)
     assert low.omega[-1] == 9.0
@@ -266,7 +268,7 @@ def test_parameter_continuation_in_the_exciter_amplitude():
     a = path.amplitudes()[:, 1]
     assert a[-1] / a[0] == pytest.approx(3.0, rel=0.05)
     with pytest.raises(InputError, match="unknown parameter"):
-        qvsym.hb.continuation.continue_parameter(model, "zz", (0.5, 1.5), 9.0)
+        qvsym.hb.frc.continue_parameter(model, "zz", (0.5, 1.5), 9.0)
 
 
 def test_super_harmonic_peaks_need_harmonics():
@@ -287,5 +289,5 @@ def test_hostile_options():
         with pytest.raises(InputError):
             qvsym.frc("duffing", **args)
     with pytest.raises(InputError, match="no forcing"):
-        qvsym.hb.continuation.continue_parameter(qvsym.load_model("duffing").with_params(F=0.0), "c",
+        qvsym.hb.frc.continue_parameter(qvsym.load_model("duffing").with_params(F=0.0), "c",
                                               (0.1, 0.5), 1.0, harmonics=3)

@@ -17,7 +17,8 @@ import qvsym
 from qvsym.bench.frc import differences, set_distance
 from qvsym.errors import ConvergenceError, InputError
 from qvsym.hb.branch import Problem
-from qvsym.hb.continuation import continue_branch, continue_branches, truncation_of
+from qvsym.hb.continuation import continue_branch, continue_branches
+from qvsym.hb.frc import truncation_of
 from qvsym.hb.stability import floquet_multipliers, floquet_multipliers_batch
 from qvsym.hb.system import harmonic_system
 
@@ -106,7 +107,7 @@ def test_no_numba_means_no_compiled_closed_form(monkeypatch):
 
 @pytest.fixture(scope="module")
 def pyharm_pair():
-    logging.getLogger("qvsym.hb.continuation").setLevel(logging.ERROR)
+    logging.getLogger("qvsym.hb.frc").setLevel(logging.ERROR)
     kw = dict(omega=(0.01, 2.5), harmonics=7)
     return qvsym.frc("duffing", engine="compiled", **kw), qvsym.frc("duffing", engine="python", **kw)
 
@@ -177,6 +178,31 @@ def test_any_problem_still_runs_on_the_generic_loop():
         continue_branch(Doubled(hs), (0.5, 2.5), engine="compiled")
 
 
+def multiplier_tolerance(hs, Q, omega, J_Q, s, newton=0.0):
+    """How far two correct computations of the Floquet multipliers mu_j = exp(s_j T) at one
+    point may differ: a backward-stable eigensolver returns the eigenvalues of A + E with
+    ||E|| <= c n eps ||A|| (c of order 1, n = 2N the order of Hill's matrix A), which moves the
+    eigenvalue s_j by at most kappa_j ||E||, kappa_j = ||y_j|| ||x_j|| / |y_j^H x_j| its condition
+    number (left and right eigenvectors), and the multiplier by T |mu_j| times that. Two paths
+    that build A with different rounding (stacked or point by point) and solve it apart differ
+    by up to twice the bound; ``newton`` adds the relative step tolerance of the followed
+    exponents."""
+    from scipy.linalg import eig
+
+    from qvsym.hb.stability import hill_matrices
+
+    n, N, H = hs.layout.n_dof, hs.size, hs.layout.harmonics
+    L2, L1, J = hill_matrices(hs, Q, omega, J_Q=J_Q)
+    B = np.kron(np.eye(2 * H + 1), np.linalg.inv(L2[:n, :n]))
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-B @ J, -B @ L1]])
+    w, left, right = eig(A, left=True, right=True)
+    kappa = np.linalg.norm(left, axis=0) * np.linalg.norm(right, axis=0) / np.abs(np.sum(left.conj() * right, axis=0))
+    T = 2 * np.pi * hs.layout.subharmonic / omega
+    nearest = [int(np.argmin(np.abs(w - sj))) for sj in s]
+    move = 2 * (2 * N) * np.finfo(float).eps * np.linalg.norm(A) * kappa[nearest] + newton * np.maximum(1.0, np.abs(s))
+    return float(np.max(T * np.abs(np.exp(s * T)) * move))
+
+
 @pytest.mark.parametrize("name,H,omega,params", [("quarter-vehicle", 5, (0.5, 25.0), {"me": 1.5}),
                                                   ("quarter-car-2dof-exciter", 5, (60.0, 90.0), {"cs": 200.0, "me": 2.0}),
                                                   ("quarter-car-2dof", 3, (2.0, 20.0), {})])
@@ -184,17 +210,35 @@ def test_batched_multipliers_equal_the_point_by_point_ones(name, H, omega, param
     # the second case crosses both Neimark-Sacker points of NEIMARK_SACKER_EXAMPLE (four
     # multipliers, complex pairs on and off the unit circle); in the third, followed
     # exponents once ended on shifted copies of one family (a multiplier twice, its
-    # conjugate missing) between two agreeing full solutions
+    # conjugate missing) between two agreeing full solutions, and its two real negative
+    # multipliers near 13.75 rad/s carry a truncation artefact Im mu of 3e-8 whose sign
+    # depends on which of two tied exponents the selection picks (set_distance ignores it)
+    from qvsym.hb.stability import hill_exponents
+
     model = qvsym.load_model(name).with_params(**params)
     curve = qvsym.frc(model, omega=omega, harmonics=H, stability=False, engine="python")
     hs = harmonic_system(model, H)
     J = np.array([hs.jacobian(curve.Q[:, k], curve.omega[k])[0] for k in range(len(curve))])
     P = np.repeat(hs.params[:, None], len(curve), axis=1)
     ref = np.array([floquet_multipliers(hs, curve.Q[:, k], curve.omega[k], J_Q=J[k])[0] for k in range(len(curve))])
-    for track in (False, True):
+    s = [hill_exponents(hs, curve.Q[:, k], curve.omega[k], J_Q=J[k]) for k in range(len(curve))]
+    for track, newton in ((False, 0.0), (True, 1e-13)):   # 1e-13: the step test of exponent_tracking
+        tol = np.array([multiplier_tolerance(hs, curve.Q[:, k], curve.omega[k], J[k], s[k], newton)
+                        for k in range(len(curve))])
         mu, _ = floquet_multipliers_batch(hs, curve.Q, curve.omega, P, J, track=track)
-        worst = max(set_distance(m, r) for m, r in zip(mu, ref))
-        assert worst < 1e-9, (track, worst)
+        gap = np.array([set_distance(m, r) for m, r in zip(mu, ref)])
+        worst = int(np.argmax(gap / tol))
+        assert gap[worst] <= tol[worst], (track, curve.omega[worst], gap[worst], tol[worst])
+        assert np.all(tol < 1e-6)   # the bound itself is small: these eigenproblems are well conditioned
+
+
+def test_set_distance_ignores_the_sign_of_a_lone_multipliers_imaginary_part_only():
+    lone = [-0.8 + 6e-8j, -0.68 + 3e-8j, 0.02 + 0.008j, 0.02 - 0.008j]
+    other = [-0.8 + 6e-8j, -0.68 - 3e-8j, 0.02 + 0.008j, 0.02 - 0.008j]
+    assert set_distance(lone, other) == 0.0
+    # a complex pair with one member twice and the other missing is not the same set
+    twice = [-0.8 + 6e-8j, -0.68 + 3e-8j, 0.02 + 0.008j, 0.02 + 0.008j]
+    assert set_distance(twice, lone) == pytest.approx(0.016)
 
 
 @pytest.mark.parametrize("name,H,v,method", [("duffing", 7, 1, "closed-form"), ("quarter-vehicle", 6, 2, "closed-form"),
@@ -221,9 +265,9 @@ def test_bifurcation_truncation_equals_the_aft_estimate():
 
 
 def test_family_members_equal_single_traces(monkeypatch):
-    from qvsym.hb import continuation
+    from qvsym.hb import frc
 
-    monkeypatch.setattr(continuation, "FAMILY_GROUP", 3)  # two batches: 3 members, then 1
+    monkeypatch.setattr(frc, "FAMILY_GROUP", 3)  # two batches: 3 members, then 1
     model = qvsym.load_model("quarter-vehicle").with_params(me=1.5)
     values = [150.0, 250.0, 400.0, 800.0]
     study = qvsym.frc_family(model, vary={"c1": values}, omega=(0.5, 25.0), harmonics=5)

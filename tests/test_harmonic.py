@@ -6,7 +6,7 @@ import pytest
 import qvsym
 from qvsym.codegen.loader import load_module
 from qvsym.codegen.naming import committed_dirs
-from qvsym.codegen.writer import COMMITTED
+from qvsym.codegen.committed import COMMITTED
 from qvsym.errors import GenerationError
 
 FUNCS = ["residual", "jacobian", "residual_jacobian", "jacobian_params", "velocity_jacobian"]

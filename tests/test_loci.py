@@ -1,4 +1,4 @@
-"""Two-parameter bifurcation loci (qvsym.hb.loci): augmented systems, continuation, special
+"""Two-parameter bifurcation loci (qvsym.locus.loci): augmented systems, continuation, special
 points, the chart, the command line and the second-order generated modules.
 
 Reference values and their provenance are listed in docs/references.md (section 5, test_loci.py).
@@ -14,7 +14,7 @@ import pytest
 
 import qvsym
 from qvsym.errors import InputError
-from qvsym.hb.augmented import (
+from qvsym.locus.augmented import (
     FoldProblem,
     LocusParameters,
     NeimarkSackerProblem,
@@ -22,8 +22,8 @@ from qvsym.hb.augmented import (
     PeriodDoublingProblem,
     bordered,
 )
-from qvsym.hb.loci import Locus, loci, point_on_locus
-from qvsym.hb.locus_regions import polygon_contains, regions
+from qvsym.locus.loci import Locus, loci, point_on_locus
+from qvsym.locus.regions import polygon_contains, regions
 from qvsym.hb.stability import hill_multipliers, monodromy
 from qvsym.hb.system import harmonic_system
 

@@ -1,5 +1,5 @@
-"""Modes: linear modal analysis, backbone curves, damped nonlinear modes (qvsym.hb.modes,
-qvsym.hb.backbone, qvsym.hb.nonlinear_modes) and their command line.
+"""Modes: linear modal analysis, backbone curves, damped nonlinear modes (qvsym.modal.linear,
+qvsym.modal.backbone, qvsym.modal.nonlinear) and their command line.
 
 Every reference is independent of the harmonic-balance code: hand-written eigenproblems and
 characteristic polynomials, the exact elliptic-integral period of the Duffing oscillator,
@@ -18,11 +18,11 @@ from scipy.special import ellipk
 import qvsym
 from qvsym.cli import main
 from qvsym.errors import InputError
-from qvsym.hb.autonomous import free_parameters
-from qvsym.hb.backbone import backbone, participation
+from qvsym.modal.autonomous import free_parameters
+from qvsym.modal.backbone import backbone, participation
 from qvsym.hb.curve import max_abs
-from qvsym.hb.modes import modes
-from qvsym.hb.nonlinear_modes import nonlinear_mode
+from qvsym.modal.linear import modes
+from qvsym.modal.nonlinear import nonlinear_mode
 
 RTOL = dict(method="DOP853", rtol=1e-12, atol=1e-14)
 

@@ -11,8 +11,8 @@ import pytest
 import qvsym
 from qvsym.cli import main
 from qvsym.errors import InputError
-from qvsym.hb.comfort import WD, WK, ride_comfort, weighted_rms
-from qvsym.hb.continuation import solve_at
+from qvsym.vehicle.comfort import WD, WK, ride_comfort, weighted_rms
+from qvsym.hb.frc import solve_at
 from qvsym.hb.response import Response, linear_response, transmissibility
 from qvsym.studies.verify import initial_state
 
@@ -333,7 +333,7 @@ def test_outputs_and_comfort_of_a_preset_never_import_sympy():
     from pathlib import Path
 
     code = ("import sys, qvsym\n"
-            "from qvsym.hb.comfort import ride_comfort\n"
+            "from qvsym.vehicle.comfort import ride_comfort\n"
             "from qvsym.hb.response import linear_response\n"
             "hs = qvsym.harmonic_system('quarter-car-2dof', 3)\n"
             "hs.output_harmonics(linear_response(hs, [5.0, 9.0]), [5.0, 9.0])\n"

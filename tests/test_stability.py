@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import qvsym
-from qvsym.hb.continuation import point_at
+from qvsym.hb.frc import point_at
 from qvsym.hb.stability import hill_multipliers, is_stable, monodromy
 
 

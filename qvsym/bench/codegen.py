@@ -22,7 +22,8 @@ MODEL = "quarter-vehicle"
 
 
 def run(quick: bool):
-    from qvsym.codegen.writer import COMMITTED, harmonic_module_source
+    from qvsym.codegen.writer import harmonic_module_source
+    from qvsym.codegen.committed import COMMITTED
     from qvsym.hb.system import harmonic_system
     from qvsym.model.catalog import load_model
     from qvsym.model.eom import derive_equations

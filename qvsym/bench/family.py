@@ -32,7 +32,7 @@ def run(quick=False):
     B = 8 if quick else 64
     values = np.linspace(150.0, 800.0, B)
     omega, H = (0.5, 25.0), 7
-    log = logging.getLogger("qvsym.hb.continuation")
+    log = logging.getLogger("qvsym.hb.frc")
     level = log.level
     log.setLevel(logging.ERROR)
     try:

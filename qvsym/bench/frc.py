@@ -46,11 +46,35 @@ def _errors(curve):
             "peak_omega_error": abs(peak.omega - PYHARM_REF["peak_omega"]), "fold_error": fe}
 
 
+#: two multipliers of one set closer than this (relative) to each other's conjugate are a pair
+PAIR_TOLERANCE = 1e-10
+
+
+def _reflect_lone(mu):
+    """``mu`` with every multiplier that has no conjugate partner in its own set reflected to
+    Im >= 0. Such a multiplier is real in exact arithmetic (the set of a real system is closed
+    under conjugation); Hill's truncated problem represents it by exp(s T) of one exponent s
+    of the family a + i (k w / 2v + delta) or of its conjugate, which tie in the selection, so
+    two correct computations may return the two signs of the truncation artefact Im mu."""
+    mu = np.asarray(mu, dtype=complex).copy()
+    for i, m in enumerate(mu):
+        gap = np.abs(mu - np.conj(m))
+        gap[i] = np.abs(m - np.conj(m))
+        partnered = np.any(np.delete(gap, i) <= PAIR_TOLERANCE * max(1.0, abs(m))) or \
+            gap[i] <= PAIR_TOLERANCE * max(1.0, abs(m))
+        if not partnered and m.imag < 0:
+            mu[i] = np.conj(m)
+    return mu
+
+
 def set_distance(a, b):
     """Largest distance from a member of either set of numbers (multipliers) to the nearest
     member of the other: both ways, so a set with one multiplier twice and its conjugate
-    missing is not equal to the right one."""
-    gap = np.abs(np.asarray(a)[:, None] - np.asarray(b)[None, :])
+    missing is not equal to the right one. A multiplier without a conjugate partner in its
+    set (a real one, up to the truncation of Hill's method) is compared by its reflection to
+    Im >= 0 (:func:`_reflect_lone`), so the sign of its spurious imaginary part does not count;
+    a missing partner of a complex pair still does."""
+    gap = np.abs(_reflect_lone(a)[:, None] - _reflect_lone(b)[None, :])
     return max(float(np.max(np.min(gap, axis=1))), float(np.max(np.min(gap, axis=0))))
 
 
@@ -117,7 +141,7 @@ def _pyharm_run(ds_max, harmonics=7):
 
 def _quiet(fn):
     """Run ``fn`` with qvsym's truncation warnings silenced (H = 7 is what the peer uses)."""
-    log = logging.getLogger("qvsym.hb.continuation")
+    log = logging.getLogger("qvsym.hb.frc")
     level = log.level
     log.setLevel(logging.ERROR)
     try:

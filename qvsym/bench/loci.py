@@ -68,7 +68,7 @@ def _equal_accuracy_count(target, reference, me_lo, me_hi):
 
 def run(quick=False):
     import qvsym
-    from qvsym.hb.loci import loci
+    from qvsym.locus.loci import loci
 
     model = qvsym.load_model("quarter-vehicle")
     H = 5

@@ -64,7 +64,7 @@ def _dof(text):
 
 
 def run(args):
-    from qvsym.hb.continuation import frc
+    from qvsym.hb.frc import frc
 
     lo, hi = parse_range(args.omega, "--omega", positive=True)
     solver = solver_options(args)
@@ -109,7 +109,7 @@ def run(args):
                     print(f"qvsym: warning: no period-doubled branch from w = {b.omega:.6g}: {exc}", file=sys.stderr)
     backbones = []
     if args.backbone:
-        from qvsym.hb.backbone import backbones_for_curve
+        from qvsym.modal.backbone import backbones_for_curve
 
         try:
             backbones = backbones_for_curve(curve)
@@ -117,7 +117,7 @@ def run(args):
             print(f"qvsym: warning: no backbone: {str(exc).splitlines()[0]}", file=sys.stderr)
     comfort = None
     if args.comfort:
-        from qvsym.hb.comfort import ride_comfort
+        from qvsym.vehicle.comfort import ride_comfort
 
         comfort = ride_comfort(curve)
     if args.json:

@@ -61,7 +61,7 @@ def run(args):
 
 
 def _check(folder):
-    from qvsym.codegen.writer import check_committed
+    from qvsym.codegen.committed import check_committed
 
     stale, extra = check_committed(folder)
     for name in stale:
@@ -77,7 +77,8 @@ def _check(folder):
 
 def _all(folder):
     from qvsym.codegen.naming import is_checkout
-    from qvsym.codegen.writer import COMMITTED, COMMITTED_SECOND_ORDER, generate_committed, generate_second_order
+    from qvsym.codegen.committed import COMMITTED, COMMITTED_SECOND_ORDER, generate_committed
+    from qvsym.codegen.second_order_writer import generate_second_order
     from qvsym.model.catalog import load_model
 
     if folder is None and not is_checkout():
@@ -98,7 +99,7 @@ def _all(folder):
 
 def _committed_preset(model, harmonics, subharmonic):
     """True when every requested module of ``model`` is a committed one (a preset at a committed H)."""
-    from qvsym.codegen.writer import COMMITTED
+    from qvsym.codegen.committed import COMMITTED
     from qvsym.model.catalog import load_model
 
     if model.name not in COMMITTED or load_model(model.name).fingerprint != model.fingerprint:
@@ -110,7 +111,8 @@ def _write(model, harmonics, subharmonic, folder):
     """Write the modules where the solvers find them; returns the paths."""
     from qvsym.codegen.loader import find_module
     from qvsym.codegen.naming import is_checkout
-    from qvsym.codegen.writer import generate, generate_committed
+    from qvsym.codegen.writer import generate
+    from qvsym.codegen.committed import generate_committed
 
     if folder is None and _committed_preset(model, harmonics, subharmonic):
         if is_checkout():   # the header command of a committed module rewrites it in generated/

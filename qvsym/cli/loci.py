@@ -62,7 +62,7 @@ def _parse_params(items):
 
 
 def run(args):
-    from qvsym.hb.loci import loci
+    from qvsym.locus.loci import loci
 
     if args.harmonics < 1:
         raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")

@@ -45,7 +45,7 @@ def _dof(text):
 
 
 def run(args):
-    from qvsym.hb.modes import modes
+    from qvsym.modal.linear import modes
 
     nonlinear = args.backbone or args.damped
     if not nonlinear and (args.amplitude or args.energy):
@@ -84,8 +84,8 @@ def run(args):
 
 
 def _branches(model, args, top):
-    from qvsym.hb.backbone import backbone
-    from qvsym.hb.nonlinear_modes import nonlinear_mode
+    from qvsym.modal.backbone import backbone
+    from qvsym.modal.nonlinear import nonlinear_mode
 
     solver = backbone if args.backbone else nonlinear_mode
     rng = {"energy": (0.0, top)} if args.energy else {"amplitude": (0.0, top)}

@@ -122,7 +122,7 @@ def run(args):
         data = {"model": model.name, "params": dict(model.params), "coordinates": list(model.coordinates),
                 "periods": sim.periods, "transient": sim.transient, "steps_per_period": sim.steps_per_period,
                 "beta": sim.beta, "gamma": sim.gamma, "subharmonic": sim.subharmonic, "backend": sim.backend,
-                "motion_test": "period test on the Poincare samples (qvsym.poincare.detect_period, rtol 1e-4)",
+                "motion_test": "period test on the Poincare samples (qvsym.dynamics.poincare.detect_period, rtol 1e-4)",
                 "messages": sim.messages}
         if sim.batch == 1:
             data.update(runs[0])

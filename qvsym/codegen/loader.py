@@ -201,7 +201,8 @@ def load_second_order(model, harmonics, subharmonic=1, generate=True):
     cpath = paths[-1]
     log.warning("qvsym: generating %s for model %r (fingerprint %s) into %s", name, model.name, model.fingerprint,
                 cpath.parent)
-    from qvsym.codegen.writer import second_order_module_source, write_atomic
+    from qvsym.codegen.writer import write_atomic
+    from qvsym.codegen.second_order_writer import second_order_module_source
 
     try:
         write_atomic(cpath, second_order_module_source(model, harmonics, subharmonic))

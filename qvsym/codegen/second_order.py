@@ -14,7 +14,7 @@ through its named intermediates, so they are exact and cost one tangent per inte
   partial derivatives dD/dw (N x N) and dD/dp (N x N x P): the terms of the Neimark-Sacker
   system.
 
-The writer (:func:`qvsym.codegen.writer.second_order_module_source`) turns these into a
+The writer (:func:`qvsym.codegen.second_order_writer.second_order_module_source`) turns these into a
 companion module ``<stem>_h<H>[_nu<v>]_d2.py`` of plain numpy.
 """
 

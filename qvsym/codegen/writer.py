@@ -15,123 +15,22 @@ visited in a fixed order, so the file is byte-identical whatever PYTHONHASHSEED 
 
 from __future__ import annotations
 
-import re
 import shlex
 from pathlib import Path
 
 import sympy as sp
-from sympy.printing.numpy import NumPyPrinter
 
 from qvsym.atomic import write_text_atomic
-from qvsym.codegen.naming import (
-    GENERATOR_VERSION,
-    model_file_path,
-    module_name,
-    seal,
-    user_dir,
-    user_module_path,
-)
+from qvsym.codegen.emitter import Emitter, code, constants_block, function_source, header_fields, tuple_text, unpack_lines
+from qvsym.codegen.naming import model_file_path, seal, user_dir, user_module_path
 from qvsym.codegen.projection import degrees as _degrees
 from qvsym.codegen.projection import output_degree, project, project_responses
 from qvsym.errors import GenerationError
 from qvsym.model.core import Model
 from qvsym.model.eom import EquationsOfMotion, derive_equations
 
-__all__ = ["harmonic_module_source", "time_module_source", "generate", "generate_committed", "write_user_module",
-           "regenerate_command", "write_atomic", "second_order_module_source", "generate_second_order",
-           "COMMITTED_SECOND_ORDER"]
-
-_PRINTER = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
-_NUM = re.compile(r"^(_[a-z])(\d+)$")
-
-
-def _sym_key(sym):
-    m = _NUM.match(sym.name)
-    return (0, m.group(1), int(m.group(2))) if m else (1, sym.name, 0)
-
-
-def _code(expr) -> str:
-    return _PRINTER.doprint(expr)
-
-
-class _Emitter:
-    """Joint CSE over all outputs, then per-function dependency-ordered emission."""
-
-    def __init__(self, assignments, outputs):
-        exprs = [rhs for _, rhs in assignments] + list(outputs)
-        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c", real=True), order="canonical")
-        definitions = dict(repl)
-        for (sym, _), rhs in zip(assignments, reduced[: len(assignments)]):
-            definitions[sym] = rhs
-        outputs = reduced[len(assignments):]
-        # Intermediates that CSE reduced to a bare symbol (or a number) are aliases: inline them.
-        alias = {s: r for s, r in definitions.items() if r.is_Symbol or r.is_Number}
-        while alias:
-            resolved = {s: r.xreplace(alias) for s, r in alias.items()}
-            if resolved == alias:
-                break
-            alias = resolved
-        if alias:
-            definitions = {s: r.xreplace(alias) for s, r in definitions.items() if s not in alias}
-            outputs = [e.xreplace(alias) for e in outputs]
-        self.definitions = definitions
-        self.outputs = outputs
-        self._deps = {}
-
-    def deps(self, sym):
-        d = self._deps.get(sym)
-        if d is None:
-            d = sorted((u for u in self.definitions[sym].free_symbols if u in self.definitions), key=_sym_key)
-            self._deps[sym] = d
-        return d
-
-    def lines_for(self, exprs, indent="    "):
-        """Assignment lines defining every intermediate that ``exprs`` need, in order."""
-        done, order = set(), []
-        roots = sorted({u for e in exprs for u in e.free_symbols if u in self.definitions}, key=_sym_key)
-        for root in roots:
-            if root in done:
-                continue
-            stack = [(root, iter(self.deps(root)))]
-            while stack:
-                node, children = stack[-1]
-                for child in children:
-                    if child not in done:
-                        stack.append((child, iter(self.deps(child))))
-                        break
-                else:
-                    stack.pop()
-                    if node not in done:
-                        done.add(node)
-                        order.append(node)
-        return [f"{indent}{s.name} = {_code(self.definitions[s])}" for s in order]
-
-
-def _tuple_text(names):
-    names = list(names)
-    return "(" + ", ".join(repr(n) for n in names) + ("," if len(names) == 1 else "") + ")"
-
-
-def _unpack(names, source):
-    names = list(names)
-    if not names:
-        return []
-    return [f"    {', '.join(names)}{',' if len(names) == 1 else ''} = {source}"]
-
-
-def _header(model, eom, kind, extra):
-    eqs = "\n".join(f"    {e.lhs} = 0" for e in eom.equations)
-    return eqs, {
-        "MODEL": repr(model.name),
-        "FINGERPRINT": repr(model.fingerprint),
-        "KIND": repr(kind),
-        **extra,
-        "COORDINATES": _tuple_text(model.coordinates),
-        "PARAMETERS": _tuple_text(model.parameter_names),
-        "N_DOF": str(model.n_dof),
-        "SYMPY_VERSION": repr(sp.__version__),
-        "GENERATOR_VERSION": str(GENERATOR_VERSION),
-    }
+__all__ = ["harmonic_module_source", "time_module_source", "generate", "write_user_module", "regenerate_command",
+           "write_atomic", "harmonic_list", "write_all"]
 
 
 def regenerate_command(model, harmonics=None, subharmonic=1, folder=None) -> str:
@@ -150,10 +49,6 @@ def regenerate_command(model, harmonics=None, subharmonic=1, folder=None) -> str
     return " ".join(shlex.quote(x) for x in parts)
 
 
-def _constants_block(consts):
-    return "\n".join(f"{k} = {v}" for k, v in consts.items())
-
-
 _HARMONIC_INPUTS = '''
 def _inputs(Q, w, p):
     """Check shapes; scalars go through Python floats (fast for one point)."""
@@ -169,6 +64,7 @@ def _inputs(Q, w, p):
         return Q.tolist(), float(w), p.tolist(), shape
     return Q, w, p, shape
 '''
+
 
 _TIME_INPUTS = '''
 def _inputs(q, qd, t, w, p):
@@ -189,21 +85,6 @@ def _inputs(q, qd, t, w, p):
 '''
 
 
-def _function(name, signature, doc, prologue, emitter, blocks):
-    """Source of one function. ``blocks``: list of (array name, shape text, fill, entries)
-    with entries a list of (index text, Expr); fill is 'empty' or 'zeros'."""
-    exprs = [e for _, _, _, entries in blocks for _, e in entries]
-    lines = [f"def {name}({signature}):", f'    """{doc}"""'] + prologue
-    lines += emitter.lines_for(exprs)
-    for arr, shape, fill, entries in blocks:
-        lines.append(f"    {arr} = numpy.{fill}({shape})")
-        for idx, e in entries:
-            lines.append(f"    {arr}[{idx}] = {_code(e)}")
-    rets = ", ".join(b[0] for b in blocks)
-    lines.append(f"    return {rets}")
-    return "\n".join(lines) + "\n"
-
-
 def harmonic_module_source(model: Model, harmonics: int, subharmonic: int = 1,
                            eom: EquationsOfMotion | None = None, folder=None) -> str:
     """Text of the closed-form harmonic module of ``model`` at H = ``harmonics``, v = ``subharmonic``.
@@ -219,7 +100,7 @@ def harmonic_module_source(model: Model, harmonics: int, subharmonic: int = 1,
     jp = sorted(hx.jacobian_p.items())
     vj = sorted(hx.velocity_jacobian.items())
     outputs = list(hx.residual) + [e for _, e in jq] + list(hx.jacobian_w) + [e for _, e in jp] + [e for _, e in vj]
-    em = _Emitter(hx.assignments, outputs)
+    em = Emitter(hx.assignments, outputs)
     red = em.outputs
     i0 = 0
     R = red[i0:i0 + N]; i0 += N
@@ -229,10 +110,10 @@ def harmonic_module_source(model: Model, harmonics: int, subharmonic: int = 1,
     VJ = [(k, e) for (k, _), e in zip(vj, red[i0:i0 + len(vj)])]
 
     names = [u.name for u in hx.unknowns]
-    eqs, consts = _header(model, eom, "harmonic", {
+    eqs, consts = header_fields(model, eom, "harmonic", {
         "HARMONICS": str(H), "SUBHARMONIC": str(subharmonic), "N_UNKNOWNS": str(N),
     })
-    consts["UNKNOWNS"] = _tuple_text(names)
+    consts["UNKNOWNS"] = tuple_text(names)
     layout = "\n".join(f"    {i:3d}  {nm}" for i, nm in enumerate(names))
     doc = f'''"""Closed-form IHBM residual and Jacobians: model {model.name!r}, H = {H}, v = {subharmonic}.
 
@@ -258,7 +139,7 @@ HB matrix equation. Every polynomial term is projected exactly (rational coeffic
 Arguments of every function: Q, shape (N, *B); w (rad/s), scalar or shape (*B);
 p, shape (P,) or (P, *B), in the order PARAMETERS. Results carry the trailing batch shape.
 """'''
-    pro = _unpack(names, "_Q") + _unpack(model.parameter_names, "_p")
+    pro = unpack_lines(names, "_Q") + unpack_lines(model.parameter_names, "_p")
     prologue = ["    _Q, w, _p, _shape = _inputs(Q, w, p)"] + pro
     R_block = ("_R", f"({N},) + _shape", "empty", [(str(i), e) for i, e in enumerate(R)])
     J_block = ("_J", f"({N}, {N}) + _shape", "zeros", [(f"{r}, {c}", e) for (r, c), e in JQ])
@@ -267,14 +148,14 @@ p, shape (P,) or (P, *B), in the order PARAMETERS. Results carry the trailing ba
     V_block = ("_D", f"({N}, {N}) + _shape", "zeros", [(f"{r}, {c}", e) for (r, c), e in VJ])
     sig = "Q, w, p"
     funcs = [
-        _function("residual", sig, "Residual R(Q, w; p), shape (N, *B).", prologue, em, [R_block]),
-        _function("jacobian", sig, "(dR/dQ of shape (N, N, *B), dR/dw of shape (N, *B)).", prologue, em,
+        function_source("residual", sig, "Residual R(Q, w; p), shape (N, *B).", prologue, em, [R_block]),
+        function_source("jacobian", sig, "(dR/dQ of shape (N, N, *B), dR/dw of shape (N, *B)).", prologue, em,
                   [J_block, W_block]),
-        _function("residual_jacobian", sig, "(R, dR/dQ, dR/dw) in one pass, for Newton iterations.",
+        function_source("residual_jacobian", sig, "(R, dR/dQ, dR/dw) in one pass, for Newton iterations.",
                   prologue, em, [R_block, J_block, W_block]),
-        _function("jacobian_params", sig, "dR/dp, shape (N, P, *B), columns in PARAMETERS order.",
+        function_source("jacobian_params", sig, "dR/dp, shape (N, P, *B), columns in PARAMETERS order.",
                   prologue, em, [P_block]),
-        _function("velocity_jacobian", sig,
+        function_source("velocity_jacobian", sig,
                   "Projection of df/dq' times each basis function, shape (N, N, *B) (Hill's method).",
                   prologue, em, [V_block]),
     ]
@@ -285,7 +166,7 @@ p, shape (P,) or (P, *B), in the order PARAMETERS. Results carry the trailing ba
         consts.update(extra["constants"])
         funcs += extra["functions"]
         public += extra["names"]
-    parts = [doc, "", _constants_block(consts), "",
+    parts = [doc, "", constants_block(consts), "",
              "__all__ = [" + ", ".join(repr(n) for n in public) + "]",
              "", "import functools  # noqa: F401  (used by Max/Min terms)", "import numpy", "",
              _HARMONIC_INPUTS.strip("\n"), "", ""]
@@ -316,7 +197,7 @@ def time_module_source(model: Model, eom: EquationsOfMotion | None = None, folde
     Mp = {k: v for k, v in Mp.items() if v != 0}
     groups = [f, list(K.values()), list(C.values()), fw, list(fp.values()), list(Mm.values()), list(Mp.values())]
     outputs = [e for g in groups for e in g]
-    em = _Emitter([], outputs)
+    em = Emitter([], outputs)
     red = iter(em.outputs)
     fr = [next(red) for _ in f]
     Kr = [(k, next(red)) for k in K]
@@ -327,7 +208,7 @@ def time_module_source(model: Model, eom: EquationsOfMotion | None = None, folde
     Mpr = [(k, next(red)) for k in Mp]
 
     degree, forcing = _degrees(eom)
-    eqs, consts = _header(model, eom, "time", {"STATE_DEGREE": repr(degree), "FORCING_HARMONIC": repr(forcing)})
+    eqs, consts = header_fields(model, eom, "time", {"STATE_DEGREE": repr(degree), "FORCING_HARMONIC": repr(forcing)})
     doc = f'''"""Time-domain functions of model {model.name!r}: M q'' + f(q, q', t, w; p) = 0.
 
 Generated by qvsym.codegen; do not edit. Regenerate with ``{regenerate_command(model, folder=folder)}``.
@@ -342,7 +223,7 @@ force_dw is df/dw at fixed phase w t (the derivative harmonic balance needs).
     qn = list(model.coordinates)
     qdn = list(model.velocities)
     prologue = ["    _q, _qd, t, w, _p, _shape = _inputs(q, qd, t, w, p)"]
-    prologue += _unpack(qn, "_q") + _unpack(qdn, "_qd") + _unpack(model.parameter_names, "_p")
+    prologue += unpack_lines(qn, "_q") + unpack_lines(qdn, "_qd") + unpack_lines(model.parameter_names, "_p")
     sig = "q, qd, t, w, p"
     f_block = ("_f", f"({n},) + _shape", "empty", [(str(i), e) for i, e in enumerate(fr)])
     K_block = ("_K", f"({n}, {n}) + _shape", "zeros", [(f"{i}, {j}", e) for (i, j), e in Kr])
@@ -354,19 +235,19 @@ force_dw is df/dw at fixed phase w t (the derivative harmonic balance needs).
                 "        raise ValueError(f'p must have shape ({len(PARAMETERS)}, *batch) in the order {PARAMETERS}')",
                 "    _shape = _p.shape[1:]",
                 "    if _shape == ():",
-                "        _p = _p.tolist()"] + _unpack(model.parameter_names, "_p")
+                "        _p = _p.tolist()"] + unpack_lines(model.parameter_names, "_p")
     M_block = ("_M", f"({n}, {n}) + _shape", "zeros", [(f"{i}, {j}", e) for (i, j), e in Mr])
     Mp_block = ("_Mp", f"({n}, {n}, {P}) + _shape", "zeros", [(f"{i}, {j}, {k}", e) for (i, j, k), e in Mpr])
     funcs = [
-        _function("mass", "p", "Mass matrix M(p), shape (n, n, *B) (kg, kg m^2).", mass_pro, em, [M_block]),
-        _function("mass_params", "p", "dM/dp, shape (n, n, P, *B).", mass_pro, em, [Mp_block]),
-        _function("force", sig, "f(q, q', t, w; p), shape (n, *B).", prologue, em, [f_block]),
-        _function("force_tangents", sig, "(df/dq, df/dq'), each of shape (n, n, *B).", prologue, em,
+        function_source("mass", "p", "Mass matrix M(p), shape (n, n, *B) (kg, kg m^2).", mass_pro, em, [M_block]),
+        function_source("mass_params", "p", "dM/dp, shape (n, n, P, *B).", mass_pro, em, [Mp_block]),
+        function_source("force", sig, "f(q, q', t, w; p), shape (n, *B).", prologue, em, [f_block]),
+        function_source("force_tangents", sig, "(df/dq, df/dq'), each of shape (n, n, *B).", prologue, em,
                   [K_block, C_block]),
-        _function("force_and_tangents", sig, "(f, df/dq, df/dq') in one pass (Newmark, variational equations).",
+        function_source("force_and_tangents", sig, "(f, df/dq, df/dq') in one pass (Newmark, variational equations).",
                   prologue, em, [f_block, K_block, C_block]),
-        _function("force_dw", sig, "df/dw at fixed phase w t, shape (n, *B).", prologue, em, [W_block]),
-        _function("force_params", sig, "df/dp, shape (n, P, *B), columns in PARAMETERS order.", prologue, em,
+        function_source("force_dw", sig, "df/dw at fixed phase w t, shape (n, *B).", prologue, em, [W_block]),
+        function_source("force_params", sig, "df/dp, shape (n, P, *B), columns in PARAMETERS order.", prologue, em,
                   [P_block]),
         _kernel_function(model, em, fr, dict(Kr), dict(Cr)),
     ]
@@ -378,7 +259,7 @@ force_dw is df/dw at fixed phase w t (the derivative harmonic balance needs).
         consts.update(extra["constants"])
         funcs += extra["functions"]
         public += extra["names"]
-    parts = [doc, "", _constants_block(consts), "",
+    parts = [doc, "", constants_block(consts), "",
              "__all__ = [" + ", ".join(repr(n) for n in public) + "]",
              "", "import functools  # noqa: F401  (used by Max/Min terms)", "import numpy", "",
              _TIME_INPUTS.strip("\n"), "", ""]
@@ -410,20 +291,14 @@ def _kernel_function(model, em, fr, Kr, Cr):
     lines += [f"    {c} = p[{i}]" for i, c in enumerate(model.parameter_names)]
     exprs = list(fr) + list(Kr.values()) + list(Cr.values())
     lines += em.lines_for(exprs)
-    lines += [f"    f[{i}] = {_code(e)}" for i, e in enumerate(fr)]
+    lines += [f"    f[{i}] = {code(e)}" for i, e in enumerate(fr)]
     for arr, entries in (("K", Kr), ("C", Cr)):
         for i in range(n):
             for j in range(n):
                 e = entries.get((i, j))
-                lines.append(f"    {arr}[{i}, {j}] = {_code(e) if e is not None else '0.0'}")
+                lines.append(f"    {arr}[{i}, {j}] = {code(e) if e is not None else '0.0'}")
     return "\n".join(lines) + "\n"
 
-
-# ----------------------------------------------------------------------------- outputs and inputs
-# Functions added to the modules of a model that declares inputs or outputs (models without
-# them get byte-identical modules): output_harmonics / input_harmonics next to the residual,
-# output_values / input_values next to the force. Each has its own joint CSE, so the
-# functions above are unchanged by them.
 
 _KNOWN_INPUTS = '''
 def _known_inputs(t, w, p):
@@ -460,26 +335,26 @@ def _harmonic_responses(model, eom, harmonics, subharmonic, unpack):
         rx = None
     if rx is None:
         return {"doc": _response_doc(model, eom) + "Outputs have no closed form here: qvsym evaluates them by AFT.\n",
-                "constants": {"OUTPUTS": _tuple_text(model.output_names), "INPUTS": _tuple_text(model.input_names)},
+                "constants": {"OUTPUTS": tuple_text(model.output_names), "INPUTS": tuple_text(model.input_names)},
                 "functions": [], "names": []}
     K = 2 * harmonics + 1
     flat_o = [e for row in rx.outputs for e in row]
     flat_i = [e for row in rx.inputs for e in row]
-    em = _Emitter(rx.assignments, flat_o + flat_i)
+    em = Emitter(rx.assignments, flat_o + flat_i)
     red = em.outputs
     O = [(f"{j // K}, {j % K}", e) for j, e in enumerate(red[:len(flat_o)]) if e != 0]
     Y = [(f"{j // K}, {j % K}", e) for j, e in enumerate(red[len(flat_o):]) if e != 0]
     nO, nY = len(model.outputs), len(model.inputs)
     o_pro = ["    _Q, w, _p, _shape = _inputs(Q, w, p)"] + unpack
-    y_pro = ["    _t, w, _p, _shape = _known_inputs(0.0, w, p)"] + _unpack(model.parameter_names, "_p")
+    y_pro = ["    _t, w, _p, _shape = _known_inputs(0.0, w, p)"] + unpack_lines(model.parameter_names, "_p")
     doc_o = ("Harmonics of the outputs, shape (N_OUTPUTS, 2H + 1, *B): per output [O0, Oc1, Os1, ..., "
              "OcH, OsH], exact Fourier coefficients k = 0..H of the output on the ansatz.")
     doc_y = "Harmonics of the inputs, shape (N_INPUTS, 2H + 1, *B), layout of output_harmonics."
     funcs = [
-        _function("output_harmonics", "Q, w, p", doc_o, o_pro, em, [("_O", f"({nO}, {K}) + _shape", "zeros", O)]),
-        _function("input_harmonics", "w, p", doc_y, y_pro, em, [("_Y", f"({nY}, {K}) + _shape", "zeros", Y)]),
+        function_source("output_harmonics", "Q, w, p", doc_o, o_pro, em, [("_O", f"({nO}, {K}) + _shape", "zeros", O)]),
+        function_source("input_harmonics", "w, p", doc_y, y_pro, em, [("_Y", f"({nY}, {K}) + _shape", "zeros", Y)]),
     ]
-    consts = {"OUTPUTS": _tuple_text(model.output_names), "INPUTS": _tuple_text(model.input_names),
+    consts = {"OUTPUTS": tuple_text(model.output_names), "INPUTS": tuple_text(model.input_names),
               "N_OUTPUTS": str(nO), "N_INPUTS": str(nY)}
     return {"doc": _response_doc(model, eom), "constants": consts, "functions": funcs,
             "names": ["output_harmonics", "input_harmonics"]}
@@ -490,19 +365,19 @@ def _time_responses(model, eom, prologue):
     of a time-domain module, or None for a model without inputs and outputs."""
     if not model.inputs and not model.outputs:
         return None
-    em = _Emitter([], list(eom.outputs) + list(eom.inputs))
+    em = Emitter([], list(eom.outputs) + list(eom.inputs))
     red = em.outputs
     nO, nY = len(model.outputs), len(model.inputs)
     O = [(str(j), e) for j, e in enumerate(red[:nO]) if e != 0]
     Y = [(str(j), e) for j, e in enumerate(red[nO:]) if e != 0]
-    y_pro = ["    t, w, _p, _shape = _known_inputs(t, w, p)"] + _unpack(model.parameter_names, "_p")
+    y_pro = ["    t, w, _p, _shape = _known_inputs(t, w, p)"] + unpack_lines(model.parameter_names, "_p")
     funcs = [
-        _function("output_values", "q, qd, t, w, p", "Outputs at (q, q', t), shape (N_OUTPUTS, *B).", prologue, em,
+        function_source("output_values", "q, qd, t, w, p", "Outputs at (q, q', t), shape (N_OUTPUTS, *B).", prologue, em,
                   [("_y", f"({nO},) + _shape", "zeros", O)]),
-        _function("input_values", "t, w, p", "Inputs y(t), shape (N_INPUTS, *B).", y_pro, em,
+        function_source("input_values", "t, w, p", "Inputs y(t), shape (N_INPUTS, *B).", y_pro, em,
                   [("_u", f"({nY},) + _shape", "zeros", Y)]),
     ]
-    consts = {"OUTPUTS": _tuple_text(model.output_names), "INPUTS": _tuple_text(model.input_names),
+    consts = {"OUTPUTS": tuple_text(model.output_names), "INPUTS": tuple_text(model.input_names),
               "N_OUTPUTS": str(nO), "N_INPUTS": str(nY), "OUTPUT_DEGREE": repr(output_degree(eom))}
     return {"doc": _response_doc(model, eom), "constants": consts, "functions": funcs,
             "names": ["output_values", "input_values"]}
@@ -513,7 +388,7 @@ def write_atomic(path: Path, text: str) -> Path:
     return write_text_atomic(path, text)
 
 
-def _harmonic_list(harmonics):
+def harmonic_list(harmonics):
     if harmonics is None:
         return []
     return [int(harmonics)] if isinstance(harmonics, int) else [int(h) for h in harmonics]
@@ -533,10 +408,10 @@ def generate(model: Model, harmonics=None, subharmonic: int = 1, out_dir=None) -
     folder = Path(out_dir).expanduser().resolve() if out_dir is not None else user_dir()
     eom = derive_equations(model)
     texts = [(user_module_path(model, folder=folder), time_module_source(model, eom, folder))]
-    for H in _harmonic_list(harmonics):
+    for H in harmonic_list(harmonics):
         texts.append((user_module_path(model, H, subharmonic, folder),
                       harmonic_module_source(model, H, subharmonic, eom, folder)))
-    return _write_all(folder, texts, model)
+    return write_all(folder, texts, model)
 
 
 def write_user_module(model: Model, harmonics=None, subharmonic: int = 1, folder=None) -> Path:
@@ -547,10 +422,10 @@ def write_user_module(model: Model, harmonics=None, subharmonic: int = 1, folder
         text = time_module_source(model, folder=folder)
     else:
         text = harmonic_module_source(model, harmonics, subharmonic, folder=folder)
-    return _write_all(folder, [(user_module_path(model, harmonics, subharmonic, folder), text)], model)[0]
+    return write_all(folder, [(user_module_path(model, harmonics, subharmonic, folder), text)], model)[0]
 
 
-def _write_all(folder, texts, model):
+def write_all(folder, texts, model):
     from qvsym.model.toml_format import model_to_toml
 
     try:
@@ -561,212 +436,3 @@ def _write_all(folder, texts, model):
             f"cannot write generated modules to {folder} ({exc.strerror}); name a writable folder with "
             "QVSYM_GENERATED (--generated DIR)"
         ) from None
-
-
-def generate_committed(model: Model, harmonics=None, subharmonic: int = 1, out_dir=None) -> list:
-    """Write committed-style modules (plain names, preset regeneration command) of a preset
-    into ``out_dir`` (default the checkout's generated/), as ``qvsym generate --all`` does.
-    Every text is built before the first file is written."""
-    from qvsym.codegen.naming import source_generated_dir
-
-    out = Path(out_dir) if out_dir is not None else source_generated_dir()
-    eom = derive_equations(model)
-    texts = [(out / (module_name(model) + ".py"), time_module_source(model, eom))]
-    for H in _harmonic_list(harmonics):
-        texts.append((out / (module_name(model, H, subharmonic) + ".py"),
-                      harmonic_module_source(model, H, subharmonic, eom)))
-    init = out / "__init__.py"
-    if not init.exists():
-        write_atomic(init, PACKAGE_INIT)
-    return [write_atomic(path, text) for path, text in texts]
-
-
-PACKAGE_INIT = (
-    '"""Generated numpy modules of the qvsym presets (written by qvsym.codegen; do not edit).\n\n'
-    'Installed as the package qvsym.generated. Regenerate with `qvsym generate --all`;\n'
-    '`qvsym generate --check` proves the files match the generator."""\n'
-)
-
-#: The modules committed in generated/: preset -> {subharmonic v: [H, ...]}.
-COMMITTED = {
-    "quarter-vehicle": {1: [1, 3, 5, 7, 10], 2: [2, 6, 10]},
-    "duffing": {1: [1, 3, 5, 7, 10]},
-    "quarter-car-2dof": {1: [1, 3, 5, 7]},
-    "quarter-car-2dof-exciter": {1: [3, 5]},  # what the Neimark-Sacker example and its tests use
-    "half-car-4dof": {1: [1, 3, 5]},
-}
-
-
-def committed_sources():
-    """Yield (file name, expected text) of every committed module, regenerated in memory."""
-    from qvsym.model.catalog import load_model
-
-    for name, by_v in COMMITTED.items():
-        model = load_model(name)
-        eom = derive_equations(model)
-        yield module_name(model) + ".py", time_module_source(model, eom)
-        for v, hs in by_v.items():
-            for H in hs:
-                yield module_name(model, H, v) + ".py", harmonic_module_source(model, H, v, eom)
-    yield from committed_second_order_sources()
-
-
-def check_committed(directory=None):
-    """Names of committed modules that are missing or differ from a fresh generation, and
-    of files in ``directory`` that the generator would not write."""
-    from qvsym.codegen.naming import source_generated_dir
-
-    d = Path(directory) if directory is not None else source_generated_dir()
-    stale, expected = [], set()
-    for fname, text in committed_sources():
-        expected.add(fname)
-        path = d / fname
-        if not path.is_file() or path.read_bytes() != text.encode("utf-8"):
-            stale.append(fname)
-    init = d / "__init__.py"
-    if not init.is_file() or init.read_text(encoding="utf-8") != PACKAGE_INIT:
-        stale.append("__init__.py")
-    extra = sorted(p.name for p in d.glob("*.py") if p.name not in expected and p.name != "__init__.py")
-    return stale, extra
-
-
-# ---------------------------------------------------------------------------- second order
-_SECOND_ORDER_INPUTS = """
-def _inputs(Q, w, p, u=None):
-    \"\"\"Check shapes; scalars go through Python floats (fast for one point).\"\"\"
-    Q = numpy.asarray(Q, dtype=float)
-    w = numpy.asarray(w, dtype=float)
-    p = numpy.asarray(p, dtype=float)
-    if Q.ndim == 0 or Q.shape[0] != N_UNKNOWNS:
-        raise ValueError(f"Q must have shape ({N_UNKNOWNS}, *batch), got {Q.shape}")
-    if p.ndim == 0 or p.shape[0] != len(PARAMETERS):
-        raise ValueError(f"p must have shape ({len(PARAMETERS)}, *batch) in the order {PARAMETERS}, got {p.shape}")
-    shapes = [Q.shape[1:], w.shape, p.shape[1:]]
-    if u is not None:
-        u = numpy.asarray(u, dtype=float)
-        if u.ndim == 0 or u.shape[0] != N_UNKNOWNS:
-            raise ValueError(f"u must have shape ({N_UNKNOWNS}, *batch), got {u.shape}")
-        shapes.append(u.shape[1:])
-    shape = numpy.broadcast_shapes(*shapes)
-    if shape == ():
-        return Q.tolist(), float(w), p.tolist(), None if u is None else u.tolist(), shape
-    return Q, w, p, u, shape
-"""
-
-
-def _dag_emitter(assignments, outputs):
-    """An emitter whose CSE runs over the outputs only: the intermediates of the projection
-    DAG are already named and shared, and a joint CSE over them would take 10 times longer
-    for a few per cent fewer operations. (No intermediate is a bare symbol, so there are no
-    aliases to inline.)"""
-    em = _Emitter([], outputs)
-    em.definitions.update(assignments)
-    return em
-
-
-def second_order_module_source(model: Model, harmonics: int, subharmonic: int = 1,
-                               eom: EquationsOfMotion | None = None) -> str:
-    """Text of the second-order companion module of ``model`` at H = ``harmonics``, v = ``subharmonic``:
-    directional derivatives of dR/dQ, dR/dw, dR/dp and of the velocity Jacobian, and the
-    partial derivatives of the velocity Jacobian in w and p (used by bifurcation loci)."""
-    from qvsym.codegen.second_order import second_order
-
-    eom = eom or derive_equations(model)
-    so = second_order(eom, harmonics, subharmonic)
-    n, H = model.n_dof, harmonics
-    N = n * (2 * H + 1)
-    P = len(model.parameters)
-    groups = [sorted(so.jacobian_q_dir.items()), list(enumerate(so.jacobian_w_dir)), sorted(so.jacobian_p_dir.items()),
-              sorted(so.velocity_dir.items()), sorted(so.velocity_w.items()), sorted(so.velocity_p.items())]
-    em = _dag_emitter(so.assignments, [e for g in groups for _, e in g])
-    red = iter(em.outputs)
-    JQ, JW, JP, VD, VW, VP = ([(k, next(red)) for k, _ in g] for g in groups)
-    names = [u.name for u in so.first.unknowns]
-    eqs, consts = _header(model, eom, "second-order", {
-        "HARMONICS": str(H), "SUBHARMONIC": str(subharmonic), "N_UNKNOWNS": str(N),
-    })
-    consts["UNKNOWNS"] = _tuple_text(names)
-    doc = f'''"""Exact second derivatives of the IHBM residual: model {model.name!r}, H = {H}, v = {subharmonic}.
-
-Generated by qvsym.codegen; do not edit. Companion of {module_name(model, H, subharmonic)}.py (same
-unknowns Q, residual R(Q, w; p), dR/dQ = J_Q, dR/dw = J_w, dR/dp = J_p, velocity Jacobian D),
-for the continuation of bifurcation loci. Regenerate with ``qvsym generate --all``.
-
-Equations of motion, E(t) = M q'' + f(q, q', t, w; p) = 0:
-{eqs}
-
-Functions (u: a direction in the unknowns, shape (N, *B)):
-    jacobian_directional(Q, w, p, u)          -> (D_u J_Q (N, N, *B), D_u J_w (N, *B), D_u J_p (N, P, *B))
-    velocity_jacobian_directional(Q, w, p, u) -> D_u D (N, N, *B)
-    velocity_jacobian_derivatives(Q, w, p)    -> (dD/dw (N, N, *B), dD/dp (N, N, P, *B))
-with D_u X = sum_k dX/dQ_k u_k. Second derivatives commute, so D_u J_Q = d(J_Q u)/dQ,
-D_u J_w = (dJ_Q/dw) u and D_u J_p = (dJ_Q/dp) u. Every entry is exact (forward-mode
-differentiation through the intermediates of the closed-form projection).
-
-Arguments: Q, shape (N, *B); w (rad/s), scalar or shape (*B); p, shape (P,) or (P, *B), in the
-order PARAMETERS; u, shape (N, *B). Results carry the trailing batch shape.
-"""'''
-    unpack = _unpack(names, "_Q") + _unpack(model.parameter_names, "_p")
-    with_u = ["    _Q, w, _p, _u, _shape = _inputs(Q, w, p, u)"] + unpack + \
-        _unpack([u.name for u in so.direction], "_u")
-    without_u = ["    _Q, w, _p, _u, _shape = _inputs(Q, w, p)"] + unpack
-    blocks = {
-        "JQ": ("_JQu", f"({N}, {N}) + _shape", "zeros", [(f"{r}, {c}", e) for (r, c), e in JQ]),
-        "JW": ("_Jwu", f"({N},) + _shape", "zeros", [(str(i), e) for i, e in JW]),
-        "JP": ("_Jpu", f"({N}, {P}) + _shape", "zeros", [(f"{r}, {c}", e) for (r, c), e in JP]),
-        "VD": ("_Du", f"({N}, {N}) + _shape", "zeros", [(f"{r}, {c}", e) for (r, c), e in VD]),
-        "VW": ("_Dw", f"({N}, {N}) + _shape", "zeros", [(f"{r}, {c}", e) for (r, c), e in VW]),
-        "VP": ("_Dp", f"({N}, {N}, {P}) + _shape", "zeros", [(f"{r}, {c}, {k}", e) for (r, c, k), e in VP]),
-    }
-    funcs = [
-        _function("jacobian_directional", "Q, w, p, u",
-                  "(D_u J_Q (N, N, *B), D_u J_w (N, *B), D_u J_p (N, P, *B)) along the direction u.",
-                  with_u, em, [blocks["JQ"], blocks["JW"], blocks["JP"]]),
-        _function("velocity_jacobian_directional", "Q, w, p, u",
-                  "D_u D, the derivative of the velocity Jacobian along u, shape (N, N, *B).", with_u, em,
-                  [blocks["VD"]]),
-        _function("velocity_jacobian_derivatives", "Q, w, p",
-                  "(dD/dw (N, N, *B), dD/dp (N, N, P, *B)) of the velocity Jacobian D.", without_u, em,
-                  [blocks["VW"], blocks["VP"]]),
-    ]
-    parts = [doc, "", _constants_block(consts), "",
-             "__all__ = ['jacobian_directional', 'velocity_jacobian_directional', 'velocity_jacobian_derivatives']",
-             "", "import functools  # noqa: F401  (used by Max/Min terms)", "import numpy", "",
-             _SECOND_ORDER_INPUTS.strip("\n"), "", ""]
-    parts.append("\n\n".join(funcs))
-    return seal("\n".join(parts).rstrip("\n") + "\n")
-
-
-#: The second-order companions committed in generated/ (the H and v that the loci tests and
-#: the report's design chart use): preset -> {subharmonic v: [H, ...]}. Period-doubling loci
-#: of a v = 1 branch with H harmonics use the v = 2 module with 2 H harmonics.
-COMMITTED_SECOND_ORDER = {
-    "quarter-vehicle": {1: [3, 5], 2: [6, 10]},
-    "duffing": {1: [1]},
-    "quarter-car-2dof-exciter": {1: [3]},
-}
-
-
-def committed_second_order_sources():
-    """Yield (file name, expected text) of every committed second-order module."""
-    from qvsym.codegen.naming import second_order_name
-    from qvsym.model.catalog import load_model
-
-    for name, by_v in COMMITTED_SECOND_ORDER.items():
-        model = load_model(name)
-        eom = derive_equations(model)
-        for v, hs in by_v.items():
-            for H in hs:
-                yield second_order_name(model, H, v) + ".py", second_order_module_source(model, H, v, eom)
-
-
-def generate_second_order(model: Model, harmonics, subharmonic: int = 1, out_dir=None) -> list:
-    """Write the second-order companion module(s) of ``model`` (``harmonics`` an int or
-    iterable of ints); returns the written paths."""
-    from qvsym.codegen.naming import second_order_name, source_generated_dir
-
-    out = Path(out_dir) if out_dir is not None else source_generated_dir()
-    eom = derive_equations(model)
-    hs = [harmonics] if isinstance(harmonics, int) else list(harmonics)
-    return [write_atomic(out / (second_order_name(model, H, subharmonic) + ".py"),
-                         second_order_module_source(model, H, subharmonic, eom)) for H in hs]

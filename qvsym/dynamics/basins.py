@@ -1,7 +1,7 @@
 """Basins of attraction: which coexisting attractor each initial condition of a grid reaches.
 
 A grid of initial displacements and velocities of one coordinate (the others start from
-``base``) is integrated in one batched Newmark run (:func:`qvsym.newmark.integrate`). After
+``base``) is integrated in one batched Newmark run (:func:`qvsym.time.newmark.integrate`). After
 the transient, the trajectories are sorted onto periodic attractors by the rules of
 :func:`qvsym.classify` (:func:`qvsym.dynamics.cycles.settled_cycle`): a trajectory whose
 return distances propose a candidate period is examined by Newton shooting on the Newmark

@@ -2,7 +2,7 @@
 
 The swept parameter is the exciter frequency ``"omega"`` (rad/s) or any model parameter
 (c1, c2, me, ...; then omega is fixed). For each value the batched Newmark integrator
-(:func:`qvsym.newmark.integrate`) runs ``transient`` forcing periods, then ``samples``
+(:func:`qvsym.time.newmark.integrate`) runs ``transient`` forcing periods, then ``samples``
 Poincare samples are kept. Each value's samples are judged by the same rules as
 :func:`qvsym.classify` (:func:`steady_period`): a period only for a stable orbit of the
 Newmark map, confirmed by Newton shooting and of minimal period, that the samples have reached

@@ -334,7 +334,7 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
     through one stacked eigenvalue call and the selection of :func:`hill_exponents`. With
     ``track`` (default) the full eigenproblem is solved only every :data:`TRACK_SYNC`
     points; in between, each selected exponent is followed by Newton's method on Hill's
-    quadratic eigenproblem (:func:`qvsym.hb.kernel.track_exponents`), which converges to the
+    quadratic eigenproblem (:func:`qvsym.hb.exponent_tracking.track_exponents`), which converges to the
     same eigenvalue of the same matrix. A segment whose followed exponents do not reproduce
     the full selection at its end, or leave the principal strip (eigenvector centroid above
     :data:`TRACK_CENTROID`), or fail to converge, is recomputed by the full path. Every point
@@ -461,7 +461,7 @@ def _select_many(s, vec, layout, omega):
 
 def _tracker():
     try:
-        from qvsym.hb.kernel import track_exponents
+        from qvsym.hb.exponent_tracking import track_exponents
     except Exception:  # numba missing or broken: the full path everywhere
         return None
     return track_exponents

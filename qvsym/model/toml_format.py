@@ -25,7 +25,7 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
     """Build a model from TOML text (format in docs/design.md section 11).
 
     With ``check`` (default) the expressions are also checked symbolically
-    (:func:`qvsym.expressions.check_model`), which imports SymPy.
+    (:func:`qvsym.model.parse.check_model`), which imports SymPy.
     """
     try:
         data = tomllib.loads(text)

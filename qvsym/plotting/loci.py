@@ -1,4 +1,4 @@
-"""The stability chart of two-parameter bifurcation loci (:class:`qvsym.hb.loci.LociResult`)."""
+"""The stability chart of two-parameter bifurcation loci (:class:`qvsym.locus.loci.LociResult`)."""
 
 from __future__ import annotations
 

@@ -82,7 +82,7 @@ def frc_family(model, parameter=None, values=None, omega=(0.5, 25.0), harmonics=
 
     Call as ``frc_family(model, vary={"c1": [150, 250, 400]}, omega=(0.5, 25))`` (or with the
     older ``frc_family(model, "c1", [150, 250, 400], ...)``). All members run on one generated
-    module through :func:`qvsym.hb.continuation.frc_many`: each keeps its own step control
+    module through :func:`qvsym.hb.frc.frc_many`: each keeps its own step control
     and gets exactly the curve :func:`qvsym.frc` gives for it alone, at a fraction of the
     cost of one call per member.
 
@@ -103,7 +103,7 @@ def frc_family(model, parameter=None, values=None, omega=(0.5, 25.0), harmonics=
     A member whose continuation stops early is kept with its computed part, and named in
     ``Study.messages``.
     """
-    from qvsym.hb.continuation import frc_many
+    from qvsym.hb.frc import frc_many
 
     parameter, values = _vary(parameter, values, vary)
     model, values = _values(model, parameter, values)
@@ -140,9 +140,9 @@ def bifurcation_family(model, parameter, values, sweep="omega", sweep_values=Non
     of ``parameter``.
 
     With ``store``, ``scheduler`` or ``workers`` every member is a fresh-start diagram on the
-    chunked sweep engine (:func:`qvsym.bifurcation.sweep_diagram`; ``sweep_values`` must then
+    chunked sweep engine (:func:`qvsym.sweep.diagram.sweep_diagram`; ``sweep_values`` must then
     be evenly spaced), checkpointed in ``store/<parameter>=<value>`` so an interrupted study
-    resumes; otherwise each member is a carried sweep (:func:`qvsym.bifurcation.bifurcation_diagram`).
+    resumes; otherwise each member is a carried sweep (:func:`qvsym.dynamics.diagram.bifurcation_diagram`).
     """
     from pathlib import Path
 

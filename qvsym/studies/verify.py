@@ -265,7 +265,7 @@ def sample_points(curve, per_branch=3, margin=0.1, peaks=True, samples=None):
       common frequency in the middle of the overlap with a point on each of the branches.
 
     ``samples``: AFT phases per period of the curve's system (method "aft" only)."""
-    from qvsym.hb.continuation import solve_at
+    from qvsym.hb.frc import solve_at
     from qvsym.hb.system import harmonic_system
 
     branches = [b for b in stable_branches(curve) if b[1] - b[0] >= 2]
@@ -407,7 +407,7 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
     -------
     Verification
     """
-    from qvsym.hb.continuation import frc
+    from qvsym.hb.frc import frc
     from qvsym.model.catalog import load_model
 
     if curve is None:
@@ -563,7 +563,7 @@ def _default_periods(curve, omegas, transient):
 def _solution_at(curve, Q, omega, harmonics, samples=None):
     """The IHBM solution with ``harmonics`` at ``omega`` on the branch of Q (N,), by Newton
     from Q truncated to that H."""
-    from qvsym.hb.continuation import solve_at
+    from qvsym.hb.frc import solve_at
     from qvsym.hb.system import harmonic_system
 
     n = curve.layout.n_dof

@@ -300,7 +300,7 @@ class SweepResult(StatusMixin):
     fields : dict of str -> ndarray
         Result arrays of shape ``spec.shape`` (y along the first axis of a 2-D map), followed
         by per-point dimensions for ``"poincare"`` (2n, K): see
-        :func:`qvsym.motion_map.quantity_fields` for the names and units per quantity.
+        :func:`qvsym.sweep.quantities.quantity_fields` for the names and units per quantity.
     computed : tuple of int
         Chunks computed in this run.
     reused : tuple of int

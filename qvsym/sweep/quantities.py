@@ -3,7 +3,7 @@
 Quantities (``SweepSpec.quantity``), each computed for a whole chunk at once:
 
 ``"amplitude"``
-    One batched Newmark run (:func:`qvsym.newmark.integrate`) per chunk. Fields:
+    One batched Newmark run (:func:`qvsym.time.newmark.integrate`) per chunk. Fields:
     ``max_abs`` (max |q_dof(t)| over the steady state, SI), ``a1`` (steady-state amplitude
     of the first harmonic of q_dof, SI), ``diverged``. NaN where the motion is unbounded.
 ``"lyapunov"``

@@ -4,7 +4,7 @@
 traces the curves of fold (jump), period-doubling and Neimark-Sacker points of the periodic
 response in the plane of two parameters, a and b: the exciter frequency w and a model
 parameter, or two model parameters at a fixed w. Each locus is the solution curve of an
-augmented system (:mod:`qvsym.hb.augmented`) with exact derivatives, continued by
+augmented system (:mod:`qvsym.locus.augmented`) with exact derivatives, continued by
 pseudo-arclength with the continuation core (:func:`qvsym.hb.branch.correct`,
 :func:`qvsym.hb.branch.tangent`) inside the box of the two parameter ranges. A locus stops
 exactly on the edge of the box, or closes on itself.
@@ -41,7 +41,7 @@ import numpy as np
 
 from qvsym.codegen.loader import load_second_order
 from qvsym.errors import ConvergenceError, InputError
-from qvsym.hb.augmented import (
+from qvsym.locus.augmented import (
     LOCUS_KINDS,
     OMEGA,
     FoldProblem,
@@ -51,8 +51,8 @@ from qvsym.hb.augmented import (
     PeriodDoublingProblem,
 )
 from qvsym.hb.branch import ContinuationSettings, Problem, correct
-from qvsym.hb.locus_regions import regions
-from qvsym.hb.locus_tracer import LOCUS_SETTINGS, Box, locate_special_points, locus_point, locus_scale, trace_locus
+from qvsym.locus.regions import regions
+from qvsym.locus.tracer import LOCUS_SETTINGS, Box, locate_special_points, locus_point, locus_scale, trace_locus
 from qvsym.hb.curve import max_abs
 from qvsym.hb.stability import hill_exponents
 from qvsym.hb.system import harmonic_system
@@ -208,7 +208,7 @@ class LociResult(StatusMixin):
 
     def regions(self):
         """The regions the loci bound: list of (kind, polygon (K, 2) in the two parameters);
-        see :mod:`qvsym.hb.locus_regions`."""
+        see :mod:`qvsym.locus.regions`."""
         return regions(self.loci, self.ranges)
 
     def to_json(self):
@@ -315,7 +315,8 @@ def _trace_start_curves(space, box, values, stability, progress):
     """Single curves along a, up and down its range, at each b in ``values`` (by the
     continuation core; Floquet multipliers only when period-doubling or Neimark-Sacker
     points are wanted, folds need none)."""
-    from qvsym.hb.continuation import continue_branch, warn_truncation
+    from qvsym.hb.continuation import continue_branch
+    from qvsym.hb.frc import warn_truncation
 
     a_name, b_name = space.names
     system = space.system

@@ -1,9 +1,9 @@
 """Backbone curves: the free periodic motions of the conservative system, mode by mode.
 
 ``backbone(model, mode=1, amplitude=(0, a_max))`` switches the excitation and the damping
-off (by parameter values, :mod:`qvsym.hb.autonomous`), starts at the linear mode and continues
+off (by parameter values, :mod:`qvsym.modal.autonomous`), starts at the linear mode and continues
 the periodic solutions of ``M q'' + f(q, 0) = 0`` in the amplitude (or the energy) with the
-equations of :mod:`qvsym.hb.nonlinear_modes` (the artificial damping xi stays zero to
+equations of :mod:`qvsym.modal.nonlinear` (the artificial damping xi stays zero to
 round-off, which is checked).
 
 Internal resonances. Where a multiple k w of the backbone's frequency meets the frequency
@@ -33,14 +33,8 @@ import numpy as np
 
 from qvsym.errors import ConvergenceError
 from qvsym.hb.branch import ContinuationSettings, correct, scale_of
-from qvsym.hb.nonlinear_modes import (
-    DEFAULT_MAX_STEP,
-    build_mode,
-    mode_problem,
-    mode_range,
-    trace_mode,
-    warn_harmonics,
-)
+from qvsym.modal.epmc import mode_problem
+from qvsym.modal.nonlinear import DEFAULT_MAX_STEP, build_mode, mode_range, trace_mode, warn_harmonics
 from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, FAILED, STOPPED
 
@@ -329,7 +323,7 @@ def backbones_for_curve(curve, *, margin=1.05, harmonics=None):
     frequency-response ``curve``, up to the largest amplitude of the harmonic at w the curve
     reaches in each mode's reference coordinate (times ``margin``). Returns a list of
     NonlinearMode (a failed backbone contributes its partial branch)."""
-    from qvsym.hb.modes import modes as linear_modes
+    from qvsym.modal.linear import modes as linear_modes
 
     lin = linear_modes(curve.model)
     lo, hi = float(np.min(curve.omega)), float(np.max(curve.omega))

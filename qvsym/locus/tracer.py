@@ -1,7 +1,7 @@
 """Continuation of one bifurcation locus inside the box of its two parameters, and the exact
-location of the special points on it (used by :mod:`qvsym.hb.loci`).
+location of the special points on it (used by :mod:`qvsym.locus.loci`).
 
-The unknowns are y = (Y, b), Y = (Q, a[, kappa]) (:mod:`qvsym.hb.augmented`), scaled by the size
+The unknowns are y = (Y, b), Y = (Q, a[, kappa]) (:mod:`qvsym.locus.augmented`), scaled by the size
 of Q, the widths of the ranges of a and b and, for kappa, by w. Each step is the continuation
 core's (:func:`qvsym.hb.branch.correct`, :func:`qvsym.hb.branch.tangent`): predictor along the
 tangent, Newton on the hyperplane normal to it, step size from the Newton count; the borders of

@@ -1,6 +1,6 @@
 """Linear modal analysis at the static equilibrium of a model.
 
-The excitation is switched off (:mod:`qvsym.hb.autonomous`), the static equilibrium
+The excitation is switched off (:mod:`qvsym.modal.autonomous`), the static equilibrium
 ``f(q_eq, 0) = 0`` is found by Newton on the generated time-domain functions (from q = 0,
 or a given guess; from an unstable equilibrium a descent of the potential looks for a stable
 one), and the model is linearized there,
@@ -26,7 +26,7 @@ from scipy.optimize import linear_sum_assignment, minimize
 
 from qvsym.codegen.loader import time_domain
 from qvsym.errors import InputError
-from qvsym.hb.autonomous import free_parameters
+from qvsym.modal.autonomous import free_parameters
 from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, StatusMixin, status_fields
 

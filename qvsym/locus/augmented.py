@@ -7,12 +7,12 @@ system G(Y, b) = 0 in the unknowns Y = (Q, a[, kappa]) at given b, which is a
 ``(G, dG/dY, dG/db)``), so the continuation core traces it like a branch.
 
 The augmentation is minimal (Govaerts, *Numerical Methods for Bifurcations of Dynamical
-Equilibria*, SIAM 2000): the singular matrix A of the bifurcation is bordered,
+Equilibria*, SIAM 2000): the singular matrix A of the bifurcation is bordered::
 
     [ A    b_ ] [ v ]   [ 0 ]
     [ c_^T  0 ] [ g ] = [ 1 ],
 
-with vectors b_, c_ close to its left and right null vectors, and the scalar g(Q, a, b)
+with vectors ``b_``, ``c_`` close to its left and right null vectors, and the scalar g(Q, a, b)
 vanishes exactly where A is singular. Its derivatives are g_z = -w^T A_z v, with w from the
 transposed bordered system. They need the derivatives of A, which come exactly from the
 second-order companion modules (:mod:`qvsym.codegen.second_order`), not from differences.
@@ -164,7 +164,7 @@ class LocusProblem(Problem):
 
     ``system`` is the v = 1 harmonic system, ``parameter`` the name of b, ``space`` maps
     (a, b) to (w, p), ``second`` is the system's second-order module and ``borders`` the
-    pair (b_, c_) of :func:`bordered` (set by :meth:`at` from a point near the locus, renewed
+    pair (``b_``, ``c_``) of :func:`bordered` (set by :meth:`at` from a point near the locus, renewed
     along it by :meth:`renewed`).
     """
 

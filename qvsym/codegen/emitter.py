@@ -1,0 +1,144 @@
+"""The source emitter of generated modules: SymPy expressions to numpy source text.
+
+:class:`Emitter` runs one joint common-subexpression elimination over all outputs of a module
+and emits, for each function, only the lines its outputs need, in dependency order;
+:func:`function_source` writes one function that fills result arrays from expressions;
+:func:`header_fields` the constants every module header carries. Symbols are visited in a
+fixed order (:func:`sym_key`), so the text is byte-identical whatever PYTHONHASHSEED is.
+"""
+
+from __future__ import annotations
+
+import re
+
+import sympy as sp
+from sympy.printing.numpy import NumPyPrinter
+
+from qvsym.codegen.naming import GENERATOR_VERSION
+
+__all__ = ["Emitter", "dag_emitter", "code", "sym_key", "tuple_text", "unpack_lines", "header_fields", "constants_block",
+           "function_source"]
+
+
+_PRINTER = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+
+
+_NUM = re.compile(r"^(_[a-z])(\d+)$")
+
+
+def sym_key(sym):
+    m = _NUM.match(sym.name)
+    return (0, m.group(1), int(m.group(2))) if m else (1, sym.name, 0)
+
+
+def code(expr) -> str:
+    return _PRINTER.doprint(expr)
+
+
+class Emitter:
+    """Joint CSE over all outputs, then per-function dependency-ordered emission."""
+
+    def __init__(self, assignments, outputs):
+        exprs = [rhs for _, rhs in assignments] + list(outputs)
+        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c", real=True), order="canonical")
+        definitions = dict(repl)
+        for (sym, _), rhs in zip(assignments, reduced[: len(assignments)]):
+            definitions[sym] = rhs
+        outputs = reduced[len(assignments):]
+        # Intermediates that CSE reduced to a bare symbol (or a number) are aliases: inline them.
+        alias = {s: r for s, r in definitions.items() if r.is_Symbol or r.is_Number}
+        while alias:
+            resolved = {s: r.xreplace(alias) for s, r in alias.items()}
+            if resolved == alias:
+                break
+            alias = resolved
+        if alias:
+            definitions = {s: r.xreplace(alias) for s, r in definitions.items() if s not in alias}
+            outputs = [e.xreplace(alias) for e in outputs]
+        self.definitions = definitions
+        self.outputs = outputs
+        self._deps = {}
+
+    def deps(self, sym):
+        d = self._deps.get(sym)
+        if d is None:
+            d = sorted((u for u in self.definitions[sym].free_symbols if u in self.definitions), key=sym_key)
+            self._deps[sym] = d
+        return d
+
+    def lines_for(self, exprs, indent="    "):
+        """Assignment lines defining every intermediate that ``exprs`` need, in order."""
+        done, order = set(), []
+        roots = sorted({u for e in exprs for u in e.free_symbols if u in self.definitions}, key=sym_key)
+        for root in roots:
+            if root in done:
+                continue
+            stack = [(root, iter(self.deps(root)))]
+            while stack:
+                node, children = stack[-1]
+                for child in children:
+                    if child not in done:
+                        stack.append((child, iter(self.deps(child))))
+                        break
+                else:
+                    stack.pop()
+                    if node not in done:
+                        done.add(node)
+                        order.append(node)
+        return [f"{indent}{s.name} = {code(self.definitions[s])}" for s in order]
+
+
+def dag_emitter(assignments, outputs):
+    """An emitter whose CSE runs over the outputs only: the intermediates of the projection
+    DAG are already named and shared, and a joint CSE over them would take 10 times longer
+    for a few per cent fewer operations. (No intermediate is a bare symbol, so there are no
+    aliases to inline.)"""
+    em = Emitter([], outputs)
+    em.definitions.update(assignments)
+    return em
+
+
+def tuple_text(names):
+    names = list(names)
+    return "(" + ", ".join(repr(n) for n in names) + ("," if len(names) == 1 else "") + ")"
+
+
+def unpack_lines(names, source):
+    names = list(names)
+    if not names:
+        return []
+    return [f"    {', '.join(names)}{',' if len(names) == 1 else ''} = {source}"]
+
+
+def header_fields(model, eom, kind, extra):
+    eqs = "\n".join(f"    {e.lhs} = 0" for e in eom.equations)
+    return eqs, {
+        "MODEL": repr(model.name),
+        "FINGERPRINT": repr(model.fingerprint),
+        "KIND": repr(kind),
+        **extra,
+        "COORDINATES": tuple_text(model.coordinates),
+        "PARAMETERS": tuple_text(model.parameter_names),
+        "N_DOF": str(model.n_dof),
+        "SYMPY_VERSION": repr(sp.__version__),
+        "GENERATOR_VERSION": str(GENERATOR_VERSION),
+    }
+
+
+def constants_block(consts):
+    return "\n".join(f"{k} = {v}" for k, v in consts.items())
+
+
+def function_source(name, signature, doc, prologue, emitter, blocks):
+    """Source of one function. ``blocks``: list of (array name, shape text, fill, entries)
+    with entries a list of (index text, Expr); fill is 'empty' or 'zeros'."""
+    exprs = [e for _, _, _, entries in blocks for _, e in entries]
+    lines = [f"def {name}({signature}):", f'    """{doc}"""'] + prologue
+    lines += emitter.lines_for(exprs)
+    for arr, shape, fill, entries in blocks:
+        lines.append(f"    {arr} = numpy.{fill}({shape})")
+        for idx, e in entries:
+            lines.append(f"    {arr}[{idx}] = {code(e)}")
+    rets = ", ".join(b[0] for b in blocks)
+    lines.append(f"    return {rets}")
+    return "\n".join(lines) + "\n"
