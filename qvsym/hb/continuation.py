@@ -42,6 +42,7 @@ from qvsym.hb.trace import (
     first_step,
     land_on_bound,
     stop_at_max_points,
+    stop_runaway,
 )
 from qvsym.results import FAILED
 
@@ -174,8 +175,11 @@ def _trace_python(trace, bar):
             new = land_on_bound(trace, new)
             if new is None:
                 break
-        trace.finish(new)
         trace.points.append(new)
+        if stop_runaway(trace, len(trace.points) - 1):
+            trace.finish(new)
+            break
+        trace.finish(new)
         ds = adapt_step(ds, new.newton, settings)
         bar.update(new.lam)
         if opts.checkpoint is not None and len(trace.points) % CHECKPOINT_EVERY == 0:

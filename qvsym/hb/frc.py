@@ -21,6 +21,7 @@ from qvsym.hb.aft import truncation_ratio
 from qvsym.hb.branch import ContinuationSettings, FixedParamsProblem, Problem, correct, scale_of
 from qvsym.hb.continuation import continue_branch, continue_branches
 from qvsym.hb.system import harmonic_system
+from qvsym.hb.undamped import undamped_note
 from qvsym.model.catalog import load_model
 
 __all__ = ["frc", "frc_many", "continue_parameter", "solve_at", "point_at", "free_periodic", "warn_truncation",
@@ -144,7 +145,7 @@ def point_at(curve, omega, stable=None, which=0):
 
 def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
         max_points=5000, stability=True, progress=False, checkpoint=None, max_step=None, direction=1.0,
-        samples=None, *, engine="auto"):
+        samples=None, *, engine="auto", max_amplitude=None):
     """Amplitude-frequency response curve by IHBM pseudo-arclength continuation in w.
 
     Parameters
@@ -181,6 +182,10 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
     engine : {"auto", "compiled", "python"}
         The continuation core (see :class:`TraceOptions`); "auto" runs the compiled one
         whenever the closed form compiled.
+    max_amplitude : float, optional
+        Largest max |q| of any coordinate (its units) the branch may reach (default
+        :data:`~qvsym.hb.trace.RUNAWAY_GROWTH` times the size at the start); a branch past it
+        runs away and is stopped.
 
     Returns
     -------
@@ -191,12 +196,14 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
     InputError
         Bad range, H < 1, or a model without forcing.
     ConvergenceError
-        Newton failed after step reduction; ``partial`` holds the computed part.
+        Newton failed after step reduction, or the branch ran away past ``max_amplitude``;
+        ``partial`` holds the computed part.
     """
     lo, hi = _check_range(omega, "omega range")
     system = harmonic_system(model, harmonics, subharmonic, method, samples)
     _check_options(system, dof, max_points)
     _check_forced(system, (lo, 0.5 * (lo + hi), hi))
+    undamped = undamped_note(system, (lo, hi))   # named before solving: the branch may run away there
     start_lam = None
     if isinstance(start, tuple) and len(start) == 2 and np.ndim(start[1]) == 0:
         start, start_lam = start[0], float(start[1])
@@ -204,9 +211,9 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
             raise InputError(f"start frequency {start_lam:g} is outside the omega range ({lo:g}, {hi:g})")
     curve = continue_branch(Problem(system), (lo, hi), start=start, start_lam=start_lam, direction=direction, dof=dof,
                             max_points=max_points, stability=stability, progress=progress, checkpoint=checkpoint,
-                            max_step=max_step, engine=engine)
+                            max_step=max_step, engine=engine, max_amplitude=max_amplitude)
     warn_truncation(curve)
-    return curve
+    return curve if undamped is None else replace(curve, message=f"{curve.message}; {undamped}")
 
 
 #: Warn when the neglected harmonics are estimated above this share of the response.
@@ -239,7 +246,7 @@ def warn_truncation(curve, ratio=None):
 
 def frc_many(models, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
              max_points=5000, stability=True, progress=False, max_step=None, direction=1.0, samples=None, *,
-             engine="auto"):
+             engine="auto", max_amplitude=None):
     """:func:`frc` for several models that differ only in parameter values (a family), traced
     together, :data:`FAMILY_GROUP` members at a time: one generated module, the branches of a
     batch advanced in the same compiled calls, each with its own step control, the
@@ -276,7 +283,8 @@ def frc_many(models, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="close
     for a in range(0, len(systems), FAMILY_GROUP):
         group = continue_branches([Problem(s) for s in systems[a:a + FAMILY_GROUP]], (lo, hi), start=start,
                                   start_lam=start_lam, direction=direction, dof=dof, max_points=max_points,
-                                  stability=stability, progress=progress, max_step=max_step, engine=engine)
+                                  stability=stability, progress=progress, max_step=max_step, engine=engine,
+                                  max_amplitude=max_amplitude)
         curves = [r.partial if isinstance(r, ConvergenceError) else r for r in group]
         for curve, ratio, r in zip(curves, _truncations(curves), group):
             if not isinstance(r, ConvergenceError):

@@ -17,8 +17,9 @@ import numpy as np
 from qvsym.errors import InputError
 from qvsym.hb import detection
 from qvsym.hb.branch import BranchPoint, FixedParamsProblem, Problem
-from qvsym.hb.stability import floquet_multipliers_batch
-from qvsym.hb.trace import CHECKPOINT_EVERY, build_curve, fail_at, first_step, parameter_name, stop_at_max_points
+from qvsym.hb.stability import UNCHECKED, floquet_multipliers_batch
+from qvsym.hb.trace import (CHECKPOINT_EVERY, build_curve, fail_at, first_step, parameter_name, stop_at_max_points,
+                            stop_runaway)
 
 __all__ = ["Lane", "compiled_lane", "CHUNK", "trace_compiled", "trace_lanes", "finish_traces"]
 
@@ -116,11 +117,14 @@ def trace_compiled(trace, lane, bar):
         out = _chunk_arrays(1, budget, N)
         kernel.trace(lane.addr_rj, lane.addr_jp, lane.lam_index, np.array([lane.omega]), lane.params[None, :],
                      lo, hi, lam_scale, q_floor, vec, budget, state, y_last, t_last, qs_last, *out)
+        before = len(trace.points)
         _append_points(trace, out, 0, int(state[0, 3]))
         trace.newton = int(state[0, 2])
         status = int(state[0, 0])
         if trace.points:
             bar.update(trace.points[-1].lam)
+        if stop_runaway(trace, before):   # before the multipliers of the points past the limit
+            break
         if status == kernel.BUDGET:
             if opts.checkpoint is not None and len(trace.points) % CHECKPOINT_EVERY == 0:
                 _finish_batch(trace)
@@ -168,22 +172,31 @@ def finish_traces(traces, selections=None):
         pts = trace.points if selections is None else selections[k]
         chosen.append([p for p in pts if p.tests is None or len(p.tests) <= 1])
     opts = traces[0].options
-    if opts.stability and any(chosen):
-        flat = [(trace, p) for trace, pts in zip(traces, chosen) for p in pts]
-        starts = np.cumsum([0] + [len(pts) for pts in chosen[:-1]])
-        Q = np.array([p.Q for _, p in flat]).T
-        pairs = [trace.problem.omega_params(p.lam) for trace, p in flat]
-        omega = np.array([w for w, _ in pairs])
-        params = np.array([par for _, par in pairs]).T
-        mu, methods = floquet_multipliers_batch(traces[0].problem.system, Q, omega, params,
-                                                np.array([p.J for _, p in flat]), branches=starts)
-        for (trace, p), m, how in zip(flat, mu, methods):
-            p.mu = m
-            trace.fallbacks += how != "hill"
+    for runaway in (False, True):   # no monodromy fallback on a branch that ran away: it failed anyway
+        group = [(trace, pts) for trace, pts in zip(traces, chosen) if trace.runaway == runaway and pts]
+        if opts.stability and group:
+            _multipliers(group, check=not runaway, progress=opts.progress)
     for trace, pts in zip(traces, chosen):
         signs = [p.tests["branch-point"] if p.tests else None for p in pts]
         for p, t in zip(pts, detection.test_functions_batch(pts, trace.problem, trace.options.dof, signs)):
             p.tests = t
+
+
+def _multipliers(group, check, progress):
+    """Multipliers of the points of several traces [(trace, points), ...] in one batched call."""
+    flat = [(trace, p) for trace, pts in group for p in pts]
+    starts = np.cumsum([0] + [len(pts) for _, pts in group[:-1]])
+    Q = np.array([p.Q for _, p in flat]).T
+    pairs = [trace.problem.omega_params(p.lam) for trace, p in flat]
+    omega = np.array([w for w, _ in pairs])
+    params = np.array([par for _, par in pairs]).T
+    mu, methods = floquet_multipliers_batch(group[0][0].problem.system, Q, omega, params,
+                                            np.array([p.J for _, p in flat]), branches=starts, check=check,
+                                            progress=progress)
+    for (trace, p), m, how in zip(flat, mu, methods):
+        p.mu = m
+        trace.fallbacks += how != "hill"
+        trace.unchecked += how == UNCHECKED
 
 
 def trace_lanes(traces, lanes, bar):
@@ -218,10 +231,13 @@ def trace_lanes(traces, lanes, bar):
                      state, y_last, t_last, qs_last, *out)
         for b in active:
             trace = traces[b]
+            before = len(trace.points)
             _append_points(trace, out, b, int(state[b, 3]))
             trace.newton = int(state[b, 2])
             status = int(state[b, 0])
-            if status == kernel.LANDING_FAILED:
+            if stop_runaway(trace, before):
+                state[b, 0] = -1
+            elif status == kernel.LANDING_FAILED:
                 trace.message = (f"complete (the last point is {parameter_name(trace.problem)} = "
                                  f"{trace.points[-1].lam:.6g}, not exactly the bound)")
             elif status == kernel.FAILED_STEP:

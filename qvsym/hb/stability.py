@@ -28,7 +28,8 @@ import functools
 import numpy as np
 
 __all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "is_stable",
-           "liouville_log_product", "floquet_multipliers", "floquet_multipliers_batch", "STABILITY_TOLERANCE"]
+           "liouville_log_product", "floquet_multipliers", "floquet_multipliers_batch", "STABILITY_TOLERANCE",
+           "UNCHECKED"]
 
 # |mu| above 1 + this is unstable (multipliers of a converged HB solution carry round-off).
 STABILITY_TOLERANCE = 1e-9
@@ -36,6 +37,8 @@ STABILITY_TOLERANCE = 1e-9
 DUPLICATE_TOLERANCE = 1e-4
 # Hill multipliers are trusted when sum log|mu| matches Liouville's formula to this
 LIOUVILLE_TOLERANCE = 1e-3
+#: the method label of Hill multipliers that fail Liouville's check and that no monodromy confirmed
+UNCHECKED = "hill-unchecked"
 
 
 @functools.lru_cache(maxsize=64)
@@ -287,19 +290,21 @@ def liouville_log_product(system, Q, omega, params=None):
     return -float(np.trace(Minv @ D[:n, :n])) * T
 
 
-def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
+def floquet_multipliers(system, Q, omega, params=None, J_Q=None, check=True):
     """Floquet multipliers by Hill's method, checked against Liouville's formula.
 
     When the selected Hill multipliers do not multiply to exp(-int tr(M^-1 C) dt) (to
     LIOUVILLE_TOLERANCE in the log), the selection is not trustworthy (low H, strongly
     nonlinear orbits): the smallest-|Im s| selection is tried, then the monodromy matrix
-    of the harmonic-balance orbit (DOP853).
+    of the harmonic-balance orbit (DOP853). When that integration fails, or ``check`` is
+    False (no monodromy: a branch that ran away), Hill's answer is returned labelled
+    "hill-unchecked": it failed Liouville's check and nothing confirmed it.
 
     Returns
     -------
     multipliers : ndarray, shape (2n,), complex
     method : str
-        "hill", "hill-imaginary" or "monodromy".
+        "hill", "hill-imaginary", "monodromy" or "hill-unchecked".
     """
     target = liouville_log_product(system, Q, omega, params)
     scale = max(1.0, abs(target))
@@ -311,10 +316,12 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
             return mu, ("hill" if select == "symmetry" else "hill-imaginary")
         if not np.isfinite(got) and np.isfinite(target) and target < -600:
             return mu, "hill"  # all multipliers underflow together: tiny, stable
+    if not check:
+        return hill_multipliers(system, Q, omega, params, J_Q), UNCHECKED
     try:
         mu, _, _ = monodromy(system, Q, omega, params, rtol=1e-10)
-    except Exception:  # the orbit cannot be integrated: keep Hill's answer
-        return hill_multipliers(system, Q, omega, params, J_Q), "hill"
+    except Exception:  # fallback: the orbit cannot be integrated; Hill's answer, labelled unchecked (counted)
+        return hill_multipliers(system, Q, omega, params, J_Q), UNCHECKED
     return mu, "monodromy"
 
 
@@ -326,7 +333,7 @@ TRACK_CENTROID = 0.5
 CONJUGATE_TOLERANCE = 1e-8
 
 
-def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branches=None):
+def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branches=None, check=True, progress=False):
     """:func:`floquet_multipliers` at M points at once, the points being consecutive points
     of a branch (for ``track``) or any points.
 
@@ -356,12 +363,18 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
     branches : sequence of int, optional
         Indices where a new branch starts (several branches in one call, as a family of
         curves; exponents are never followed across them). Default: one branch.
+    check : bool
+        Run the monodromy fallback where Liouville's check fails (see
+        :func:`floquet_multipliers`).
+    progress : bool
+        A progress bar (tqdm, stderr) over the points of the per-point fallbacks (a monodromy
+        integration takes up to about a second a point).
 
     Returns
     -------
     multipliers : ndarray, shape (M, 2n), complex
     methods : list of str
-        "hill", "hill-imaginary" or "monodromy" per point.
+        "hill", "hill-imaginary", "monodromy" or "hill-unchecked" per point.
     """
     layout = system.layout
     n, H, v = layout.n_dof, layout.harmonics, layout.subharmonic
@@ -399,8 +412,19 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
     good = (np.isfinite(got) & (np.abs(got - target) <= LIOUVILLE_TOLERANCE * np.maximum(1.0, np.abs(target)))) | \
         (~np.isfinite(got) & np.isfinite(target) & (target < -600) & ~np.isnan(got))
     methods = ["hill"] * count
-    for k in np.flatnonzero(~good):
-        mu[k], methods[k] = floquet_multipliers(system, Q[:, k], omega[k], params[:, k], J_Q=J_Q[k])
+    redo = np.flatnonzero(~good)
+    bar = None
+    if progress and redo.size:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=int(redo.size), desc="stability: Liouville check failed, monodromy" if check else
+                   "stability: Liouville check failed", unit="point", leave=False)
+    for k in redo:
+        mu[k], methods[k] = floquet_multipliers(system, Q[:, k], omega[k], params[:, k], J_Q=J_Q[k], check=check)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     return mu, methods
 
 

@@ -18,11 +18,11 @@ import numpy as np
 from qvsym.hb import detection
 from qvsym.hb.branch import BranchPoint, ContinuationSettings, Problem, correct, keeps_direction, scale_of, tangent
 from qvsym.hb.curve import Curve, Peak, max_abs
-from qvsym.hb.stability import STABILITY_TOLERANCE, floquet_multipliers
+from qvsym.hb.stability import STABILITY_TOLERANCE, UNCHECKED, floquet_multipliers
 from qvsym.results import COMPLETE, FAILED, STOPPED
 
-__all__ = ["TraceOptions", "Trace", "CHECKPOINT_EVERY", "first_step", "stop_at_max_points", "advance", "fail_at",
-           "land_on_bound", "adapt_step", "ProgressBar", "parameter_name", "build_curve"]
+__all__ = ["TraceOptions", "Trace", "CHECKPOINT_EVERY", "RUNAWAY_GROWTH", "first_step", "stop_at_max_points", "advance",
+           "fail_at", "stop_runaway", "land_on_bound", "adapt_step", "ProgressBar", "parameter_name", "build_curve"]
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,11 @@ class TraceOptions:
         Unscaled initial direction (Q, lam) (branch switching); overrides ``direction``.
     locate : bool
         Locate bifurcations and peaks exactly after tracing.
+    max_amplitude : float, optional
+        Largest amplitude (max over a period of |q| of any coordinate, in the coordinates'
+        units) the branch may reach; past it the branch is stopped as running away (status
+        FAILED, the points up to there kept). Default: :data:`RUNAWAY_GROWTH` times the size
+        at the start.
     engine : {"auto", "compiled", "python"}
         "compiled": the compiled core (:mod:`qvsym.hb.kernel`) for the standard problems
         (frequency or parameter continuation of a closed-form system), multipliers of all
@@ -73,11 +78,18 @@ class TraceOptions:
     max_step: float | None = None
     first_tangent: np.ndarray | None = None
     locate: bool = True
+    max_amplitude: float | None = None
     engine: str = "auto"
 
 
 #: the curve is saved to the checkpoint every this many points
 CHECKPOINT_EVERY = 200
+
+#: a branch whose amplitude grows this many times its size at the start runs away: a forced
+#: response that grows 1e4 times (an amplification of a mode with 5e-5 of critical damping)
+#: is an undamped resonance or a branch without bound, and is stopped before any stability
+#: work (its multipliers at ever larger amplitudes cost without end)
+RUNAWAY_GROWTH = 1e4
 
 
 @dataclass
@@ -92,6 +104,8 @@ class Trace:
     points: list = field(default_factory=list)
     newton: int = 0
     fallbacks: int = 0
+    unchecked: int = 0
+    runaway: bool = False
     q_floor: float = 1e-300
     status: int = COMPLETE
     message: str = "complete"
@@ -104,8 +118,9 @@ class Trace:
         """Multipliers and test functions of a new point."""
         if self.options.stability:
             w, par = self.problem.omega_params(p.lam)
-            p.mu, how = floquet_multipliers(self.problem.system, p.Q, w, par, J_Q=p.J)
+            p.mu, how = floquet_multipliers(self.problem.system, p.Q, w, par, J_Q=p.J, check=not self.runaway)
             self.fallbacks += how != "hill"
+            self.unchecked += how == UNCHECKED
         p.tests = detection.test_functions(p, self.problem, self.options.dof)
 
     def point(self, y, J, Jl, border, newton, ds, lam=None):
@@ -165,6 +180,67 @@ def fail_at(trace, cur):
     trace.status = FAILED
     trace.message = (f"Newton did not converge after step reduction at {parameter_name(trace.problem)} = {cur.lam:.6g} "
                      f"(max |{system.layout.coordinates[system.layout.dof(dof)]}| = {size:.4g}); {why}")
+
+
+def _size_bound(layout, Q):
+    """Upper bound of max over theta of |q_i| per point, the largest over the coordinates:
+    |Q0| + sum_k sqrt(Qc_k^2 + Qs_k^2). Q (N, M) -> (M,)."""
+    c = layout.blocks(Q)                                     # (2H + 1, n, M)
+    return np.max(np.abs(c[0]) + np.sum(np.hypot(c[1::2], c[2::2]), axis=0), axis=0)
+
+
+def _linear_size(trace, lam):
+    """max |q| of the model linearised at rest, at lam (one Newton step from Q = 0; inf at a
+    singular linearisation: an undamped resonance)."""
+    problem = trace.problem
+    layout = problem.system.layout
+    R, J, _ = problem.evaluate(np.zeros(layout.size), lam)
+    try:
+        Q = np.linalg.solve(J, -np.asarray(R, dtype=float))
+    except np.linalg.LinAlgError:
+        return np.inf
+    return float(np.max(_size_bound(layout, Q[:, None])))
+
+
+def stop_runaway(trace, first=0):
+    """Stop the trace at the first point from index ``first`` that runs away (that point
+    kept, later ones dropped, status FAILED with the message); True when it did.
+
+    A point runs away past ``max_amplitude`` when given; by default when its max |q| exceeds
+    :data:`RUNAWAY_GROWTH` times both its size at the start and the size of the model
+    linearised at rest at the same lam (a forcing that grows with w, as an unbalance
+    me w^2, grows the response with it: that is no runaway)."""
+    points = trace.points[first:]
+    if not points:
+        return False
+    layout = trace.problem.system.layout
+    given = trace.options.max_amplitude
+    size0 = max(max_abs(layout, trace.points[0].Q, i) for i in range(layout.n_dof))
+    limit = float(given) if given is not None else RUNAWAY_GROWTH * size0
+    over = np.flatnonzero(_size_bound(layout, np.array([p.Q for p in points]).T) > limit)
+    for k in over:
+        p = points[int(k)]
+        sizes = [max_abs(layout, p.Q, i) for i in range(layout.n_dof)]
+        if max(sizes) <= limit:
+            continue   # the bound exceeds the true maximum
+        if given is None:
+            linear = _linear_size(trace, p.lam)
+            if max(sizes) <= RUNAWAY_GROWTH * linear:
+                continue
+        break
+    else:
+        return False
+    del trace.points[first + int(k) + 1:]
+    trace.runaway = True
+    i = int(np.argmax(sizes))
+    why = (f"past max_amplitude = {limit:.4g}" if given is not None else
+           f"{max(sizes) / max(size0, 1e-300):.3g} times its size at the start and {max(sizes) / linear:.3g} times "
+           f"the linearised response there (the limit is {RUNAWAY_GROWTH:g} times both)")
+    trace.status = FAILED
+    trace.message = (f"the branch runs away: max |{layout.coordinates[i]}| = {max(sizes):.4g} at "
+                     f"{parameter_name(trace.problem)} = {p.lam:.6g}, {why}; an undamped resonance or a branch "
+                     f"without bound (check the damping of every mode); stopped after {len(trace.points)} points")
+    return True
 
 
 def land_on_bound(trace, new):
@@ -240,6 +316,10 @@ def build_curve(trace, bifurcations, in_progress=False):
     known = np.array([p.mu is not None for p in points], dtype=bool)
     stable = known & np.all(np.abs(mu) <= 1 + STABILITY_TOLERANCE, axis=1)
     status, message = trace.status, trace.message
+    if trace.unchecked:
+        message += (f"; stability unchecked at {trace.unchecked} of {len(points)} points: Hill's multipliers fail "
+                    "Liouville's check there and " + ("the monodromy check was skipped (the branch ran away)"
+                                                       if trace.runaway else "the monodromy integration failed"))
     if in_progress:
         status, message = STOPPED, f"in progress: checkpoint after {len(points)} points"
     return Curve(model=system.model, harmonics=system.harmonics, subharmonic=system.subharmonic, omega=omega,

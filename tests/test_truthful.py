@@ -1,0 +1,134 @@
+"""No silent hang, no silent success (issue 28): a runaway branch stops with its reason, an
+undamped mode is named before solving, a failed or skipped piece of work is counted in the
+result's status and message."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import qvsym
+from qvsym.errors import ConvergenceError
+from qvsym.model.toml_format import model_from_toml
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: a user's road-driven two-DOF car (issue 28): body ms, wheel mu, suspension spring ks with
+#: cubic hardening k3, linear damper cs, tyre spring kt (no tyre damping), road amplitude Y.
+#: At large suspension travel the hardening spring locks body and wheel together: one mass
+#: ms + mu on the undamped tyre, sqrt(kt / (ms + mu)) = 21.854 rad/s, so the branch of a
+#: lightly damped car follows that undamped mode without bound.
+CAR_TOML = """\
+[model]
+name = "user-car"
+coordinates = ["zs", "zu"]
+
+[parameters]
+ms = 300.0
+mu = 35.0
+ks = 18e3
+k3 = 5e6
+cs = 1000.0
+kt = 160e3
+Y = 0.01
+
+[energy]
+kinetic = "ms*zs_dot**2/2 + mu*zu_dot**2/2"
+potential = "ks*(zs - zu)**2/2 + k3*(zs - zu)**4/4 + kt*(zu - y)**2/2"
+dissipation = "cs*(zs_dot - zu_dot)**2/2"
+
+[inputs]
+y = "Y*cos(w*t)"
+
+[outputs]
+travel = "zs - zu"
+body_acc = "zs_ddot"
+"""
+
+
+@pytest.fixture(scope="module")
+def car_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("car") / "car.toml"
+    path.write_text(CAR_TOML)
+    return path
+
+
+@pytest.fixture(scope="module")
+def car():
+    return model_from_toml(CAR_TOML, source="car.toml")
+
+
+def _qvsym(args, cwd, timeout=240):
+    """Run the command line in a subprocess; a hang fails the test by the harness's timeout
+    (subprocess.TimeoutExpired), not by a timed assertion."""
+    env = dict(os.environ, PYTHONPATH=str(REPO), MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", "qvsym", *args], capture_output=True, text=True, cwd=cwd,
+                          env=env, timeout=timeout)
+
+
+# ----------------------------------------------------------------- the runaway branch
+
+@pytest.mark.parametrize("options", [[], ["--no-stability"]], ids=["stability", "no-stability"])
+def test_a_runaway_branch_stops_with_its_reason_whatever_the_options(car_file, options, tmp_path):
+    """Before the fix the stability run hung over 10 minutes in the monodromy fallback while
+    the branch ran away to 3.4e6 m (the run without stability failed after 2 s at that size)."""
+    out = _qvsym(["frc", str(car_file), "--set", "cs=300", "-H", "5", "--omega", "3:30", "--json", "r.json",
+                  *options], cwd=tmp_path)
+    assert out.returncode == 1, out.stderr
+    assert "the branch runs away: max |zs| = " in out.stderr and "check the damping of every mode" in out.stderr
+    assert "RuntimeWarning" not in out.stderr
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert data["status"] == -1 and not data["success"] and "runs away" in data["message"]
+    size = np.max(np.abs(data["max_abs"]))
+    start = np.abs(data["max_abs"][0])
+    # stopped at the first point past 1e4 times the start (the step is at most a few per cent)
+    assert 1e4 * start < size < 1.2e4 * start
+    assert len(data["omega"]) > 100   # the points computed so far are kept
+
+
+def test_max_amplitude_stops_a_branch_where_the_user_says(car):
+    with pytest.raises(ConvergenceError, match=r"past max_amplitude = 0\.5") as info:
+        qvsym.frc(car.with_params(cs=300.0), omega=(3.0, 30.0), harmonics=3, stability=False, max_amplitude=0.5)
+    curve = info.value.partial
+    sizes = curve.max_abs()
+    assert curve.status == -1 and sizes[-1] > 0.5 and np.all(sizes[:-1] <= 0.5)
+
+
+# ----------------------------------------------------------------- the undamped car
+
+def _undamped_frequencies(p):
+    """Natural frequencies of the car linearised at rest, written out here: M = diag(ms, mu),
+    K = [[ks, -ks], [-ks, ks + kt]] (rad/s, ascending)."""
+    M = np.diag([p["ms"], p["mu"]])
+    K = np.array([[p["ks"], -p["ks"]], [-p["ks"], p["ks"] + p["kt"]]])
+    return np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M, K)).real))
+
+
+def test_the_undamped_car_is_named_before_solving_and_fails_instead_of_1e22_m(car_file, car, tmp_path):
+    """Before the fix: exit 0 after 104 s, 'fold w = 21.854335 rad/s max|zs| = 1.36715e+22'
+    among raw numpy overflow warnings."""
+    out = _qvsym(["frc", str(car_file), "--set", "cs=0", "-H", "5", "--omega", "3:30"], cwd=tmp_path)
+    w = _undamped_frequencies(car.params)
+    line = next(x for x in out.stderr.splitlines() if "undamped modes at" in x)
+    assert f"{w[0]:.6g} rad/s" in line and f"{w[1]:.6g} rad/s" in line and "1 of them in the range" in line
+    assert out.stderr.index("undamped modes") < out.stderr.index("runs away")   # named before the solution
+    assert out.returncode == 1 and "e+22" not in out.stdout + out.stderr
+    assert "RuntimeWarning" not in out.stderr and "overflow" not in out.stderr
+
+
+def test_undamped_modes_of_the_linearisation(car):
+    from qvsym.hb.undamped import undamped_modes
+
+    undamped = qvsym.harmonic_system(car.with_params(cs=0.0), 3)
+    np.testing.assert_allclose(undamped_modes(undamped), _undamped_frequencies(car.params), rtol=1e-12)
+    assert undamped_modes(qvsym.harmonic_system(car.with_params(cs=300.0), 3)).size == 0
+    # a damper on one coordinate of two equal masses on equal springs leaves no mode undamped,
+    # but a damper between two masses with the same motion in the in-phase mode does
+    twin = qvsym.Model(name="twin", coordinates=("a", "b"), parameters=(("c", 1.0), ("F", 1.0)),
+                       kinetic="a_dot**2/2 + b_dot**2/2", potential="a**2/2 + b**2/2 + (a - b)**2/2",
+                       dissipation="c*(a_dot - b_dot)**2/2", forces=(("a", "F*cos(w*t)"),))
+    np.testing.assert_allclose(undamped_modes(qvsym.harmonic_system(twin, 1)), [1.0], rtol=1e-12)
