@@ -132,3 +132,51 @@ def test_undamped_modes_of_the_linearisation(car):
                        kinetic="a_dot**2/2 + b_dot**2/2", potential="a**2/2 + b**2/2 + (a - b)**2/2",
                        dissipation="c*(a_dot - b_dot)**2/2", forces=(("a", "F*cos(w*t)"),))
     np.testing.assert_allclose(undamped_modes(qvsym.harmonic_system(twin, 1)), [1.0], rtol=1e-12)
+
+
+# ----------------------------------------------------------------- statistics of a simulation
+
+def test_rms_of_a_period_two_motion_comes_from_its_time_series():
+    """The quarter vehicle at w = 15.5 rad/s settles on a period-2 motion. Before the fix the
+    RMS came from the harmonics k w only: 0.0148 against 0.0223 from the time history."""
+    from qvsym.time.series import periodic_trajectories
+
+    kw = dict(periods=240, transient=160, steps_per_period=128)
+    sim = qvsym.simulate("quarter-vehicle", 15.5, record="steady", **kw)
+    pc = sim.poincare[0, -6:, 0]
+    assert abs(pc[0] - pc[1]) > 1e-2 and np.allclose(pc[::2], pc[0], atol=1e-6)   # period 2, not 1
+    assert not periodic_trajectories(sim)[0]
+    t, x = sim.steady_state(0, "x")
+    direct = np.sqrt(np.mean(x[:-1] ** 2))          # the stored samples of whole periods, written out here
+    assert sim.output("x").rms()[0] == pytest.approx(direct, rel=1e-9)
+    assert direct == pytest.approx(0.0223, abs=1e-4)
+    # the harmonics of w alone miss the w / 2 content
+    assert np.sqrt(np.sum(sim.harmonics[0, 1:, 0] ** 2) / 2 + sim.harmonics[0, 0, 0] ** 2) < 0.7 * direct
+    # declared as period 2, the harmonics of w / 2 carry it all
+    two = qvsym.simulate("quarter-vehicle", 15.5, record="steady", subharmonic=2, **kw)
+    assert periodic_trajectories(two)[0]
+    assert two.output("x").rms()[0] == pytest.approx(direct, rel=1e-4)
+    # without a stored history the statistics are refused, not made up
+    summary = qvsym.simulate("quarter-vehicle", 15.5, **kw)
+    with pytest.raises(qvsym.errors.InputError, match="record='steady'"):
+        summary.output("x")
+
+
+def test_ride_comfort_of_a_quasi_periodic_motion_comes_from_its_time_series():
+    """quarter-car-2dof at 66 rad/s (between its Neimark-Sacker points): before the fix the
+    body acceleration RMS was 2.51 against 5.71 m/s^2 from the time history."""
+    from qvsym.vehicle.comfort import ride_comfort
+
+    S = 128
+    sim = qvsym.simulate("quarter-car-2dof", 66.0, periods=500, transient=250, steps_per_period=S, record="steady")
+    rc = ride_comfort(sim)
+    t, zs = sim.steady_state(0, "zs")
+    dt = t[1] - t[0]
+    acc = (zs[2:] - 2 * zs[1:-1] + zs[:-2]) / dt**2   # central second difference, O(dt^2)
+    direct = np.sqrt(np.mean(acc ** 2))
+    # the difference quotient errs by about (k w dt)^2 / 12 = 2e-4 at the fundamental
+    assert rc.rms["body_acc"][0] == pytest.approx(direct, rel=3e-3)
+    assert direct > 5.0
+    road = rc.rms["travel"][0]
+    travel = np.sqrt(np.mean((zs - sim.steady_state(0, "zu")[1])[:-1] ** 2))
+    assert road == pytest.approx(travel, rel=1e-9)

@@ -163,12 +163,13 @@ class Simulation(StatusMixin):
         return self.t[keep, b], (q if dof is None else q[self.model.dof_index(dof)])
 
     def output(self, name):
-        """Steady-state harmonics of the output, input or coordinate ``name`` of every
-        trajectory, as a :class:`~qvsym.hb.response.Response`, computed from
-        ``coefficients`` (post-processing; exact for polynomial outputs of that signal)."""
-        from qvsym.hb.response import simulation_response
+        """Steady-state output, input or coordinate ``name`` of every trajectory as a
+        :class:`~qvsym.hb.response.Response`: from ``coefficients`` when the motion has the
+        declared period, else from the stored time series, else an InputError
+        (:mod:`qvsym.time.series`)."""
+        from qvsym.time.series import simulation_output
 
-        return simulation_response(self, name)
+        return simulation_output(self, name)
 
     def to_json(self, dof=None):
         """The documented ``simulate --json`` fields (lists), one entry per trajectory if B > 1."""
