@@ -180,3 +180,17 @@ def test_ride_comfort_of_a_quasi_periodic_motion_comes_from_its_time_series():
     road = rc.rms["travel"][0]
     travel = np.sqrt(np.mean((zs - sim.steady_state(0, "zu")[1])[:-1] ** 2))
     assert road == pytest.approx(travel, rel=1e-9)
+
+
+# ----------------------------------------------------------------- families, silent drops
+
+def test_a_family_whose_members_stopped_at_max_points_is_not_complete():
+    from qvsym.results import STOPPED
+
+    study = qvsym.frc_family("duffing", vary={"c": [0.1, 0.2]}, omega=(0.2, 3.0), harmonics=3, max_points=20,
+                             stability=False)
+    assert all(c.status == STOPPED and len(c) == 20 for c in study.items)
+    assert study.status == STOPPED and not study.status == 0
+    assert len(study.messages) == 2 and "c = 0.1: stopped after max_points = 20" in study.message
+    whole = qvsym.frc_family("duffing", vary={"c": [0.1, 0.2]}, omega=(0.2, 3.0), harmonics=3, stability=False)
+    assert whole.status == 0 and whole.message == "complete"

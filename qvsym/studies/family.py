@@ -10,7 +10,7 @@ import numpy as np
 
 from qvsym.errors import ConvergenceError, InputError
 from qvsym.model.catalog import load_model
-from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
+from qvsym.results import COMPLETE, FAILED, PARTIAL, STOPPED, StatusMixin, status_fields
 
 __all__ = ["Study", "frc_family", "bifurcation_family"]
 
@@ -31,7 +31,7 @@ class Study(StatusMixin):
         ``"frc"`` (items are Curves) or ``"bifurcation"`` (items are bifurcation diagrams).
     items : list
     messages : list of str
-        Members that stopped early (partial results are kept and drawn).
+        Members that failed or stopped at a limit (partial results are kept and drawn).
     """
 
     model: object
@@ -43,7 +43,13 @@ class Study(StatusMixin):
 
     @property
     def status(self) -> int:
-        """PARTIAL when some members stopped early (see ``messages``), else COMPLETE."""
+        """PARTIAL when some members failed, STOPPED when some stopped at a limit (as
+        ``max_points``) and none failed, else COMPLETE (``messages`` names them)."""
+        codes = [int(getattr(it, "status", COMPLETE)) for it in self.items]
+        if any(c == FAILED or c == PARTIAL for c in codes):
+            return PARTIAL
+        if any(c == STOPPED for c in codes):
+            return STOPPED
         return PARTIAL if self.messages else COMPLETE
 
     @property
@@ -116,6 +122,8 @@ def frc_family(model, parameter=None, values=None, omega=(0.5, 25.0), harmonics=
             messages.append(f"{parameter} = {v:g}: {r}")
         else:
             items.append(r)
+            if r.status != COMPLETE:   # stopped at max_points: say so, the family is not complete
+                messages.append(f"{parameter} = {v:g}: {r.message}")
         if progress:
             progress(k + 1, len(values))
     return Study(model, parameter, values, "frc", items, messages)
