@@ -194,3 +194,48 @@ def test_a_family_whose_members_stopped_at_max_points_is_not_complete():
     assert len(study.messages) == 2 and "c = 0.1: stopped after max_points = 20" in study.message
     whole = qvsym.frc_family("duffing", vary={"c": [0.1, 0.2]}, omega=(0.2, 3.0), harmonics=3, stability=False)
     assert whole.status == 0 and whole.message == "complete"
+
+
+def test_loci_leave_the_invalid_part_out_of_the_region_chart_and_name_the_failed_start_curves(car):
+    """The car's fold locus in (omega, cs): before the fix the chart shaded a 'three periodic
+    solutions' region up to cs = 1200 along a locus that sits at max |zs| = 25 m with a
+    truncation estimate up to 5e-2, and the start curves at cs = 375, which run away, were
+    dropped without a word."""
+    from qvsym.codegen.loader import time_domain
+    from qvsym.hb.aft import truncation_ratio
+    from qvsym.hb.frc import TRUNCATION_WARNING
+
+    r = qvsym.loci(car, omega=(3.0, 30.0), param={"cs": (100.0, 1200.0)}, kinds="fold", harmonics=5)
+    (locus,) = r.loci
+    assert locus.amplitude.max() > 20.0 and np.any(~locus.valid)
+    # the validity is the truncation estimate of each point, recomputed here
+    system = qvsym.harmonic_system(car, 5)
+    bad = int(np.flatnonzero(~locus.valid)[0])
+    params = np.array(system.params, dtype=float)
+    params[car.parameter_names.index("cs")] = locus.b[bad]
+    ratio = truncation_ratio(time_domain(car), system.layout, locus.Q[:, bad:bad + 1], np.array([locus.a[bad]]),
+                             params[:, None])
+    assert ratio > TRUNCATION_WARNING and locus.truncation[bad] == pytest.approx(ratio, rel=1e-9)
+    assert r.regions() == []   # the region it bounds is left out
+    assert "outside the validity of H = 5" in locus.message
+    assert r.status == qvsym.results.PARTIAL and "the start curve at cs = 375 (up omega) failed" in r.message
+    # a user's amplitude limit marks the points above it
+    limited = qvsym.loci(car, omega=(3.0, 30.0), param={"cs": (100.0, 1200.0)}, kinds="fold", harmonics=5,
+                         start_values=[200.0], max_amplitude=1.0)
+    (locus,) = limited.loci
+    assert np.all(~locus.valid[locus.amplitude > 1.0]) and "max_amplitude = 1" in locus.message
+
+
+def test_a_special_point_whose_location_fails_is_named(monkeypatch):
+    """Brent's method failing on every step: before the fix the duffing cusp was dropped
+    without a word."""
+    import qvsym.locus.tracer as tracer
+
+    def broken(*args, **kw):
+        raise RuntimeError("no convergence")
+
+    monkeypatch.setattr(tracer, "brentq", broken)
+    r = qvsym.loci("duffing", omega=(0.5, 3.0), param={"F": (0.2, 1.5)}, harmonics=1, start_values=[1.0])
+    assert not r.points_of_kind("cusp")
+    assert "a cusp between (" in r.loci[0].message and "was not located (RuntimeError: no convergence)" in \
+        r.loci[0].message

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 import sys
 
 from qvsym.errors import InputError
@@ -41,6 +43,9 @@ def add_arguments(p):
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or coordinate name) for amplitudes (default 0)")
     p.add_argument("--max-points", type=int, default=2000, metavar="N",
                    help="largest number of points per locus and direction (default 2000)")
+    p.add_argument("--max-amplitude", type=float, metavar="A",
+                   help="largest max |q| (any coordinate, its units) that counts: locus points beyond it are "
+                        "marked and the regions they bound left out of the chart")
     p.add_argument("--map", metavar="NX,NY",
                    help="with --plot: overlay a motion map (Newmark from rest at NX x NY points of the same box, "
                         "as qvsym map --quantity motion; slow) to show agreement")
@@ -86,7 +91,7 @@ def run(args):
     model = model_from_args(args)
     dof = int(args.dof) if str(args.dof).lstrip("-").isdigit() else args.dof
     result = loci(model, omega, params, kinds=kinds, harmonics=args.harmonics, start_values=starts, dof=dof,
-                  max_points=args.max_points, progress=progress_enabled(args))
+                  max_points=args.max_points, progress=progress_enabled(args), max_amplitude=args.max_amplitude)
     overlay = _motion_map(result, grid, args) if grid else None
     if args.json:
         data = result.to_json()
@@ -133,8 +138,12 @@ def _summary(result):
     a, b = result.parameters
     print(f"{result.model.name}: loci in ({a}, {b}), H = {result.harmonics}, {len(result.loci)} loci; "
           f"{result.message}")
+    name = result.model.coordinates[result.dof]
     for i, c in enumerate(result.loci):
+        trunc = "" if c.truncation is None else f", truncation up to {np.nanmax(c.truncation):.1e}"
         print(f"  locus {i}: {c.kind:15s} {len(c):5d} points, {a} {c.a.min():.6g}..{c.a.max():.6g}, "
-              f"{b} {c.b.min():.6g}..{c.b.max():.6g}{' (closed)' if c.closed else ''}; {c.message}")
+              f"{b} {c.b.min():.6g}..{c.b.max():.6g}, max|{name}| {c.amplitude.min():.4g}..{c.amplitude.max():.4g}"
+              f"{trunc}{' (closed)' if c.closed else ''}; {c.message}")
     for p in result.points:
-        print(f"  {p.kind:20s} locus {p.locus}: {a} = {p.a:.6f}, {b} = {p.b:.6f}" + (f"  [{p.note}]" if p.note else ""))
+        print(f"  {p.kind:20s} locus {p.locus}: {a} = {p.a:.6f}, {b} = {p.b:.6f}, max|{name}| = {p.amplitude:.4g}"
+              + (f"  [{p.note}]" if p.note else ""))

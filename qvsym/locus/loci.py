@@ -50,11 +50,11 @@ from qvsym.locus.augmented import (
     PeriodDoubling,
     PeriodDoublingProblem,
 )
-from qvsym.hb.branch import ContinuationSettings, Problem, correct
+from qvsym.hb.branch import ContinuationSettings, correct
 from qvsym.locus.regions import regions
+from qvsym.locus.starts import starts_from, trace_start_curves
 from qvsym.locus.tracer import LOCUS_SETTINGS, Box, locate_special_points, locus_point, locus_scale, trace_locus
 from qvsym.hb.curve import max_abs
-from qvsym.hb.stability import hill_exponents
 from qvsym.hb.system import harmonic_system
 from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, FAILED, PARTIAL, STOPPED, StatusMixin, status_fields
@@ -128,6 +128,14 @@ class Locus(StatusMixin):
     status, message :
         COMPLETE (ends on the box or closed), STOPPED (``max_points``) or FAILED (the
         continuation could not proceed; the locus holds what was traced).
+    truncation : ndarray, shape (M,), or None
+        The estimate of the harmonics above H relative to the response at each point
+        (:func:`qvsym.hb.aft.truncation_ratio`).
+    valid : ndarray of bool, shape (M,), or None
+        Points where H is enough (``truncation`` at most
+        :data:`~qvsym.hb.frc.TRUNCATION_WARNING`) and, when given, max |q| of every
+        coordinate is within ``max_amplitude``. A region bounded by a locus with invalid
+        points is left out of the chart (:func:`qvsym.locus.regions.regions`).
     """
 
     kind: str
@@ -141,6 +149,8 @@ class Locus(StatusMixin):
     inside: tuple | None = None
     status: int = COMPLETE
     message: str = "complete"
+    truncation: np.ndarray | None = field(default=None, repr=False)
+    valid: np.ndarray | None = field(default=None, repr=False)
 
     def __len__(self):
         return int(np.size(self.a))
@@ -156,6 +166,8 @@ class Locus(StatusMixin):
         return {"kind": self.kind, "parameters": list(self.parameters), a: self.a.tolist(), b: self.b.tolist(),
                 "max_abs": self.amplitude.tolist(), "kappa": None if self.kappa is None else self.kappa.tolist(),
                 "closed": bool(self.closed), "inside": None if self.inside is None else list(self.inside),
+                "truncation": None if self.truncation is None else self.truncation.tolist(),
+                "valid": None if self.valid is None else self.valid.tolist(),
                 "points": len(self), **status_fields(self)}
 
 
@@ -235,106 +247,6 @@ def _kind(kind):
     if kind not in LOCUS_KINDS.values():
         raise InputError(f"unknown kind of locus {kind!r}: use fold, pd (period-doubling) or ns (neimark-sacker)")
     return kind
-
-
-# ============================================================================ starts
-@dataclass
-class _Start:
-    """A bifurcation on a start curve: where a locus begins."""
-
-    kind: str
-    a: float
-    b: float
-    Q: np.ndarray
-    kappa: float | None
-    inside: tuple | None
-    curve: object
-
-
-def _count(values, x):
-    """How many times a curve (its values of a) crosses a = x."""
-    v = np.asarray(values) - x
-    return int(np.count_nonzero(v[:-1] * v[1:] < 0))
-
-
-def _inside(curve, bif, kind, b, width):
-    """A point (a, b) of the region that the locus through ``bif`` bounds (None if unclear: for
-    period doubling and Neimark-Sacker also when a fold lies in the same step of the curve, where
-    the curve turns and its side in the plane is ambiguous)."""
-    vals = np.asarray(curve.values)
-    i = int(bif.index)
-    if kind != "fold" and any(x.kind == "fold" and x.index == i for x in curve.bifurcations):
-        return None
-    if kind == "fold":
-        delta = 1e-3 * width
-        lo, hi = _count(vals, bif.value - delta), _count(vals, bif.value + delta)
-        if lo == hi:
-            return None
-        return (float(bif.value + (delta if hi > lo else -delta)), float(b))
-    for j in (i, i + 1):
-        mu = np.asarray(curve.multipliers[j])
-        if kind == "period-doubling":  # a real multiplier below -1 (Hill's may carry a tiny imaginary part)
-            hit = np.any((np.abs(mu.imag) < 1e-2 * np.abs(mu)) & (mu.real < -1.0 - 1e-9))
-        else:
-            hit = np.any((np.abs(mu.imag) > 1e-6) & (np.abs(mu) > 1.0 + 1e-9))
-        if hit and vals[j] != bif.value:
-            return (float(0.5 * (vals[j] + bif.value)), float(b))
-    return None
-
-
-def _kappa(system, Q, w, p):
-    """kappa > 0 of the Hill exponent pair closest to the imaginary axis (rad/s)."""
-    s = hill_exponents(system, Q, w, p)
-    s = s[s.imag > 1e-6 * w]
-    if s.size == 0:
-        return None
-    return float(s[np.argmin(np.abs(s.real))].imag)
-
-
-def _starts_from(curves, space, kinds, box):
-    """The start candidates of the requested kinds on the given curves."""
-    a_name, b_name = space.names
-    out = []
-    for curve in curves:
-        b = curve.omega[0] if b_name == OMEGA else curve.model.params[b_name]
-        for bif in curve.bifurcations:
-            if bif.kind not in kinds or not box.inside(bif.value, b, slack=1e-9):
-                continue
-            kappa = None
-            if bif.kind == "neimark-sacker":
-                w, p = space.point(bif.value, b)
-                kappa = _kappa(space.system, bif.Q, w, p)
-                if kappa is None:
-                    continue
-            out.append(_Start(bif.kind, float(bif.value), float(b), np.asarray(bif.Q, dtype=float), kappa,
-                              _inside(curve, bif, bif.kind, b, box.widths()[0]), curve))
-    return out
-
-
-def _trace_start_curves(space, box, values, stability, progress):
-    """Single curves along a, up and down its range, at each b in ``values`` (by the
-    continuation core; Floquet multipliers only when period-doubling or Neimark-Sacker
-    points are wanted, folds need none)."""
-    from qvsym.hb.continuation import continue_branch
-    from qvsym.hb.frc import warn_truncation
-
-    a_name, b_name = space.names
-    system = space.system
-    curves = []
-    for b in values:
-        s = system if b_name == OMEGA else system.with_params(**{b_name: b})
-        w = b if b_name == OMEGA else space.omega
-        problem = Problem(s) if a_name == OMEGA else Problem(s, a_name, w)
-        for direction in (1.0, -1.0):
-            try:
-                curves.append(continue_branch(problem, box.a, direction=direction, stability=stability,
-                                              progress=progress))
-            except ConvergenceError as exc:
-                if exc.partial is not None:
-                    curves.append(exc.partial)
-    if curves:  # one warning for the set, from the curve with the largest response
-        warn_truncation(max(curves, key=lambda c: float(np.max(np.abs(c.Q)))))
-    return curves
 
 
 def _on_traced(start, y, loci_points, box, problem):
@@ -429,7 +341,7 @@ def _default_values(model, name, rng):
 
 
 def loci(model, omega, param, *, kinds=("fold",), harmonics=5, start=None, start_values=None, dof=0,
-         max_points=2000, max_step=None, progress=False):
+         max_points=2000, max_step=None, progress=False, max_amplitude=None):
     """Two-parameter loci of fold, period-doubling and Neimark-Sacker points.
 
     Parameters
@@ -459,6 +371,10 @@ def loci(model, omega, param, *, kinds=("fold",), harmonics=5, start=None, start
         Largest step in scaled unknowns (default 0.02: 2 % of the box).
     progress : bool
         Progress bars on stderr.
+    max_amplitude : float, optional
+        Largest max |q| (any coordinate, its units) that counts: start curves stop there
+        (as :func:`qvsym.frc`), locus points beyond it are marked invalid (``Locus.valid``)
+        and the regions they bound are left out of the chart.
 
     Returns
     -------
@@ -485,13 +401,15 @@ def loci(model, omega, param, *, kinds=("fold",), harmonics=5, start=None, start
     if start is None:
         values = start_values if start_values is not None else _default_values(model, b_name, rb)
         stability = any(k != "fold" for k in kinds)
-        curves = _trace_start_curves(space, box, [float(v) for v in values], stability, progress)
+        curves, notes = trace_start_curves(space, box, [float(v) for v in values], stability, progress,
+                                           max_amplitude)
     else:
-        curves = [start] if not isinstance(start, (list, tuple)) else list(start)
+        curves, notes = [start] if not isinstance(start, (list, tuple)) else list(start), []
         _check_start_curves(curves, model, a_name, b_name, w_fixed)
-    starts = _starts_from(curves, space, kinds, box)
-    traced = _trace_all(starts, space, box, second, doubling, settings, max_points, dof, progress)
-    return _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, settings)
+    starts = starts_from(curves, space, kinds, box)
+    traced = _trace_all(starts, space, box, second, doubling, settings, max_points, dof, progress, notes)
+    return _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, settings, notes,
+                   max_amplitude)
 
 
 def _check_start_curves(curves, model, a_name, b_name, w_fixed):
@@ -513,9 +431,10 @@ def _check_start_curves(curves, model, a_name, b_name, w_fixed):
                              "give the model those values")
 
 
-def _trace_all(starts, space, box, second, doubling, settings, max_points, dof, progress):
+def _trace_all(starts, space, box, second, doubling, settings, max_points, dof, progress, notes):
     """Trace a locus from every start not on a locus already traced: list of
-    (kind, points, status, message, closed, start index, inside, halves)."""
+    (kind, points, status, message, closed, start index, inside, halves); a start that could
+    not be corrected onto its locus is a line of ``notes``."""
     traced = []
     bar = None
     if progress and starts:
@@ -527,7 +446,8 @@ def _trace_all(starts, space, box, second, doubling, settings, max_points, dof, 
             bar.update(1)
         first = _first_point(s, space, box, second, doubling, settings)
         if first is None:
-            log.warning("qvsym: the %s at (%g, %g) could not be corrected onto its locus; skipped", s.kind, s.a, s.b)
+            notes.append(f"the {s.kind} at ({s.a:g}, {s.b:g}) could not be corrected onto its locus; no locus from it")
+            log.warning("qvsym: %s", notes[-1])
             continue
         y = np.concatenate([first.Q, [first.lam]])
         k = _on_traced(s, y, [(t[0], t[1]) for t in traced], box, first.problem)
@@ -558,7 +478,27 @@ def _join(start, halves):
     return (start.kind, points, worst, message, False, len(bwd[0]) - 1, start.inside, halves)
 
 
-def _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, settings):
+def _validity(space, Y, b, max_amplitude):
+    """(truncation (M,), valid (M,)) of the locus points Y (rows Q, a, ...) at b (M,)."""
+    from qvsym.codegen.loader import time_domain
+    from qvsym.hb.aft import truncation_ratio
+    from qvsym.hb.frc import TRUNCATION_WARNING
+
+    system = space.system
+    N, layout = system.size, system.layout
+    pairs = [space.point(a, bb) for a, bb in zip(Y[N], b)]
+    omega = np.array([w for w, _ in pairs])
+    params = np.array([p for _, p in pairs]).T
+    ratio = np.atleast_1d(truncation_ratio(time_domain(system.model), layout, Y[:N], omega, params, per_point=True))
+    valid = np.nan_to_num(ratio, nan=0.0) <= TRUNCATION_WARNING
+    if max_amplitude is not None:
+        size = np.max([np.atleast_1d(max_abs(layout, Y[:N], i)) for i in range(layout.n_dof)], axis=0)
+        valid &= size <= float(max_amplitude)
+    return ratio, valid
+
+
+def _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, settings, notes=(),
+            max_amplitude=None):
     """The LociResult: each locus as arrays, with its special and end points."""
     system = space.system
     N = system.size
@@ -566,11 +506,21 @@ def _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, 
     for li, (kind, pts, status, message, closed, s0, inside, halves) in enumerate(traced):
         Y = np.array([p.Q for p in pts]).T
         Q = Y[:N]
-        locus = Locus(kind, space.names, Y[N].copy(), np.array([p.lam for p in pts]), Q,
+        b = np.array([p.lam for p in pts])
+        ratio, valid = _validity(space, Y, b, max_amplitude)
+        missed = []
+        found = _special_points(li, halves, s0, box, settings, doubling, system, dof, missed)
+        if missed:
+            message += "; " + "; ".join(missed)
+        if not valid.all():
+            message += (f"; {np.count_nonzero(~valid)} of {len(valid)} points outside the validity of H = "
+                        f"{harmonics}" + ("" if max_amplitude is None else f" or max_amplitude = {max_amplitude:g}")
+                        + " (marked, and the regions they bound are left out of the chart)")
+        locus = Locus(kind, space.names, Y[N].copy(), b, Q,
                       np.atleast_1d(max_abs(system.layout, Q, dof)), Y[N + 1].copy() if kind == "neimark-sacker"
-                      else None, closed, inside, status, message)
+                      else None, closed, inside, status, message, ratio, valid)
         loci_out.append(locus)
-        special += _special_points(li, locus, halves, s0, box, settings, doubling, system, dof)
+        special += found + _end_points(li, locus, box)
     special = _dedupe(special, box)
     statuses = [c.status for c in loci_out]
     if statuses and all(s == FAILED for s in statuses):
@@ -584,22 +534,36 @@ def _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, 
         status = COMPLETE
         message = "complete" if loci_out else (f"complete: no {', '.join(kinds)} point on the start curves; "
                                                "try other start values or a wider range")
+    if notes:   # failed start curves, starts without a locus: loci may be missing
+        status = PARTIAL if status == COMPLETE else status
+        message += "; " + "; ".join(notes)
     return LociResult(model, harmonics, space.names, (box.a, box.b), space.omega, kinds, loci_out, special,
                       curves, dof, status, message)
 
 
-def _special_points(li, locus, halves, s0, box, settings, doubling, system, dof):
-    """Located special points of one locus (indices into the joined arrays) and its end points."""
+def _special_points(li, halves, s0, box, settings, doubling, system, dof, missed):
+    """Located special points of one locus (indices into the joined arrays); one line of
+    ``missed`` for each sign change of a test function that could not be located."""
     N = system.size
     out = []
     for h, (pts, status, message, closed) in enumerate(halves):
-        for name, i, p in locate_special_points(pts, box, settings, doubling):
+        lost = []
+        for name, i, p in locate_special_points(pts, box, settings, doubling, lost):
             index = s0 + i if h == 0 else s0 - i - 1
             note = ""
             if name.endswith("resonance"):
                 note = f"kappa = {p.Q[N + 1]:.6g} rad/s"
             out.append(SpecialPoint(name, float(p.Q[N]), float(p.lam), li, index,
                                     float(max_abs(system.layout, p.Q[:N], dof)), p.Q[:N].copy(), note))
+        for name, i, why in lost:
+            a = pts[i]
+            missed.append(f"a {name} between ({a.Q[N]:.6g}, {a.lam:.6g}) and the next point was not located ({why})")
+    return out
+
+
+def _end_points(li, locus, box):
+    """The end points of an open locus on the edge of the box."""
+    out = []
     if not locus.closed:
         for j in (0, len(locus) - 1):
             edge = _edge(locus.a[j], locus.b[j], box, locus.parameters)

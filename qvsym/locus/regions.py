@@ -83,7 +83,9 @@ def regions(loci, ranges):
     Parameters
     ----------
     loci : list of Locus
-        Loci with ``a``, ``b``, ``kind``, ``closed`` and ``inside``.
+        Loci with ``a``, ``b``, ``kind``, ``closed`` and ``inside`` (and ``valid``: a region
+        bounded by a locus with any invalid point, outside the validity of the truncation or
+        the amplitude limit, is left out).
     ranges : ((float, float), (float, float))
         The box.
     """
@@ -91,18 +93,21 @@ def regions(loci, ranges):
     wa, wb = ahi - alo, bhi - blo
     out = []
     for kind in dict.fromkeys(c.kind for c in loci):
-        chords, ends, insides = [], [], []
+        chords, ends, insides, doubtful = [], [], [], []
         for c in loci:
             if c.kind != kind or len(c) < 2:
                 continue
             uv = np.column_stack([(np.asarray(c.a) - alo) / wa, (np.asarray(c.b) - blo) / wb])
+            invalid = getattr(c, "valid", None) is not None and not np.all(c.valid)
             if c.closed:
-                out.append((kind, np.column_stack([c.a, c.b])))
+                if not invalid:
+                    out.append((kind, np.column_stack([c.a, c.b])))
                 continue
             s0, s1 = perimeter(*uv[0]), perimeter(*uv[-1])
             if s0 is None or s1 is None:
                 continue  # a locus that ends inside the box bounds nothing certain
             chords.append(uv)
+            doubtful.append(invalid)
             ends.append((s0, s1))
             insides.append(None if c.inside is None else ((c.inside[0] - alo) / wa, (c.inside[1] - blo) / wb))
         seen = set()
@@ -113,6 +118,8 @@ def regions(loci, ranges):
                 face = _face(chords, ends, i, step)
                 if face is not None and polygon_contains(face[0], *inside):
                     key = frozenset(face[1])
+                    if any(doubtful[j] for j in face[1]):
+                        break   # bounded by a locus with points outside the validity of H: not drawn
                     if key not in seen:
                         seen.add(key)
                         poly = face[0]

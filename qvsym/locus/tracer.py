@@ -201,9 +201,10 @@ def _sign(test):
     return test[0] if isinstance(test, tuple) else test
 
 
-def locate_special_points(points, box, settings, doubling):
+def locate_special_points(points, box, settings, doubling, missed=None):
     """Every sign change of a test function between consecutive points, located exactly:
-    list of (name, point index, LocusPoint)."""
+    list of (name, point index, LocusPoint). A sign change that could not be located is
+    appended to ``missed`` (a list) as (name, point index, reason)."""
     found = []
     tests = [_tests(p, doubling) for p in points]
     for i in range(len(points) - 1):
@@ -211,14 +212,17 @@ def locate_special_points(points, box, settings, doubling):
             tb = tests[i + 1].get(name)
             if tb is None or not _sign(ta) * _sign(tb) < 0:
                 continue
-            p = _locate_one(points[i], points[i + 1].ds, name, ta, box, settings, doubling)
+            p, why = _locate_one(points[i], points[i + 1].ds, name, ta, box, settings, doubling)
             if p is not None:
                 found.append((name, i, p))
+            elif missed is not None:
+                missed.append((name, i, why))
     return found
 
 
 def _locate_one(a, ds, name, ta, box, settings, doubling):
-    """Brent's method on the arclength sigma of the step from ``a``: the zero of test ``name``."""
+    """Brent's method on the arclength sigma of the step from ``a``: (the LocusPoint at the
+    zero of test ``name``, None) or (None, why it was not located)."""
     ref = ta[1] if isinstance(ta, tuple) else 0.0
     problem = a.problem.renewed(a.condition)
     y0 = np.concatenate([a.Q, [a.lam]])
@@ -235,14 +239,16 @@ def _locate_one(a, ds, name, ta, box, settings, doubling):
     try:
         g0, g1 = _value(ta, ref), at(ds)
         if not g0 * g1 < 0:
-            return None
+            return None, "the sign change is not reproduced on the corrected step"
         sigma = brentq(lambda s: g0 if s <= 0 else at(s), 0.0, ds, xtol=1e-14, rtol=4 * np.finfo(float).eps,
                        maxiter=100)
         if sigma not in cache:
             at(sigma)
-    except (_Failed, ValueError, RuntimeError, np.linalg.LinAlgError):
-        return None
-    return cache[sigma]
+    except _Failed:  # fallback: reported to the caller as missed
+        return None, "Newton failed on the step"
+    except (ValueError, RuntimeError, np.linalg.LinAlgError) as exc:  # fallback: reported to the caller as missed
+        return None, f"{type(exc).__name__}: {exc}"
+    return cache[sigma], ""
 
 
 class _Failed(Exception):

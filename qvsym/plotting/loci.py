@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import matplotlib.pyplot as plt
+import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
@@ -81,6 +82,12 @@ def plot_loci(result, ax=None, overlay=None, regions=True):
         colour, label = LOCUS_STYLE[locus.kind]
         ax.plot(locus.a, locus.b, "-", color=colour, lw=1.6)
         handles.setdefault(label, Line2D([], [], color=colour, lw=1.6, label=label))
+        if locus.valid is not None and not np.all(locus.valid):
+            # the points outside the validity of H (or the amplitude limit): grey crosses over the line
+            bad = ~np.asarray(locus.valid)
+            ax.plot(locus.a[bad], locus.b[bad], "x", color="0.35", ms=3, zorder=4)
+            note = "outside the validity of H (not used for regions)"
+            handles.setdefault(note, Line2D([], [], ls="", marker="x", color="0.35", ms=4, label=note))
     _points(ax, result, handles)
     (alo, ahi), (blo, bhi) = result.ranges
     ax.set_xlim(alo, ahi)
