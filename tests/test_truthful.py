@@ -239,3 +239,26 @@ def test_a_special_point_whose_location_fails_is_named(monkeypatch):
     assert not r.points_of_kind("cusp")
     assert "a cusp between (" in r.loci[0].message and "was not located (RuntimeError: no convergence)" in \
         r.loci[0].message
+
+
+def test_hill_multipliers_that_nothing_confirmed_are_labelled_and_counted(car, monkeypatch):
+    """Where Hill's multipliers fail Liouville's check the monodromy matrix decides; when that
+    integration fails too, Hill's answer was returned labelled "hill" and the curve said
+    "complete". The car at cs = 300 fails Liouville's check above about 12 rad/s at H = 5."""
+    import qvsym.hb.stability as stability
+
+    model = car.with_params(cs=300.0)
+    honest = qvsym.frc(model, omega=(3.0, 16.0), harmonics=5)
+    assert honest.stability_fallbacks > 0 and "unchecked" not in honest.message
+
+    def broken(*args, **kw):
+        raise ConvergenceError("monodromy integration failed (test)")
+
+    monkeypatch.setattr(stability, "monodromy", broken)
+    curve = qvsym.frc(model, omega=(3.0, 16.0), harmonics=5)
+    system = qvsym.harmonic_system(model, 5)
+    k = len(curve) - 1
+    mu, how = stability.floquet_multipliers(system, curve.Q[:, k], curve.omega[k])
+    assert how == stability.UNCHECKED
+    assert f"stability unchecked at {honest.stability_fallbacks} of {len(curve)} points" in curve.message
+    assert "the monodromy integration failed" in curve.message
