@@ -70,9 +70,16 @@ def test_dynamic_tire_load_ratio_and_rms_of_the_linear_car(linear_car):
     np.testing.assert_allclose(rc.rms["body_acc"], acc / np.sqrt(2), rtol=1e-10)
     f = curve.omega / (2 * np.pi)
     np.testing.assert_allclose(rc.wk, WK(f) * acc / np.sqrt(2), rtol=1e-10)
-    np.testing.assert_allclose(rc.wd, WD(f) * acc / np.sqrt(2), rtol=1e-10)
+    # a vertical acceleration gets Wk only: Wd is the horizontal weighting (ISO 2631-1 table 1)
     cols = rc.columns()
-    assert set(cols) >= {"omega", "rms_body_acc", "wk_body_acc", "wd_body_acc", "tire_load_ratio", "rms_travel"}
+    assert set(cols) >= {"omega", "rms_body_acc", "wk_body_acc", "tire_load_ratio", "rms_travel"}
+    assert rc.wd is None and "wd_body_acc" not in cols and rc.axis == "z"
+    # the column is the Wk table's weighting: at 4 Hz Wk = 0.967 (Wd would be 0.512)
+    four = ride_comfort(qvsym.frc(model, omega=(8 * np.pi, 8 * np.pi + 1.0), harmonics=1, stability=False))
+    assert four.omega[0] == 8 * np.pi and four.wk[0] / four.rms["body_acc"][0] == pytest.approx(0.967, abs=5e-4)
+    sideways = ride_comfort(curve, axis="x")
+    np.testing.assert_allclose(sideways.wd, WD(f) * acc / np.sqrt(2), rtol=1e-10)
+    assert sideways.wk is None and "wd_body_acc" in sideways.columns() and "wk_body_acc" not in sideways.columns()
     assert rc.success and json.loads(json.dumps(rc.to_json()))["acceleration"] == "body_acc"
 
 
@@ -337,7 +344,8 @@ def test_outputs_and_comfort_of_a_preset_never_import_sympy():
             "from qvsym.hb.response import linear_response\n"
             "hs = qvsym.harmonic_system('quarter-car-2dof', 3)\n"
             "hs.output_harmonics(linear_response(hs, [5.0, 9.0]), [5.0, 9.0])\n"
-            "sim = qvsym.simulate('quarter-car-2dof', [5.0, 9.0], periods=20, steps_per_period=64, backend='numpy')\n"
+            "sim = qvsym.simulate('quarter-car-2dof', [5.0, 9.0], periods=20, steps_per_period=64, backend='numpy',\n"
+            "                     record='steady')\n"
             "ride_comfort(sim); sim.output('tire_force').rms()\n"
             "print(sorted(m for m in sys.modules if m == 'sympy' or m.startswith('sympy.')))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,

@@ -119,8 +119,8 @@ def plot_transmissibility(curves, output, reference=None, *, hz=False, linear=Tr
 
 
 def plot_comfort(comfort, *, hz=False, fig=None):
-    """Ride comfort against w: plain, Wk- and Wd-weighted RMS of the acceleration; the dynamic
-    tire load ratio(s); the RMS of travel outputs if the model has them. Stable solid,
+    """Ride comfort against w: plain and Wk- (vertical) or Wd-weighted (horizontal) RMS of the
+    acceleration; the dynamic tire load ratio(s); the RMS of travel outputs if the model has them. Stable solid,
     unstable dashed. Returns the Figure."""
     travel = [n for n in comfort.rms if n.startswith("travel")]
     panels = 2 + bool(travel) if comfort.tire_load_ratio else 1 + bool(travel)
@@ -133,8 +133,10 @@ def plot_comfort(comfort, *, hz=False, fig=None):
     acc = comfort.acceleration
     ax = axes[0]
     _segments(ax, x, comfort.rms[acc], comfort.stable, "C0", "RMS")
-    _segments(ax, x, comfort.wk, comfort.stable, "C1", "Wk-weighted RMS (ISO 2631-1)")
-    _segments(ax, x, comfort.wd, comfort.stable, "C2", "Wd-weighted RMS (ISO 2631-1)")
+    if comfort.wk is not None:
+        _segments(ax, x, comfort.wk, comfort.stable, "C1", "Wk-weighted RMS (ISO 2631-1, vertical)")
+    if comfort.wd is not None:
+        _segments(ax, x, comfort.wd, comfort.stable, "C2", "Wd-weighted RMS (ISO 2631-1, horizontal)")
     ax.set_ylabel(f"{acc} ({comfort.units.get(acc, 'm/s^2')})")
     ax.legend(loc="best", fontsize="small")
     k = 1

@@ -495,6 +495,7 @@ def _rerun_finer(curve, dof, Q, omegas, cols, outputs, steps, candidates, run, t
 def output_errors(curve, Q, omega, sim):
     """Relative difference of every output's harmonics, IHBM (closed form at Q (N, K)) against
     the Newmark run ``sim`` (from its Fourier coefficients): name -> array (K,)."""
+    from qvsym.hb.response import simulation_response
     from qvsym.hb.system import harmonic_system
 
     names = curve.model.output_names
@@ -504,7 +505,8 @@ def output_errors(curve, Q, omega, sim):
     hb = system.output_harmonics(Q, omega)                       # (n_out, 2H + 1, K)
     out = {}
     for j, name in enumerate(names):
-        nm = sim.output(name).coefficients                          # (2H + 1, K)
+        # the harmonics of the run, compared harmonic by harmonic: a run that left the orbit shows as a gap
+        nm = simulation_response(sim, name).coefficients            # (2H + 1, K)
         scale = np.max(np.abs(hb[j]), axis=0)
         out[name] = np.max(np.abs(nm - hb[j]), axis=0) / np.where(scale > 0, scale, 1.0)
     return out

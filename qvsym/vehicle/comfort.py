@@ -1,5 +1,6 @@
 """Ride comfort and road holding from a periodic response: RMS, ISO 2631-1 frequency-weighted
-RMS (Wk, Wd) and the dynamic tire load ratio, exact from the harmonics.
+RMS (Wk for a vertical acceleration, Wd for a horizontal one) and the dynamic tire load ratio,
+exact from the harmonics.
 
 **Frequency weightings** (ISO 2631-1:1997, annex A; the same definitions are in ISO 8041).
 With p = i 2 pi f and w_j = 2 pi f_j, a weighting is the product of
@@ -49,7 +50,7 @@ import numpy as np
 from qvsym.errors import InputError
 from qvsym.results import COMPLETE, StatusMixin, status_fields
 
-__all__ = ["Weighting", "WK", "WD", "WEIGHTINGS", "weighted_rms", "RideComfort", "ride_comfort"]
+__all__ = ["Weighting", "WK", "WD", "WEIGHTINGS", "AXIS_WEIGHTING", "weighted_rms", "RideComfort", "ride_comfort"]
 
 
 @dataclass(frozen=True)
@@ -122,11 +123,15 @@ class RideComfort(StatusMixin):
     stable : ndarray of bool, shape (M,), or None
         Stability of the periodic solution at each point (curves); None for Newmark runs.
     acceleration : str
-        The output weighted as the (vertical) acceleration.
+        The output weighted as an acceleration along ``axis``.
     rms : dict name -> ndarray (M,)
         Plain RMS of every output, in its unit.
-    wk, wd : ndarray, shape (M,)
-        ISO 2631-1 Wk- and Wd-weighted RMS of ``acceleration`` (m/s^2).
+    wk, wd : ndarray, shape (M,), or None
+        ISO 2631-1 weighted RMS of ``acceleration`` (m/s^2): Wk for a vertical acceleration
+        (``axis`` "z"; ``wd`` None), Wd for a horizontal one ("x", "y"; ``wk`` None), as
+        ISO 2631-1 table 1 assigns them (seated, health and comfort).
+    axis : str
+        "z" (vertical, default), "x" or "y".
     tire_load_ratio : dict name -> ndarray (M,)
         RMS of each tire-load-ratio output (dynamic tire load / static wheel load).
     units : dict name -> str
@@ -137,20 +142,22 @@ class RideComfort(StatusMixin):
     stable: np.ndarray | None
     acceleration: str
     rms: dict = field(repr=False)
-    wk: np.ndarray = field(repr=False)
-    wd: np.ndarray = field(repr=False)
+    wk: np.ndarray | None = field(repr=False)
+    wd: np.ndarray | None = field(repr=False)
     tire_load_ratio: dict = field(repr=False)
     units: dict = field(default_factory=dict, repr=False)
     status: int = COMPLETE
     message: str = "complete"
+    axis: str = "z"
 
     def columns(self) -> dict:
-        """The per-point columns by name: ``omega``, ``rms_<output>``, ``wk_<acc>``,
-        ``wd_<acc>`` and the tire load ratios (lists of floats)."""
+        """The per-point columns by name: ``omega``, ``rms_<output>``, ``wk_<acc>`` (vertical)
+        or ``wd_<acc>`` (horizontal) and the tire load ratios (lists of floats)."""
         out = {"omega": np.asarray(self.omega).tolist()}
         out.update({f"rms_{n}": v.tolist() for n, v in self.rms.items()})
-        out[f"wk_{self.acceleration}"] = self.wk.tolist()
-        out[f"wd_{self.acceleration}"] = self.wd.tolist()
+        for name, values in (("wk", self.wk), ("wd", self.wd)):
+            if values is not None:
+                out[f"{name}_{self.acceleration}"] = values.tolist()
         out.update({n: v.tolist() for n, v in self.tire_load_ratio.items()})
         return out
 
@@ -168,7 +175,7 @@ class RideComfort(StatusMixin):
         return out
 
     def to_json(self):
-        return {**self.columns(), "acceleration": self.acceleration, "units": dict(self.units),
+        return {**self.columns(), "acceleration": self.acceleration, "axis": self.axis, "units": dict(self.units),
                 **status_fields(self)}
 
     def plot(self, hz=False, fig=None):
@@ -179,7 +186,11 @@ class RideComfort(StatusMixin):
         return plot_comfort(self, hz=hz, fig=fig)
 
 
-def ride_comfort(result, *, acceleration="body_acc", tire_load=None) -> RideComfort:
+#: the weighting of an acceleration along each axis (ISO 2631-1 table 1: Wk for z, Wd for x and y)
+AXIS_WEIGHTING = {"z": "Wk", "x": "Wd", "y": "Wd"}
+
+
+def ride_comfort(result, *, acceleration="body_acc", tire_load=None, axis="z") -> RideComfort:
     """Ride comfort along a frequency-response :class:`~qvsym.hb.curve.Curve` or for the
     trajectories of a Newmark :class:`~qvsym.time.newmark.Simulation`.
 
@@ -188,11 +199,16 @@ def ride_comfort(result, *, acceleration="body_acc", tire_load=None) -> RideComf
     result : Curve or Simulation
         Anything with ``model`` and ``output(name)`` returning a Response.
     acceleration : str
-        Output weighted by Wk and Wd (default ``body_acc``), in m/s^2.
+        Output weighted (default ``body_acc``), in m/s^2.
+    axis : {"z", "x", "y"}
+        Its direction: "z" (vertical, default) is weighted by Wk, "x" and "y" (horizontal)
+        by Wd (ISO 2631-1 table 1).
     tire_load : sequence of str, optional
         Outputs whose RMS is a dynamic tire load ratio (default: every output whose name
         starts with ``tire_load_ratio``).
     """
+    if axis not in AXIS_WEIGHTING:
+        raise InputError(f"axis={axis!r}: use 'z' (vertical, Wk) or 'x', 'y' (horizontal, Wd)")
     model = result.model
     names = tuple(model.output_names)
     if acceleration not in names:
@@ -212,6 +228,7 @@ def ride_comfort(result, *, acceleration="body_acc", tire_load=None) -> RideComf
     return RideComfort(model=model, omega=np.asarray(acc.omega, dtype=float),
                        stable=None if stable is None else np.asarray(stable, dtype=bool),
                        acceleration=acceleration, rms={n: r.rms() for n, r in responses.items()},
-                       wk=weighted_rms(acc, WK), wd=weighted_rms(acc, WD),
+                       wk=weighted_rms(acc, WK) if axis == "z" else None,
+                       wd=None if axis == "z" else weighted_rms(acc, WD),
                        tire_load_ratio={n: responses[n].rms() for n in tire_load},
-                       units={n: model.unit_of(n) for n in names})
+                       units={n: model.unit_of(n) for n in names}, axis=axis)
