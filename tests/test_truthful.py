@@ -90,9 +90,11 @@ def test_a_runaway_branch_stops_with_its_reason_whatever_the_options(car_file, o
     assert len(data["omega"]) > 100   # the points computed so far are kept
 
 
-def test_max_amplitude_stops_a_branch_where_the_user_says(car):
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_max_amplitude_stops_a_branch_where_the_user_says(car, engine):
     with pytest.raises(ConvergenceError, match=r"past max_amplitude = 0\.5") as info:
-        qvsym.frc(car.with_params(cs=300.0), omega=(3.0, 30.0), harmonics=3, stability=False, max_amplitude=0.5)
+        qvsym.frc(car.with_params(cs=300.0), omega=(3.0, 30.0), harmonics=3, stability=False, max_amplitude=0.5,
+                  engine=engine)
     curve = info.value.partial
     sizes = curve.max_abs()
     assert curve.status == -1 and sizes[-1] > 0.5 and np.all(sizes[:-1] <= 0.5)

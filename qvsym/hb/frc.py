@@ -322,7 +322,7 @@ def _truncations(curves):
 
 def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, method="closed-form", dof=0,
                        start=None, max_points=5000, stability=True, progress=False, checkpoint=None,
-                       max_step=None, direction=1.0, samples=None, *, engine="auto"):
+                       max_step=None, direction=1.0, samples=None, *, engine="auto", max_amplitude=None):
     """Amplitude versus the model parameter ``name`` over ``values`` = (lo, hi), at fixed
     excitation frequency ``omega`` (rad/s); see :func:`frc` for the other arguments.
     The curve's ``values`` hold the parameter, its ``omega`` the fixed frequency."""
@@ -346,4 +346,4 @@ def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, m
         start, start_lam = start[0], float(start[1])
     return continue_branch(problem, (lo, hi), start=start, start_lam=start_lam, direction=direction, dof=dof,
                            max_points=max_points, stability=stability, progress=progress, checkpoint=checkpoint,
-                           max_step=max_step, engine=engine)
+                           max_step=max_step, engine=engine, max_amplitude=max_amplitude)
