@@ -183,9 +183,9 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
         The continuation core (see :class:`TraceOptions`); "auto" runs the compiled one
         whenever the closed form compiled.
     max_amplitude : float, optional
-        Largest max |q| of any coordinate (its units) the branch may reach (default
-        :data:`~qvsym.hb.trace.RUNAWAY_GROWTH` times the size at the start); a branch past it
-        runs away and is stopped.
+        Largest max |q| of any coordinate (its units) the branch may reach; a branch past it
+        runs away and is stopped. Default: :data:`~qvsym.hb.trace.RUNAWAY_GROWTH` times both
+        its size at the start and the size of the model linearised at rest at that frequency.
 
     Returns
     -------

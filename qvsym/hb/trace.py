@@ -57,8 +57,8 @@ class TraceOptions:
     max_amplitude : float, optional
         Largest amplitude (max over a period of |q| of any coordinate, in the coordinates'
         units) the branch may reach; past it the branch is stopped as running away (status
-        FAILED, the points up to there kept). Default: :data:`RUNAWAY_GROWTH` times the size
-        at the start.
+        FAILED, the points up to there kept). Default: :data:`RUNAWAY_GROWTH` times both the
+        size at the start and the size of the model linearised at rest at the same lam.
     engine : {"auto", "compiled", "python"}
         "compiled": the compiled core (:mod:`qvsym.hb.kernel`) for the standard problems
         (frequency or parameter continuation of a closed-form system), multipliers of all
@@ -85,10 +85,10 @@ class TraceOptions:
 #: the curve is saved to the checkpoint every this many points
 CHECKPOINT_EVERY = 200
 
-#: a branch whose amplitude grows this many times its size at the start runs away: a forced
-#: response that grows 1e4 times (an amplification of a mode with 5e-5 of critical damping)
-#: is an undamped resonance or a branch without bound, and is stopped before any stability
-#: work (its multipliers at ever larger amplitudes cost without end)
+#: a branch whose amplitude grows this many times both its size at the start and the linearised
+#: response at the same frequency runs away: an amplification of 1e4 (that of a linear mode with
+#: 5e-5 of critical damping) is an undamped resonance or a branch without bound, and is stopped
+#: before any stability work (its multipliers at ever larger amplitudes cost without end)
 RUNAWAY_GROWTH = 1e4
 
 

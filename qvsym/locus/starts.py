@@ -113,7 +113,7 @@ def trace_start_curves(space, box, values, stability, progress, max_amplitude=No
             try:
                 curves.append(continue_branch(problem, box.a, direction=direction, stability=stability,
                                               progress=progress, max_amplitude=max_amplitude))
-            except ConvergenceError as exc:  # recorded in notes, the computed part kept
+            except ConvergenceError as exc:  # fallback: named in the notes (the result's message), the part kept
                 where = f"the start curve at {b_name} = {b:g} ({'up' if direction > 0 else 'down'} {a_name})"
                 if exc.partial is not None:
                     curves.append(exc.partial)
