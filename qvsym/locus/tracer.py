@@ -98,7 +98,7 @@ def _advance(cur, box, settings, ds):
         if out is not None:
             try:
                 new = locus_point(problem, out[0], box, cur.t * cur.scale, out[-1], ds)
-            except (np.linalg.LinAlgError, ValueError):
+            except (np.linalg.LinAlgError, ValueError):  # fallback: no tangent there, the step is halved
                 new = None
             if new is not None and keeps_direction(cur, new, settings.min_cos):
                 return new, ds
