@@ -141,17 +141,17 @@ def test_undamped_modes_of_the_linearisation(car):
 def test_rms_of_a_period_two_motion_comes_from_its_time_series():
     """The quarter vehicle at w = 15.5 rad/s settles on a period-2 motion. Before the fix the
     RMS came from the harmonics k w only: 0.0148 against 0.0223 from the time history."""
-    from qvsym.time.series import periodic_trajectories
-
     kw = dict(periods=240, transient=160, steps_per_period=128)
     sim = qvsym.simulate("quarter-vehicle", 15.5, record="steady", **kw)
     pc = sim.poincare[0, -6:, 0]
     assert abs(pc[0] - pc[1]) > 1e-2 and np.allclose(pc[::2], pc[0], atol=1e-6)   # period 2, not 1
-    assert not periodic_trajectories(sim)[0]
     t, x = sim.steady_state(0, "x")
     direct = np.sqrt(np.mean(x[:-1] ** 2))          # the stored samples of whole periods, written out here
     assert sim.output("x").rms()[0] == pytest.approx(direct, rel=1e-9)
     assert direct == pytest.approx(0.0223, abs=1e-4)
+    from qvsym.time.series import periodic_trajectories
+
+    assert not periodic_trajectories(sim)[0]
     # the harmonics of w alone miss the w / 2 content
     assert np.sqrt(np.sum(sim.harmonics[0, 1:, 0] ** 2) / 2 + sim.harmonics[0, 0, 0] ** 2) < 0.7 * direct
     # declared as period 2, the harmonics of w / 2 carry it all
