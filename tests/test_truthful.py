@@ -264,3 +264,21 @@ def test_hill_multipliers_that_nothing_confirmed_are_labelled_and_counted(car, m
     assert how == stability.UNCHECKED
     assert f"stability unchecked at {honest.stability_fallbacks} of {len(curve)} points" in curve.message
     assert "the monodromy integration failed" in curve.message
+
+
+def test_the_monodromy_fallback_shows_progress(car, capsys):
+    """The per-point fallbacks (about a second each) draw a progress bar when asked; before the
+    fix the stage after the continuation's bar printed nothing for minutes."""
+    from qvsym.hb.stability import floquet_multipliers_batch
+
+    model = car.with_params(cs=300.0)
+    curve = qvsym.frc(model, omega=(3.0, 16.0), harmonics=5, stability=False)
+    system = qvsym.harmonic_system(model, 5)
+    last = range(len(curve) - 6, len(curve))     # on the hardening branch above 15 rad/s
+    Q, omega = curve.Q[:, last], curve.omega[last]
+    J = np.array([system.jacobian(Q[:, k], omega[k])[0] for k in range(len(last))])
+    params = np.repeat(np.array(system.params, dtype=float)[:, None], len(last), axis=1)
+    capsys.readouterr()
+    mu, methods = floquet_multipliers_batch(system, Q, omega, params, J, progress=True)
+    assert "monodromy" in methods
+    assert "stability: Liouville check failed, monodromy" in capsys.readouterr().err
