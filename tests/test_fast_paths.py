@@ -107,9 +107,16 @@ def test_no_numba_means_no_compiled_closed_form(monkeypatch):
 
 @pytest.fixture(scope="module")
 def pyharm_pair():
-    logging.getLogger("qvsym.hb.frc").setLevel(logging.ERROR)
-    kw = dict(omega=(0.01, 2.5), harmonics=7)
-    return qvsym.frc("duffing", engine="compiled", **kw), qvsym.frc("duffing", engine="python", **kw)
+    # H = 7 down to w = 0.01 warns about truncation; silence it here only, then restore the level
+    # (a leaked level hides the warning that tests/test_edge_cases.py asserts when run after this file)
+    log = logging.getLogger("qvsym.hb.frc")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        kw = dict(omega=(0.01, 2.5), harmonics=7)
+        return qvsym.frc("duffing", engine="compiled", **kw), qvsym.frc("duffing", engine="python", **kw)
+    finally:
+        log.setLevel(level)
 
 
 def test_compiled_core_equals_the_reference_path(pyharm_pair):

@@ -118,3 +118,23 @@ def test_solve_only_path_never_imports_sympy():
                          timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_max_and_min_print_one_way_whatever_the_sympy_version():
+    # SymPy 1.12/1.13 print Max as numpy.amax((a, b), axis=0), which fails for a scalar next to an
+    # array; the emitter's own rule gives SymPy 1.14's form on every supported version, and it
+    # evaluates elementwise (reference: numpy.maximum/minimum applied by hand)
+    import functools
+
+    import numpy
+    import sympy as sp
+
+    from qvsym.codegen.emitter import code
+
+    x, y = sp.symbols("x y")
+    text_max, text_min = code(sp.Max(0, x - sp.Rational(1, 2))), code(sp.Min(x, y, 2))
+    assert text_max == "functools.reduce(numpy.maximum, [0, x - 1/2])"
+    xs, ys = numpy.linspace(-1.0, 3.0, 9), numpy.linspace(3.0, -1.0, 9)
+    env = {"functools": functools, "numpy": numpy, "x": xs, "y": ys}
+    assert numpy.array_equal(eval(text_max, env), numpy.maximum(0.0, xs - 0.5))
+    assert numpy.array_equal(eval(text_min, env), numpy.minimum(numpy.minimum(xs, ys), 2.0))

@@ -20,7 +20,26 @@ __all__ = ["Emitter", "dag_emitter", "code", "sym_key", "tuple_text", "unpack_li
            "function_source"]
 
 
-_PRINTER = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+class _SourcePrinter(NumPyPrinter):
+    """NumPy printing with ``Max``/``Min`` written one way whatever the SymPy version.
+
+    SymPy 1.14 prints ``functools.reduce(numpy.maximum, [a, b])``; 1.12 and 1.13 print
+    ``numpy.amax((a, b), axis=0)``, which fails when a scalar meets an array. The generated text
+    (and its byte-identical regeneration) must not depend on the installed SymPy.
+    """
+
+    def _reduce(self, ufunc, expr):
+        args = ", ".join(self._print(a) for a in expr.args)
+        return f"functools.reduce({self._module_format('numpy.' + ufunc)}, [{args}])"
+
+    def _print_Max(self, expr):
+        return self._reduce("maximum", expr)
+
+    def _print_Min(self, expr):
+        return self._reduce("minimum", expr)
+
+
+_PRINTER = _SourcePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
 
 
 _NUM = re.compile(r"^(_[a-z])(\d+)$")
