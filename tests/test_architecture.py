@@ -251,3 +251,117 @@ def test_no_package_holds_more_than_a_quarter_of_the_library():
     bad = {k: f"{n / total:.1%}" for k, n in lines.items() if n > MAX_PACKAGE_SHARE * total}
     assert total > 10000 and len(lines) > 10, (total, lines)   # the walker saw the library
     assert not bad, f"packages over {MAX_PACKAGE_SHARE:.0%} of the library's {total} lines: {bad}"
+
+
+#: lists a handler may note what it skipped in: a result's messages and their kin (``x.append``,
+#: ``x.extend``, ``x.add``, ``x.insert`` or ``x += ...`` where x is, or ends in, one of these names)
+RECORD_LISTS = {"messages", "notes", "warnings", "reasons", "rejected", "skipped"}
+#: fields of a result a handler may set to say what happened (``x.status = ...``)
+RECORD_FIELDS = {"status", "message", "error"}
+#: the comment an except that neither re-raises nor records carries on its own line, with a reason
+FALLBACK = "# fallback:"
+
+
+def _terminal_name(node):
+    """``messages`` for ``messages``, ``self.messages``, ``result.notes.messages``; else None."""
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        return node.attr
+    return None
+
+
+def _records(handler, front):
+    """True when the body of ``handler`` re-raises, or records what it skipped.
+
+    Records: appends to (or extends, adds to, ``+=``) a list named in RECORD_LISTS; sets an
+    attribute named in RECORD_FIELDS; calls a recording helper (a function whose name starts
+    with ``record``); or, in the command line (``front``), prints to ``sys.stderr`` (the
+    command line's message to its user). Logging does not count: a log line is not in the result.
+    """
+    for node in (n for stmt in handler.body for n in ast.walk(stmt)):
+        if isinstance(node, ast.Raise):
+            return True
+        if isinstance(node, ast.Call):
+            f = node.func
+            if isinstance(f, ast.Attribute) and f.attr in ("append", "extend", "add", "insert") \
+                    and _terminal_name(f.value) in RECORD_LISTS:
+                return True
+            name = _terminal_name(f)
+            if name and name.lstrip("_").startswith("record"):
+                return True
+            if front and name == "print" and any(
+                    k.arg == "file" and isinstance(k.value, ast.Attribute) and k.value.attr == "stderr"
+                    for k in node.keywords):
+                return True
+        if isinstance(node, ast.AugAssign) and _terminal_name(node.target) in RECORD_LISTS:
+            return True
+        if isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            if any(isinstance(t, ast.Attribute) and t.attr in RECORD_FIELDS for t in targets):
+                return True
+    return False
+
+
+def _silent_excepts(tree, lines, front):
+    """``(line, text)`` of every except in ``tree`` that neither records nor says why it falls back."""
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ExceptHandler) and not _records(node, front):
+            text = lines[node.lineno - 1]
+            reason = text.partition(FALLBACK)[2].strip()
+            if len(reason.split()) < 3:   # a reason a reviewer can judge, not a bare tag
+                bad.append((node.lineno, text.strip()))
+    return bad
+
+
+def test_the_except_rule_tells_recording_from_silence():
+    """The rule below would pass vacuously if it counted every handler as recording."""
+    src = '''
+try:
+    f()
+except ValueError:
+    pass
+try:
+    f()
+except ValueError as exc:
+    result.messages.append(f"skipped: {exc}")
+try:
+    f()
+except ValueError:
+    raise InputError("bad")
+try:
+    f()
+except ValueError:   # fallback: a missing cache costs one compilation, nothing else
+    pass
+try:
+    f()
+except ValueError:   # fallback:
+    pass
+try:
+    f()
+except ValueError:
+    log.warning("dropped")
+try:
+    f()
+except ValueError:
+    print("dropped", file=sys.stderr)
+'''
+    lines = src.splitlines()
+    tree = ast.parse(src)
+    assert [line for line, _ in _silent_excepts(tree, lines, front=False)] == [4, 20, 24, 28]
+    assert [line for line, _ in _silent_excepts(tree, lines, front=True)] == [4, 20, 24]
+
+
+def test_every_except_records_or_says_why_it_falls_back():
+    """No silent fallback: an ``except`` that does not re-raise records what was skipped in the
+    result's status/messages (see :func:`_records` for what counts), or carries
+    ``# fallback: <reason>`` on the except line for a reviewer to judge."""
+    bad, seen = [], 0
+    for module, (path, tree, _) in _library_modules().items():
+        lines = path.read_text().splitlines()
+        seen += sum(isinstance(n, ast.ExceptHandler) for n in ast.walk(tree))
+        bad += [f"{module}:{line}: {text}" for line, text in _silent_excepts(tree, lines, _floor(module) == "front")]
+    assert seen > 30   # the walker saw the library's handlers
+    assert not bad, ("excepts that neither re-raise, record what they skipped (RECORD_LISTS, RECORD_FIELDS, "
+                     f"a record* helper) nor carry '{FALLBACK} <reason>' on the except line:\n" + "\n".join(bad))

@@ -445,3 +445,31 @@ def test_bad_input_is_refused_clearly():
         mode = kwargs.pop("mode", 1)
         with pytest.raises(InputError, match=words):
             backbone("duffing", mode, harmonics=1, **kwargs)
+
+
+def test_backbones_for_curve_names_a_failed_mode(monkeypatch):
+    """A mode whose backbone fails is named in the result's messages (issue 28: it was dropped
+    without a word), with its partial branch kept when there is one; a clean run is COMPLETE."""
+    import qvsym.modal.backbone as bb
+    from qvsym.errors import ConvergenceError
+    from qvsym.results import COMPLETE, PARTIAL
+
+    curve = qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, stability=False)
+    clean = bb.backbones_for_curve(curve)
+    assert clean.status == COMPLETE and len(clean) == 1 and clean[0].mode == 1 and clean.messages == ()
+    real = bb.backbone
+
+    def fails(*args, **kwargs):
+        raise ConvergenceError("corrector failed at a = 0.3")
+
+    monkeypatch.setattr(bb, "backbone", fails)
+    lost = bb.backbones_for_curve(curve)
+    assert len(lost) == 0 and lost.status == PARTIAL and lost.success   # the curve itself stands
+    assert lost.messages == ("mode 1: no backbone (corrector failed at a = 0.3)",)
+
+    def stops(*args, **kwargs):
+        raise ConvergenceError("corrector failed at a = 0.3", partial=real(*args, **kwargs))
+
+    monkeypatch.setattr(bb, "backbone", stops)
+    kept = bb.backbones_for_curve(curve)
+    assert len(kept) == 1 and kept.status == PARTIAL and "mode 1: backbone stopped early" in kept.message

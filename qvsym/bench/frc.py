@@ -202,7 +202,7 @@ def run(quick=False):
                         "reference Python loop", t_ref / t, differences(curve, ref)))
     try:
         import pyHarm  # noqa: F401
-    except ImportError:
+    except ImportError:  # fallback: the peer's row says 'pyharm-os not installed' and how to get it
         rows.append(Row("frc", "pyharm-os peer", float("nan"), "s", None, "pyharm-os not installed", None,
                         {"note": "pip install -e '.[bench]' (pyharm-os==1.2.2) to compare"}))
         return rows

@@ -31,7 +31,7 @@ def _status_mb(key):
             for line in fh:
                 if line.startswith(key + ":"):
                     return int(line.split()[1]) / 1024.0  # kB
-    except OSError:
+    except OSError:  # fallback: no /proc here; the row shows None for the memory figure
         pass
     return None
 

@@ -109,7 +109,9 @@ def run(quick: bool):
     # ---- per-chunk overhead, Dask LocalCluster
     try:
         import distributed
-    except ImportError:  # pragma: no cover
+    except ImportError:  # pragma: no cover  # fallback: a row says distributed is not installed
+        rows.append(Row(GROUP, "Dask overhead per chunk", float("nan"), "ms",
+                        extra={"note": "distributed not installed: pip install -e '.[dask]' to measure"}))
         return rows
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None, silence_logs=40) as cluster:

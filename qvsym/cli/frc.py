@@ -115,6 +115,8 @@ def run(args):
             backbones = backbones_for_curve(curve)
         except InputError as exc:   # the curve is kept; only the overlay is missing
             print(f"qvsym: warning: no backbone: {str(exc).splitlines()[0]}", file=sys.stderr)
+        for line in getattr(backbones, "messages", ()):
+            print(f"qvsym: warning: backbone: {line}", file=sys.stderr)
     comfort = None
     if args.comfort:
         from qvsym.vehicle.comfort import ride_comfort
@@ -126,6 +128,7 @@ def run(args):
             data["branches"] = [c.to_json(curve.dof) for c in branches]
         if args.backbone:
             data["backbones"] = [b.to_json() for b in backbones]
+            data["backbone_messages"] = list(getattr(backbones, "messages", ()))
         if args.output:
             data["outputs"] = {name: _output_json(curve, name) for name in args.output}
         if comfort is not None:

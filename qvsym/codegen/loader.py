@@ -115,7 +115,7 @@ def find_module(model, harmonics=None, subharmonic=1):
         try:
             if module_is_fresh(_load_file(path), model, harmonics, subharmonic) is None:
                 return path
-        except Exception:
+        except Exception:  # fallback: a broken file is not fresh; load_module reports and rebuilds it
             return None
     return None
 
@@ -136,7 +136,7 @@ def load_module(model, harmonics=None, subharmonic=1, generate=True):
         try:
             mod = _load_file(path)
             why = module_is_fresh(mod, model, harmonics, subharmonic)
-        except Exception as exc:
+        except Exception as exc:  # fallback: 'corrupted' goes into reasons below and the file is rebuilt
             why = f"corrupted ({type(exc).__name__})"
         if why is None:
             return mod

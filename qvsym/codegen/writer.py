@@ -331,7 +331,7 @@ def _harmonic_responses(model, eom, harmonics, subharmonic, unpack):
         return None
     try:
         rx = project_responses(eom, harmonics, subharmonic) if output_degree(eom) is not None else None
-    except GenerationError:
+    except GenerationError:  # fallback: outputs without a closed form; the module's doc says AFT does them
         rx = None
     if rx is None:
         return {"doc": _response_doc(model, eom) + "Outputs have no closed form here: qvsym evaluates them by AFT.\n",

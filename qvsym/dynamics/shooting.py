@@ -264,7 +264,7 @@ def shoot(pmap, y, periods, scale, tol=None, max_iter=15, max_step=0.1):
             return y, M, residuals
         try:
             dy = np.linalg.solve(M - np.eye(y.size), -G)
-        except np.linalg.LinAlgError:
+        except np.linalg.LinAlgError:  # fallback: a singular Newton matrix is a failed shooting (None + residuals)
             return None, None, residuals
         big = float(np.max(np.abs(dy) / s))
         y = y + (dy * min(1.0, max_step / big) if big > 0 else 0.0)

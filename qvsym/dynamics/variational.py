@@ -281,7 +281,7 @@ def _runner_for(model, time_module):
     if numba_available()[0] and getattr(time_module, "STATE_DEGREE", None) is not None:
         try:
             runner = _build_runner(model, time_module)
-        except Exception:  # pragma: no cover - a kernel numba cannot compile: numpy path
+        except Exception:  # pragma: no cover  # fallback: numba cannot compile the kernel: numpy path, same result
             runner = None
     _RUNNERS[key] = runner
     return runner

@@ -240,7 +240,7 @@ def truncation_ratio(time_module, layout, Q, omega, params, extra=None, per_poin
     R = np.stack([Af[:, ks, :], Bf[:, ks, :]], axis=0).transpose(2, 0, 1, 3).reshape(Nh, count)
     try:
         dQ = np.linalg.solve(np.moveaxis(J, -1, 0), np.moveaxis(R, -1, 0)[..., None])[..., 0]  # (M, Nh)
-    except np.linalg.LinAlgError:
+    except np.linalg.LinAlgError:  # fallback: an estimate that cannot be formed is inf (never 'converged')
         return np.full(count, np.inf) if per_point else float("inf")
     high = dQ.T.reshape(nh, 2, n, count)
     est = np.max(np.hypot(high[:, 0], high[:, 1]), axis=(0, 1))                          # (M,)
@@ -256,7 +256,7 @@ def _neglected_jacobian_fast(AK, BK, AC, BC, M, ks, Om):
     """:func:`_neglected_jacobian` in compiled loops when numba is there (no temporaries)."""
     try:
         from qvsym.hb.kernel import neglected_jacobian
-    except Exception:  # numba missing or broken
+    except Exception:  # fallback: numba missing or broken: the numpy loop, same result
         return _neglected_jacobian(AK, BK, AC, BC, M, ks, Om)
     n, count, nh = AK.shape[0], AK.shape[-1], len(ks)
     J = np.empty((2 * n * nh, 2 * n * nh, count))

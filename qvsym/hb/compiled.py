@@ -59,7 +59,7 @@ def available():
         return False, "QVSYM_NO_NUMBA is set"
     try:
         _llvm()
-    except Exception as exc:  # ImportError or a broken LLVM
+    except Exception as exc:  # fallback: ImportError or a broken LLVM; the reason is returned to the caller
         return False, f"llvmlite is not usable ({type(exc).__name__}: {exc})"
     return True, ""
 
@@ -462,7 +462,8 @@ class CompiledHarmonic:
         try:
             self.address(target)
             return True
-        except (Unsupported, SyntaxError, OSError, KeyError, ValueError, RuntimeError) as exc:
+        except (Unsupported, SyntaxError, OSError, KeyError,  # fallback: numpy path, the reason in _broken and the log
+                ValueError, RuntimeError) as exc:
             self._broken[target] = str(exc)
             log.debug("qvsym: %s of %s runs in numpy (%s)", target, self.module.MODEL, exc)
             return False
@@ -483,7 +484,7 @@ class CompiledHarmonic:
                 from qvsym.hb.kernel import closed_form_batch, closed_form_point
 
                 _CALLERS = (closed_form_point, closed_form_batch, True)
-            except Exception:  # numba missing or broken: ctypes (slower per call, same result)
+            except Exception:  # fallback: numba missing or broken: ctypes (slower per call, same result)
                 _CALLERS = (None, None, False)
         return _CALLERS
 
@@ -574,7 +575,7 @@ def _optimize(llvm, tm, ref):
         pb = llvm.create_pass_builder(tm, pto)
         pm = pb.getModulePassManager()
         pm.run(ref, pb)
-    except AttributeError:  # an llvmlite without the new pass manager: MCJIT's codegen still optimizes
+    except AttributeError:  # fallback: an llvmlite without the new pass manager: MCJIT's codegen still optimizes
         pass
 
 
@@ -592,7 +593,7 @@ def _cached_object(key, llvm):
     """Object code compiled earlier for ``key`` on this CPU (None if absent or damaged)."""
     try:
         data = _object_path(key, llvm).read_bytes()
-    except OSError:
+    except OSError:  # fallback: no cached object code: compile again
         return None
     head, _, digest = data.rpartition(b"\nqvsym-sha256:")
     if hashlib.sha256(head).hexdigest().encode() != digest.strip():
@@ -607,7 +608,7 @@ def _store_object(key, llvm, obj):
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(path, obj + b"\nqvsym-sha256:" + hashlib.sha256(obj).hexdigest().encode())
-    except OSError as exc:  # a read-only cache costs the next process a compilation, nothing else
+    except OSError as exc:  # fallback: a read-only cache costs the next process a compilation, nothing else
         log.debug("qvsym: could not cache compiled closed form (%s)", exc)
 
 

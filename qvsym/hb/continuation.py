@@ -107,7 +107,7 @@ def _homotopy_start(problem, lam):
     try:
         c = continue_branch(homotopy, (0.0, 1.0), start_lam=1e-4, max_points=2000, stability=False, locate=False,
                             max_step=0.1)
-    except ConvergenceError:
+    except ConvergenceError:  # fallback: the documented None on failure; the caller raises with a hint
         return None
     if not abs(c.values[-1] - 1.0) < 1e-12:
         return None

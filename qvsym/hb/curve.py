@@ -282,7 +282,7 @@ class Curve(StatusMixin):
         R, J, _ = hs.residual_jacobian(Qx, np.asarray(omega, dtype=float).reshape(K), P)
         try:
             dQ = np.linalg.solve(np.moveaxis(J[N:, N:], -1, 0), np.moveaxis(R[N:], -1, 0)[..., None])[..., 0]
-        except np.linalg.LinAlgError:
+        except np.linalg.LinAlgError:  # fallback: an estimate that cannot be formed is inf (never 'converged')
             return np.full(K, np.inf)
         Qx[N:] = -dQ.T
         amp = np.array([hs.layout.amplitudes(Qx, i) for i in range(n)])   # (n, 3H + 3, K)
@@ -316,7 +316,7 @@ class Curve(StatusMixin):
             params += [self._params(b.value)] + [self.params_at(k) for k in near]
         try:
             est = self._fast_truncation(np.column_stack(cols), np.array(omegas), np.array(params).T).reshape(-1, 3)
-        except Exception as exc:  # an estimate that cannot be formed leaves the points unassessed
+        except Exception as exc:  # fallback: an estimate that cannot be formed leaves the points unassessed
             log.debug("no truncation estimate at the bifurcations: %s", exc)
             return list(bifurcations)
         found = {id(b): float(np.max(e)) for b, e in zip(todo, est)}

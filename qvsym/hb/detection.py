@@ -197,7 +197,7 @@ def _locate(kind, problem, a, b, dof, settings, point_at=None):
         if not ga * gb < 0:
             return None
         sigma = brentq(g, 0.0, ds, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=100)
-    except (_Failed, ValueError, RuntimeError):
+    except (_Failed, ValueError, RuntimeError):  # fallback: a sign change not located is dropped (issue 28)
         return None
     p = cache.get(sigma) or _point_at(problem, a, sigma, settings, trial_mu, point_at)
     if p is not None and with_mu and p.mu is None and not kind.startswith("peak"):

@@ -75,7 +75,7 @@ def compiled_lane(problem, engine):
     else:
         try:
             from qvsym.hb import kernel  # noqa: F401  (numba)
-        except Exception as exc:  # numba missing or broken: the Python loop
+        except Exception as exc:  # fallback: numba missing or broken: the Python loop (or the error below)
             why = f"numba is not usable ({type(exc).__name__})"
     if why is None:
         return Lane(problem, compiled)

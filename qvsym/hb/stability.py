@@ -264,7 +264,7 @@ def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False
             try:
                 x1 = x0 - np.linalg.solve(Phi - np.eye(2 * n), r)
                 xT1, Phi1 = flow(x1)
-            except (np.linalg.LinAlgError, ConvergenceError):
+            except (np.linalg.LinAlgError, ConvergenceError):  # fallback: refining stops; the last orbit is kept
                 break
             if not np.linalg.norm(xT1 - x1) < np.linalg.norm(r):
                 break  # shooting is not converging (a poor start): keep the last orbit
@@ -313,7 +313,7 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None):
             return mu, "hill"  # all multipliers underflow together: tiny, stable
     try:
         mu, _, _ = monodromy(system, Q, omega, params, rtol=1e-10)
-    except Exception:  # the orbit cannot be integrated: keep Hill's answer
+    except Exception:  # fallback: no monodromy; Hill's answer that failed Liouville, labelled 'hill' (issue 28)
         return hill_multipliers(system, Q, omega, params, J_Q), "hill"
     return mu, "monodromy"
 
@@ -462,7 +462,7 @@ def _select_many(s, vec, layout, omega):
 def _tracker():
     try:
         from qvsym.hb.exponent_tracking import track_exponents
-    except Exception:  # numba missing or broken: the full path everywhere
+    except Exception:  # fallback: numba missing or broken: the full path everywhere, same result
         return None
     return track_exponents
 

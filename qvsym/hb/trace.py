@@ -145,7 +145,7 @@ def advance(trace, ds):
             trace.newton += it
             try:
                 new = trace.point(y_new, J, Jl, cur.t * cur.scale, it, ds)
-            except np.linalg.LinAlgError:
+            except np.linalg.LinAlgError:  # fallback: no tangent at this point: the step is halved and retried
                 new = None
             if new is not None and keeps_direction(cur, new, settings.min_cos):
                 return new, ds

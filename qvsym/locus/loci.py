@@ -329,7 +329,7 @@ def _trace_start_curves(space, box, values, stability, progress):
             try:
                 curves.append(continue_branch(problem, box.a, direction=direction, stability=stability,
                                               progress=progress))
-            except ConvergenceError as exc:
+            except ConvergenceError as exc:  # fallback: a start curve without a partial is dropped (issue 28)
                 if exc.partial is not None:
                     curves.append(exc.partial)
     if curves:  # one warning for the set, from the curve with the largest response

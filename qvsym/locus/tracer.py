@@ -98,7 +98,7 @@ def _advance(cur, box, settings, ds):
         if out is not None:
             try:
                 new = locus_point(problem, out[0], box, cur.t * cur.scale, out[-1], ds)
-            except (np.linalg.LinAlgError, ValueError):
+            except (np.linalg.LinAlgError, ValueError):  # fallback: no locus point here: the step is halved
                 new = None
             if new is not None and keeps_direction(cur, new, settings.min_cos):
                 return new, ds
@@ -240,7 +240,7 @@ def _locate_one(a, ds, name, ta, box, settings, doubling):
                        maxiter=100)
         if sigma not in cache:
             at(sigma)
-    except (_Failed, ValueError, RuntimeError, np.linalg.LinAlgError):
+    except (_Failed, ValueError, RuntimeError, np.linalg.LinAlgError):  # fallback: unlocated point dropped (issue 28)
         return None
     return cache[sigma]
 

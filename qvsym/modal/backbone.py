@@ -36,10 +36,10 @@ from qvsym.hb.branch import ContinuationSettings, correct, scale_of
 from qvsym.modal.epmc import mode_problem
 from qvsym.modal.nonlinear import DEFAULT_MAX_STEP, build_mode, mode_range, trace_mode, warn_harmonics
 from qvsym.model.catalog import load_model
-from qvsym.results import COMPLETE, FAILED, STOPPED
+from qvsym.results import COMPLETE, FAILED, PARTIAL, STOPPED, StatusMixin
 
 __all__ = ["backbone", "InternalResonance", "internal_resonances", "participation", "effective_frequencies",
-           "IR_PARTICIPATION", "backbones_for_curve"]
+           "IR_PARTICIPATION", "backbones_for_curve", "CurveBackbones"]
 
 #: an internal resonance is reported when the participation of the other mode reaches this
 IR_PARTICIPATION = 1e-3
@@ -318,29 +318,77 @@ def backbone(model, mode=1, *, amplitude=None, energy=None, harmonics=5, dof=Non
     return result
 
 
+@dataclass(frozen=True)
+class CurveBackbones(StatusMixin):
+    """The backbones of :func:`backbones_for_curve`; iterates over ``modes``.
+
+    Attributes
+    ----------
+    modes : tuple of NonlinearMode
+        One per mode in the curve's frequency range (a failed backbone as its partial branch).
+    messages : tuple of str
+        One line per mode skipped or stopped early (the mode, and why).
+    """
+
+    modes: tuple = ()
+    messages: tuple = ()
+
+    @property
+    def status(self) -> int:
+        """PARTIAL when some mode was skipped or failed (see ``messages``), else COMPLETE."""
+        return PARTIAL if self.messages else COMPLETE
+
+    @property
+    def message(self) -> str:
+        return "; ".join(self.messages) if self.messages else "complete"
+
+    def __iter__(self):
+        return iter(self.modes)
+
+    def __len__(self):
+        return len(self.modes)
+
+    def __getitem__(self, i):
+        return self.modes[i]
+
+
 def backbones_for_curve(curve, *, margin=1.05, harmonics=None):
     """Backbones of the modes whose linear frequency lies in the frequency range of a
     frequency-response ``curve``, up to the largest amplitude of the harmonic at w the curve
-    reaches in each mode's reference coordinate (times ``margin``). Returns a list of
-    NonlinearMode (a failed backbone contributes its partial branch)."""
+    reaches in each mode's reference coordinate (times ``margin``).
+
+    Returns
+    -------
+    CurveBackbones
+        The backbones (a failed one contributes its partial branch); a mode of the range that
+        is skipped (not excited by the curve) or whose backbone fails is named in ``messages``.
+    """
     from qvsym.modal.linear import modes as linear_modes
 
     lin = linear_modes(curve.model)
     lo, hi = float(np.min(curve.omega)), float(np.max(curve.omega))
-    out = []
+    out, messages = [], []
     for j in range(lin.n_modes):
         if not lo <= lin.omega[j] <= hi:
             continue
         ref = lin.dominant_dof(j + 1)
         if curve.subharmonic > curve.harmonics:
+            messages.append(f"no backbones: the curve has no harmonic of w (v = {curve.subharmonic} > "
+                            f"H = {curve.harmonics})")
             break
         a_max = margin * float(np.max(curve.amplitudes(ref)[:, curve.subharmonic]))   # harmonic of w itself
         if not a_max > 0:
+            messages.append(f"mode {j + 1} (w = {lin.omega[j]:.6g} rad/s) skipped: the curve does not excite "
+                            f"its reference coordinate at the harmonic of w")
             continue
         try:
             out.append(backbone(curve.model, j + 1, amplitude=(0.0, a_max), harmonics=harmonics or curve.harmonics,
                                 method=curve.method))
         except ConvergenceError as exc:
+            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             if exc.partial is not None:
                 out.append(exc.partial)
-    return out
+                messages.append(f"mode {j + 1}: backbone stopped early ({first}); its computed part is kept")
+            else:
+                messages.append(f"mode {j + 1}: no backbone ({first})")
+    return CurveBackbones(tuple(out), tuple(messages))

@@ -199,7 +199,7 @@ def _newton(time, params, q, max_iterations=60):
         K, _ = _tangents(time, params, q)
         try:
             dq = np.linalg.solve(K, -f)
-        except np.linalg.LinAlgError:
+        except np.linalg.LinAlgError:  # fallback: singular tangent stiffness: a least-squares step, judged below
             dq = np.linalg.lstsq(K, -f, rcond=None)[0]
         step = 1.0
         while step > 1e-6:

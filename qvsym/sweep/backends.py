@@ -41,7 +41,7 @@ CONNECT_TIMEOUT = 20
 def default_workers() -> int:
     try:
         return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover (not Linux)
+    except AttributeError:  # pragma: no cover  # fallback: not Linux: every CPU counts
         return max(1, os.cpu_count() or 1)
 
 
@@ -59,7 +59,7 @@ def _die_with_parent_linux():
 
         libc = ctypes.CDLL(None, use_errno=True)
         return libc.prctl(1, int(signal.SIGKILL), 0, 0, 0) == 0  # 1 = PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+    except (OSError, AttributeError):  # pragma: no cover  # fallback: no libc prctl; the watcher thread remains
         return False
 
 

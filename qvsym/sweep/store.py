@@ -164,7 +164,7 @@ class SweepStore:
         for p in sorted((self.path / "chunks").glob("chunk-*.npz")):
             try:
                 index = int(p.stem.split("-")[1])
-            except (IndexError, ValueError):
+            except (IndexError, ValueError):  # fallback: a file not named chunk-<n> is no chunk of this store
                 continue
             if index in self.done or any(i == index for i, _ in self.rejected) or index >= self.n_chunks:
                 continue
@@ -207,7 +207,7 @@ class SweepStore:
             return self._verified.pop(index)
         try:
             data = self.chunk_path(index).read_bytes()
-        except OSError:
+        except OSError:  # fallback: an unreadable file fails the checksum below and is recorded as rejected
             data = b""
         if len(data) != entry["bytes"] or hashlib.sha256(data).hexdigest() != entry["sha256"]:
             self.rejected.append((index, "changed on disk"))

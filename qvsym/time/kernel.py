@@ -39,7 +39,7 @@ def available():
         return False, "QVSYM_NO_NUMBA is set"
     try:
         import numba  # noqa: F401
-    except Exception as exc:  # ImportError or a broken install
+    except Exception as exc:  # fallback: ImportError or a broken install; the reason is returned to the caller
         return False, f"numba is not importable ({type(exc).__name__})"
     return True, ""
 
@@ -67,7 +67,7 @@ def get_kernel(model, tm, parallel=False):
             _warm_up(kernel, tm, model)
             result = (kernel, "")
             break
-        except Exception as exc:  # numba typing/lowering errors: fall back to numpy, say why
+        except Exception as exc:  # fallback: numba typing/lowering errors: numpy, the reason returned with it
             msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
             result = (None, f"the model's force kernel does not compile with numba "
                             f"({type(exc).__name__}: {msg[:120]})")
@@ -91,7 +91,7 @@ def _purge_cache(model):
         try:
             f.unlink()
             removed = True
-        except OSError:
+        except OSError:  # fallback: a cache file that cannot be removed: the retry compiles from source anyway
             pass
     for name in [m for m in sys.modules if m.startswith(f"qvsym_newmark_{model.module_stem}_")]:
         del sys.modules[name]
