@@ -292,7 +292,7 @@ def test_frc_output_and_comfort_on_the_command_line(tmp_path, capsys):
     js, png = tmp_path / "frc.json", tmp_path / "tr.png"
     # --no-stability: the claims are about outputs, not stability (which at H = 1 hands most
     # points of this 2-DOF car to monodromy, 0.7 s each)
-    argv = ["frc", "quarter-car-2dof", "--set", "ks3=0", "-H", "1", "--no-stability", "--omega", "2:40",
+    argv = ["frc", "quarter-car-2dof", "--set", "ks3=0", "-H", "1", "--no-stability", "--omega", "2:40rad/s",
             "--output", "body_acc", "--output", "zs", "--hz", "--json", str(js), "--plot", str(png)]
     assert main(argv) == 0
     out = capsys.readouterr().out

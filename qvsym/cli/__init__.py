@@ -52,8 +52,10 @@ def main(argv=None) -> int:
         # the command line only writes figure files: a non-interactive backend, chosen
         # before matplotlib is first imported (an explicit MPLBACKEND wins)
         os.environ.setdefault("MPLBACKEND", "Agg")
+    from .common import join_negative_values
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     if not getattr(args, "_run", None):
         parser.print_help()
         return 0

@@ -12,7 +12,8 @@ from qvsym.errors import InputError
 from qvsym.model.catalog import load_model
 
 __all__ = ["add_model", "add_outputs", "add_solver_options", "solver_options", "model_from_args", "parse_range",
-           "parse_value", "write_json", "write_csv", "progress_enabled", "cli_wording", "PYTHON_TO_CLI"]
+           "parse_value", "write_json", "write_csv", "progress_enabled", "cli_wording", "PYTHON_TO_CLI", "add_hz",
+           "parse_frequencies", "parse_frequency_range", "frequency_text", "join_negative_values"]
 
 
 def add_model(parser):
@@ -127,6 +128,105 @@ def parse_range(text, what="range", count=False, positive=False):
             raise InputError(f"{what} {text!r}: N must be at least 1")
         return lo, hi, n
     return lo, hi
+
+
+def add_hz(parser, figures=True):
+    parser.add_argument("--hz", action="store_true",
+                        help="frequencies in Hz: the ones you type (--omega; a value written 20Hz or 125rad/s "
+                             "keeps its own unit) and the ones printed" + (" and drawn" if figures else "")
+                        + " (JSON stays in rad/s)")
+
+
+#: a number followed by its unit: 20Hz, 20 hz, 125rad/s
+_UNIT = re.compile(r"^(.*?)\s*(hz|rad/s)$", re.IGNORECASE)
+
+
+def _split_unit(text):
+    """('20', 'hz') for '20Hz', ('125', 'rad/s') for '125 rad/s', ('3', None) for '3'."""
+    m = _UNIT.match(str(text).strip())
+    return (m.group(1), m.group(2).lower()) if m else (str(text).strip(), None)
+
+
+def _one_unit(what, text, units, hz):
+    """True for Hz: the unit written on the values (one for all), else ``hz``."""
+    written = {u for u in units if u is not None}
+    if len(written) > 1:
+        raise InputError(f"{what} {text!r}: one unit for all values, Hz or rad/s, e.g. {what} 0.5:20Hz")
+    return written == {"hz"} if written else bool(hz)
+
+
+def _positive(what, text, values, in_hz):
+    if any(v <= 0 for v in values):
+        raise InputError(f"{what} {text!r}: a frequency must be positive ({'Hz' if in_hz else 'rad/s'}), "
+                         f"e.g. {what} {'0.5:20Hz' if in_hz else '5:125'}")
+
+
+def parse_frequency_range(text, what="--omega", hz=False, count=False):
+    """'LO:HI' (or 'LO:HI:N' when ``count``) of positive frequencies -> (lo, hi[, n]) in rad/s.
+
+    The bounds are in rad/s, or in Hz with ``hz`` (``--hz``); a unit written on a bound
+    (``0.5:20Hz``, ``3:125rad/s``) applies to both and wins over ``hz``."""
+    parts = str(text).split(":")
+    if len(parts) != (3 if count else 2):
+        raise InputError(f"{what} {text!r}: write LO:HI{':N' if count else ''}, for example "
+                         f"{what} {'1:20Hz:50' if count else '0.5:20Hz'} (Hz) or {'3:125:50' if count else '3:125'} "
+                         "(rad/s)")
+    bounds = [_split_unit(v) for v in parts[:2]]
+    if count and _split_unit(parts[2])[1] is not None:
+        raise InputError(f"{what} {text!r}: N is a count; write the unit on the bounds, e.g. {what} 1:20Hz:50")
+    in_hz = _one_unit(what, text, [u for _, u in bounds], hz)
+    lo, hi = (parse_value(v, what) for v, _ in bounds)
+    _positive(what, text, (lo, hi), in_hz)
+    if hi <= lo:
+        raise InputError(f"{what} {text!r}: the upper bound must exceed the lower bound")
+    scale = 2 * math.pi if in_hz else 1.0
+    if not count:
+        return lo * scale, hi * scale
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise InputError(f"{what} {text!r}: N must be a whole number") from None
+    if n < 1:
+        raise InputError(f"{what} {text!r}: N must be at least 1")
+    return lo * scale, hi * scale, n
+
+
+def parse_frequencies(text, what="--omega", hz=False):
+    """'W' or 'W1,W2,...' of positive frequencies -> list of float in rad/s (units as in
+    :func:`parse_frequency_range`)."""
+    items = [_split_unit(v) for v in str(text).split(",")]
+    in_hz = _one_unit(what, text, [u for _, u in items], hz)
+    values = [parse_value(v, what) for v, _ in items]
+    _positive(what, text, values, in_hz)
+    return [v * (2 * math.pi if in_hz else 1.0) for v in values]
+
+
+def frequency_text(omega, hz=False, decimals=6):
+    """'w = 7.003100 rad/s' or, with ``hz``, 'f = 1.114582 Hz' (``omega`` in rad/s)."""
+    if hz:
+        return f"f = {omega / (2 * math.pi):.{decimals}f} Hz"
+    return f"w = {omega:.{decimals}f} rad/s"
+
+
+#: a value that starts with a minus sign and a digit: -5:125, -0.1,0, -.5
+_NEGATIVE = re.compile(r"^-\.?\d")
+
+
+def join_negative_values(argv):
+    """``argv`` with ``--opt -5:125`` written ``--opt=-5:125``.
+
+    argparse reads a token that starts with '-' and is not a plain number as an option, so
+    ``--omega -5:125`` ends in "expected one argument"; joined, the value reaches the
+    option's own check, which says what is wrong with it."""
+    out = []
+    for tok in argv:
+        prev = out[-1] if out else ""
+        if _NEGATIVE.match(tok) and prev.startswith("-") and not _NEGATIVE.match(prev) and "=" not in prev \
+                and len(prev) > 1:
+            out[-1] = f"{prev}={tok}" if prev.startswith("--") else f"{prev}{tok}"
+        else:
+            out.append(tok)
+    return out
 
 
 def check_output(path, force=False):

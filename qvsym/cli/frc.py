@@ -7,12 +7,14 @@ import sys
 from qvsym.errors import ConvergenceError, InputError
 
 from .common import (
+    add_hz,
     add_model,
     add_outputs,
     add_solver_options,
     check_output,
+    frequency_text,
     model_from_args,
-    parse_range,
+    parse_frequency_range,
     progress_enabled,
     solver_options,
     write_csv,
@@ -32,7 +34,8 @@ DESCRIPTION = (HELP + ". Writes the whole curve to --json, points first: omega, 
 def add_arguments(p):
     add_model(p)
     add_solver_options(p, harmonics=5)
-    p.add_argument("--omega", required=True, metavar="LO:HI", help="frequency range in rad/s, e.g. 0.2:30")
+    p.add_argument("--omega", required=True, metavar="LO:HI",
+                   help="frequency range in rad/s, e.g. 0.2:30, or in Hz: 0.5:20Hz (or the numbers with --hz)")
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or coordinate name) for amplitudes (default 0)")
     p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
     p.add_argument("--max-points", type=int, default=5000, metavar="N", help="stop after N points (default 5000)")
@@ -48,7 +51,7 @@ def add_arguments(p):
                    help="a model output (or input, coordinate) whose harmonics, RMS and transmissibility to the "
                         "road input go to --json (key 'outputs'); with --plot, the transmissibility figure "
                         "(nonlinear curve and the model linearized at rest); repeatable")
-    p.add_argument("--hz", action="store_true", help="frequencies of figures in Hz instead of rad/s")
+    add_hz(p)
     p.add_argument("--comfort", action="store_true",
                    help="ride comfort columns (RMS of every output, ISO 2631-1 Wk/Wd-weighted RMS of body_acc, "
                         "dynamic tire load ratio) in --json (key 'comfort') and a summary; with --plot, the "
@@ -66,7 +69,7 @@ def _dof(text):
 def run(args):
     from qvsym.hb.frc import frc
 
-    lo, hi = parse_range(args.omega, "--omega", positive=True)
+    lo, hi = parse_frequency_range(args.omega, "--omega", hz=args.hz)
     solver = solver_options(args)
     if args.subharmonic < 1:
         raise InputError(f"--subharmonic {args.subharmonic}: v must be at least 1")
@@ -93,7 +96,7 @@ def run(args):
                 write_csv(args.csv, exc.partial.table_columns())
                 exc.saved = exc.saved or args.csv
             if args.plot and len(exc.partial) > 1:
-                _plot(exc.partial, args.plot)
+                _plot(exc.partial, args.plot, hz=args.hz)
         raise
     branches = []
     if args.period_doubled:
@@ -106,7 +109,8 @@ def run(args):
                 try:
                     branches.append(switch_to_period_doubled(curve, b, omega=(lo, hi), max_points=args.max_points))
                 except ConvergenceError as exc:
-                    print(f"qvsym: warning: no period-doubled branch from w = {b.omega:.6g}: {exc}", file=sys.stderr)
+                    print(f"qvsym: warning: no period-doubled branch from {frequency_text(b.omega, args.hz)}: {exc}",
+                          file=sys.stderr)
     backbones = []
     if args.backbone:
         from qvsym.modal.backbone import backbones_for_curve
@@ -144,17 +148,18 @@ def run(args):
         elif args.output:
             _plot_transmissibility(curve, args.output, args.plot, args.hz)
         else:
-            _plot(curve, args.plot, branches, backbones)
+            _plot(curve, args.plot, branches, backbones, hz=args.hz)
     if not args.quiet:
-        _summary(curve)
+        _summary(curve, args.hz)
         for c in branches:
-            _summary(c)
+            _summary(c, args.hz)
         for b in backbones:
-            print(f"  backbone of mode {b.mode}: w = {b.omega[0]:.6f} -> {b.omega[-1]:.6f} rad/s; {b.message}")
+            print(f"  backbone of mode {b.mode}: {frequency_text(b.omega[0], args.hz)} -> "
+                  f"{frequency_text(b.omega[-1], args.hz)}; {b.message}")
         for name in args.output:
-            _output_summary(curve, name)
+            _output_summary(curve, name, args.hz)
         if comfort is not None:
-            _comfort_summary(comfort)
+            _comfort_summary(comfort, args.hz)
     return 0
 
 
@@ -197,31 +202,32 @@ def _plot_transmissibility(curve, names, path, hz):
     save_figure(fig, path)
 
 
-def _output_summary(curve, name):
+def _output_summary(curve, name, hz=False):
     out = curve.output(name)
     rms = out.rms()
     j = int(rms.argmax())
-    print(f"  output {name}: max RMS {rms[j]:.6g} {out.unit} at w = {curve.omega[j]:.6f} rad/s", file=sys.stdout)
+    print(f"  output {name}: max RMS {rms[j]:.6g} {out.unit} at {frequency_text(curve.omega[j], hz)}",
+          file=sys.stdout)
 
 
-def _comfort_summary(comfort):
+def _comfort_summary(comfort, hz=False):
     print("  ride comfort (largest value on the stable parts, and where):", file=sys.stdout)
     for name, (value, omega) in comfort.worst().items():
-        print(f"    {name:24s} {value:12.6g}  at w = {omega:.6f} rad/s", file=sys.stdout)
+        print(f"    {name:24s} {value:12.6g}  at {frequency_text(omega, hz)}", file=sys.stdout)
 
 
-def _plot(curve, path, branches=(), backbones=()):
-    ax = curve.plot()
+def _plot(curve, path, branches=(), backbones=(), hz=False):
+    ax = curve.plot(hz=hz)
     for i, c in enumerate(branches):
-        c.plot(ax=ax, color=f"C{i + 1}")
+        c.plot(ax=ax, color=f"C{i + 1}", hz=hz)
     for b in backbones:
-        b.plot(ax=ax, dof=curve.dof)
+        b.plot(ax=ax, dof=curve.dof, hz=hz)
     from qvsym.plotting.style import save_figure
 
     save_figure(ax.figure, path)
 
 
-def _summary(curve):
+def _summary(curve, hz=False):
     out = sys.stdout
     name = curve.layout.coordinates[curve.dof]
     print(f"{curve.model.name}: H = {curve.harmonics}, v = {curve.subharmonic}, {len(curve)} points, "
@@ -231,6 +237,7 @@ def _summary(curve):
         if b.converged is False:
             flag = (f"  UNCONVERGED: harmonics above H estimated at {b.truncation:.1e} of the response; "
                     f"check with more --harmonics")
-        print(f"  {b.kind:16s} w = {b.omega:.6f} rad/s  max|{name}| = {b.amplitude:.6g}{flag}", file=out)
+        print(f"  {b.kind:16s} {frequency_text(b.omega, hz)}  max|{name}| = {b.amplitude:.6g}{flag}", file=out)
     for p in curve.peaks:
-        print(f"  peak of a{p.harmonic:<11d} w = {p.omega:.6f} rad/s  a{p.harmonic} = {p.amplitude:.6g}", file=out)
+        print(f"  peak of a{p.harmonic:<11d} {frequency_text(p.omega, hz)}  a{p.harmonic} = {p.amplitude:.6g}",
+              file=out)

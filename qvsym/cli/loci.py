@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import math
 import sys
 
 from qvsym.errors import InputError
 
 from .common import (
+    add_hz,
     add_model,
     add_outputs,
     check_output,
     model_from_args,
+    parse_frequencies,
+    parse_frequency_range,
     parse_range,
     parse_value,
     progress_enabled,
@@ -29,7 +33,9 @@ DESCRIPTION = (HELP + ". Continues the bifurcation points found on single curves
 def add_arguments(p):
     add_model(p)
     p.add_argument("--omega", required=True, metavar="LO:HI",
-                   help="exciter frequency range in rad/s (first parameter), or one value W for two --param")
+                   help="exciter frequency range in rad/s (first parameter), or one value W for two --param; "
+                        "in Hz: 1:4Hz (or the numbers with --hz)")
+    add_hz(p)
     p.add_argument("--param", action="append", required=True, metavar="NAME=LO:HI",
                    help="second parameter and its range, e.g. me=0.5:8 (twice at a fixed --omega W)")
     p.add_argument("--kinds", default="fold", metavar="K[,K...]",
@@ -68,8 +74,8 @@ def run(args):
         raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
     if args.max_points < 2:
         raise InputError(f"--max-points {args.max_points}: need at least 2 points")
-    omega = parse_range(args.omega, "--omega", positive=True) if ":" in args.omega else \
-        parse_value(args.omega, "--omega")
+    omega = parse_frequency_range(args.omega, "--omega", hz=args.hz) if ":" in args.omega else \
+        parse_frequencies(args.omega, "--omega", hz=args.hz)[0]
     params = _parse_params(args.param)
     kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
     if not kinds:
@@ -96,9 +102,13 @@ def run(args):
     if args.plot:
         from qvsym.plotting.style import save_figure
 
-        save_figure(result.plot(overlay=overlay).figure, args.plot)
+        ax = result.plot(overlay=overlay)
+        if args.hz and result.parameters[0] == "omega":   # the chart keeps rad/s below, Hz above
+            top = ax.secondary_xaxis("top", functions=(lambda w: w / (2 * math.pi), lambda f: f * 2 * math.pi))
+            top.set_xlabel("excitation frequency f (Hz)")
+        save_figure(ax.figure, args.plot)
     if not args.quiet:
-        _summary(result)
+        _summary(result, args.hz)
     if not result.success:
         print(f"qvsym: error: {result.message}", file=sys.stderr)
         if args.json:
@@ -129,12 +139,16 @@ def _motion_map(result, grid, args):
     return run_sweep(spec, workers=args.workers, progress=progress_enabled(args))
 
 
-def _summary(result):
+def _summary(result, hz=False):
+    """One line per locus and special point; the frequency in Hz with ``hz``."""
     a, b = result.parameters
+    per = 2 * math.pi if hz and a == "omega" else 1.0
+    a_name = "f (Hz)" if per != 1.0 else a
     print(f"{result.model.name}: loci in ({a}, {b}), H = {result.harmonics}, {len(result.loci)} loci; "
           f"{result.message}")
     for i, c in enumerate(result.loci):
-        print(f"  locus {i}: {c.kind:15s} {len(c):5d} points, {a} {c.a.min():.6g}..{c.a.max():.6g}, "
+        print(f"  locus {i}: {c.kind:15s} {len(c):5d} points, "
+              f"{a_name} {c.a.min() / per:.6g}..{c.a.max() / per:.6g}, "
               f"{b} {c.b.min():.6g}..{c.b.max():.6g}{' (closed)' if c.closed else ''}; {c.message}")
     for p in result.points:
-        print(f"  {p.kind:20s} locus {p.locus}: {a} = {p.a:.6f}, {b} = {p.b:.6f}" + (f"  [{p.note}]" if p.note else ""))
+        print(f"  {p.kind:20s} locus {p.locus}: {a_name} = {p.a / per:.6f}, {b} = {p.b:.6f}" + (f"  [{p.note}]" if p.note else ""))

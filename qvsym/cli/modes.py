@@ -6,7 +6,17 @@ import sys
 
 from qvsym.errors import ConvergenceError, InputError
 
-from .common import add_model, add_outputs, check_output, model_from_args, parse_value, progress_enabled, write_json
+from .common import (
+    add_hz,
+    add_model,
+    add_outputs,
+    check_output,
+    frequency_text,
+    model_from_args,
+    parse_value,
+    progress_enabled,
+    write_json,
+)
 
 HELP = "linear modes at the static equilibrium; backbone curves and damped nonlinear modes"
 DESCRIPTION = (HELP + ". Without --backbone/--damped: natural frequencies (rad/s, Hz), mass-normalized shapes and "
@@ -34,6 +44,7 @@ def add_arguments(p):
     p.add_argument("--method", choices=["closed-form", "aft"], default="closed-form",
                    help="closed-form generated residuals (default) or AFT")
     p.add_argument("--max-points", type=int, default=2000, metavar="N", help="points per branch (default 2000)")
+    add_hz(p)
     add_outputs(p)
 
 
@@ -75,11 +86,11 @@ def run(args):
     if args.json:
         write_json(args.json, {"linear": linear.to_json(), "modes": [b.to_json() for b in branches]})
     if args.plot and branches:
-        _plot(branches, args.plot, args.damped)
+        _plot(branches, args.plot, args.damped, args.hz)
     if not args.quiet:
         print(linear.summary())
         for b in branches:
-            _summary(b)
+            _summary(b, args.hz)
     return code
 
 
@@ -103,7 +114,7 @@ def _branches(model, args, top):
     return out, code
 
 
-def _plot(branches, path, damped):
+def _plot(branches, path, damped, hz=False):
     """One row per branch: frequency-amplitude, frequency-energy (and damping ratio)."""
     import matplotlib.pyplot as plt
 
@@ -112,8 +123,8 @@ def _plot(branches, path, damped):
     cols = 3 if damped else 2
     fig, axes = plt.subplots(len(branches), cols, figsize=(5.2 * cols, 4.0 * len(branches)), squeeze=False)
     for row, b in zip(axes, branches):
-        b.plot(ax=row[0])
-        b.plot_energy(ax=row[1])
+        b.plot(ax=row[0], hz=hz)
+        b.plot_energy(ax=row[1], hz=hz)
         if damped:
             b.plot_damping(ax=row[2])
     fig.suptitle(f"{branches[0].model.name}: {'damped nonlinear modes' if damped else 'backbone curves'}")
@@ -127,15 +138,16 @@ def _save(ax, path):
     save_figure(ax.figure, path)
 
 
-def _summary(b):
+def _summary(b, hz=False):
     lin_w = b.linear.omega[b.mode - 1]
     kind = "backbone" if b.conservative else "damped nonlinear mode"
     print(f"{b.model.name}: {kind} {b.mode}, H = {b.harmonics}, {len(b)} points, reference {b.coordinate}; "
           f"{b.message}")
-    print(f"  w: {lin_w:.6g} rad/s (linear) -> {b.omega[-1]:.6g} rad/s at amplitude {b.amplitude[-1]:.6g} "
+    print(f"  {frequency_text(lin_w, hz)} (linear) -> {frequency_text(b.omega[-1], hz)} "
+          f"at amplitude {b.amplitude[-1]:.6g} "
           f"{b.model.coordinate_unit(b.coordinate)}, energy {b.energy[-1]:.6g} J")
     if not b.conservative:
         print(f"  damping ratio: {b.damping_ratio[0]:.6g} -> {b.damping_ratio[-1]:.6g}")
     for r in b.internal_resonances:
-        print(f"  {r.label} internal resonance with mode {r.mode} at w = {r.omega:.6g} rad/s, "
+        print(f"  {r.label} internal resonance with mode {r.mode} at {frequency_text(r.omega, hz)}, "
               f"amplitude {r.amplitude:.6g}, energy {r.energy:.6g} J" + (" (jumped across)" if r.jumped else ""))

@@ -9,10 +9,13 @@ import numpy as np
 from qvsym.errors import InputError
 
 from .common import (
+    add_hz,
     add_model,
     add_outputs,
     check_output,
     model_from_args,
+    parse_frequencies,
+    parse_frequency_range,
     parse_value,
     write_json,
 )
@@ -27,7 +30,9 @@ DESCRIPTION = (HELP + ". --omega takes one value, a comma list, or LO:HI:N (a ba
 def add_arguments(p):
     add_model(p)
     p.add_argument("--omega", required=True, metavar="W",
-                   help="exciter frequency in rad/s: W, W1,W2,... or LO:HI:N")
+                   help="exciter frequency in rad/s: W, W1,W2,... or LO:HI:N; in Hz: 2.5Hz, 1:3Hz:20 "
+                        "(or the numbers with --hz)")
+    add_hz(p, figures=False)
     p.add_argument("--periods", type=int, default=300, metavar="N", help="forcing periods (default 300)")
     p.add_argument("--steps-per-period", type=int, default=256, metavar="S", help="steps per period (default 256)")
     p.add_argument("--transient", type=int, metavar="N", help="periods discarded (default periods/2)")
@@ -45,17 +50,13 @@ def add_arguments(p):
     add_outputs(p)
 
 
-def _omegas(text):
+def _omegas(text, hz=False):
+    """The frequencies of --omega in rad/s (``hz``: the numbers are in Hz)."""
     text = str(text)
-    if text.count(":") == 2:
-        from .common import parse_range
-
-        lo, hi, n = parse_range(text, "--omega", count=True, positive=True)
+    if ":" in text:
+        lo, hi, n = parse_frequency_range(text, "--omega", hz=hz, count=True)
         return np.linspace(lo, hi, n)
-    vals = np.array([parse_value(v, "--omega") for v in text.split(",")])
-    if np.any(vals <= 0):
-        raise InputError(f"--omega {text!r}: frequencies must be positive (rad/s)")
-    return vals
+    return np.array(parse_frequencies(text, "--omega", hz=hz))
 
 
 def _vector(text, what, n):
@@ -90,7 +91,7 @@ def run(args):
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)
-    omega = _omegas(args.omega)
+    omega = _omegas(args.omega, args.hz)
     n = model.n_dof
     x0 = _vector(args.x0, "--x0", n)
     v0 = _vector(args.v0, "--v0", n)
@@ -139,11 +140,11 @@ def run(args):
         name = model.coordinates[0]
         print(f"{model.name}: {sim.periods} periods x {sim.steps_per_period} steps ({sim.backend}), "
               f"transient {sim.transient}")
-        print(f"{'omega':>10s} {'motion':>13s} {'max|' + name + '|':>12s} {'a0':>11s} {'a1':>11s} {'a2':>11s} {'a3':>11s}")
+        print(f"{'f (Hz)' if args.hz else 'omega':>10s} {'motion':>13s} {'max|' + name + '|':>12s} {'a0':>11s} {'a1':>11s} {'a2':>11s} {'a3':>11s}")
         for b, r in enumerate(runs):
             a = sim.harmonics[0, :, b]
             cols = " ".join(f"{a[k]:11.4e}" if k < a.size else " " * 11 for k in range(4))
-            print(f"{sim.omega[b]:10.5g} {r['motion']:>13s} {sim.max_abs[0, b]:12.5e} {cols}")
+            print(f"{sim.omega[b] / (2 * np.pi if args.hz else 1.0):10.5g} {r['motion']:>13s} {sim.max_abs[0, b]:12.5e} {cols}")
         periods = {r["period"] for r in runs if r["period"] and r["period"] > 1}
         if periods and args.subharmonic == 1:
             print(f"note: period-{max(periods)} motion has harmonics of w/{max(periods)}; pass "

@@ -5,12 +5,13 @@ from __future__ import annotations
 from qvsym.errors import InputError
 
 from .common import (
+    add_hz,
     add_model,
     add_outputs,
     add_solver_options,
     check_output,
     model_from_args,
-    parse_range,
+    parse_frequency_range,
     solver_options,
     write_csv,
     write_json,
@@ -27,7 +28,9 @@ DESCRIPTION = (HELP + ". Starts Newmark from the harmonic-balance state at t = 0
 def add_arguments(p):
     add_model(p)
     add_solver_options(p, harmonics=7)
-    p.add_argument("--omega", required=True, metavar="LO:HI", help="frequency range in rad/s, e.g. 3:14")
+    p.add_argument("--omega", required=True, metavar="LO:HI",
+                   help="frequency range in rad/s, e.g. 3:14, or in Hz: 0.5:2.2Hz (or the numbers with --hz)")
+    add_hz(p)
     p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or name) compared (default 0)")
     p.add_argument("--points", type=int, default=3, metavar="N", help="points per stable branch (default 3)")
@@ -45,7 +48,7 @@ def add_arguments(p):
 def run(args):
     from qvsym.studies.verify import verify
 
-    lo, hi = parse_range(args.omega, "--omega", positive=True)
+    lo, hi = parse_frequency_range(args.omega, "--omega", hz=args.hz)
     solver = solver_options(args)
     for name, value, low in (("--subharmonic", args.subharmonic, 1),
                              ("--points", args.points, 1), ("--steps-per-period", args.steps_per_period, 4)):
@@ -73,7 +76,7 @@ def run(args):
     if args.plot:
         from qvsym.plotting.style import save_figure
 
-        save_figure(result.plot(), args.plot)
+        save_figure(result.plot(hz=args.hz), args.plot)
     if not args.quiet:
-        print(result.table())
+        print(result.table(hz=args.hz))
     return 0 if result.passed.all() else 1

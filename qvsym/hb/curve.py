@@ -466,13 +466,13 @@ class Curve(StatusMixin):
                    stability_fallbacks=int(data.get("stability_fallbacks", 0)))
 
     # -- figure ------------------------------------------------------------------------
-    def plot(self, ax=None, dof=None, harmonic=None, **line):
+    def plot(self, ax=None, dof=None, harmonic=None, *, hz=False, **line):
         """Draw the branch: max |q| (or the amplitude of ``harmonic``) of ``dof`` versus the
-        continuation variable; stable parts solid, unstable dashed, bifurcations marked.
-        Returns the matplotlib Axes."""
+        continuation variable (the frequency in Hz with ``hz``); stable parts solid, unstable
+        dashed, bifurcations marked. Returns the matplotlib Axes."""
         from qvsym.plotting.curve import plot_curve
 
-        return plot_curve(self, ax=ax, dof=dof, harmonic=harmonic, **line)
+        return plot_curve(self, ax=ax, dof=dof, harmonic=harmonic, hz=hz, **line)
 
 
 def _span(values):

@@ -169,12 +169,15 @@ def curve_response(curve, name, at="points") -> Response:
                     None if stable is None else np.asarray(stable, dtype=bool))
 
 
-def linear_curve_response(model, name, omega, harmonics=1, subharmonic=1) -> Response:
+def linear_curve_response(model, name, omega, harmonics=1, subharmonic=1, method="closed-form",
+                          samples=None) -> Response:
     """The :class:`Response` of ``name`` for the model linearized at rest (:func:`linear_response`)
-    at frequencies ``omega`` (rad/s): the linear FRF to draw beside a nonlinear curve."""
+    at frequencies ``omega`` (rad/s): the linear FRF to draw beside a nonlinear curve.
+    ``method`` and ``samples`` as in :func:`~qvsym.hb.system.harmonic_system` (give the
+    curve's: a model without a closed form needs ``"aft"``)."""
     from qvsym.hb.system import harmonic_system
 
-    system = harmonic_system(model, harmonics, subharmonic)
+    system = harmonic_system(model, harmonics, subharmonic, method, samples)
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     Q = linear_response(system, omega)
     kind, coef = response_harmonics(system.model, system.layout, system.responses(), name, Q, omega, system.params)

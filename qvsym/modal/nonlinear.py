@@ -247,19 +247,20 @@ class NonlinearMode(StatusMixin):
             **status_fields(self),
         }
 
-    def plot(self, ax=None, dof=None, quantity="max_abs", **line):
+    def plot(self, ax=None, dof=None, quantity="max_abs", *, hz=False, **line):
         """Frequency-amplitude plot against w: max |q_dof(t)| (``quantity`` "max_abs", as the
         frequency-response curves), max |q_dof - q_eq| ("deflection") or the first-harmonic
-        amplitude ("amplitude"); internal resonances marked. Returns the Axes."""
+        amplitude ("amplitude"); internal resonances marked; the frequency in Hz with ``hz``.
+        Returns the Axes."""
         from qvsym.plotting.modes import plot_mode
 
-        return plot_mode(self, ax=ax, dof=dof, quantity=quantity, **line)
+        return plot_mode(self, ax=ax, dof=dof, quantity=quantity, hz=hz, **line)
 
-    def plot_energy(self, ax=None, **line):
-        """Frequency-energy plot (energy on a log axis). Returns the Axes."""
+    def plot_energy(self, ax=None, *, hz=False, **line):
+        """Frequency-energy plot (energy on a log axis; the frequency in Hz with ``hz``). Returns the Axes."""
         from qvsym.plotting.modes import plot_frequency_energy
 
-        return plot_frequency_energy(self, ax=ax, **line)
+        return plot_frequency_energy(self, ax=ax, hz=hz, **line)
 
     def plot_damping(self, ax=None, **line):
         """Modal damping ratio against the amplitude of the reference coordinate. Returns the Axes."""

@@ -15,10 +15,10 @@ BIFURCATION_MARKERS = {"fold": ("o", "k"), "period-doubling": ("s", "C3"), "neim
                        "branch-point": ("^", "C1")}
 
 
-def plot_curve(curve, ax=None, dof=None, harmonic=None, **line):
+def plot_curve(curve, ax=None, dof=None, harmonic=None, *, hz=False, **line):
     """Draw the branch: max |q| (or the amplitude of ``harmonic``) of ``dof`` versus the
-    continuation variable; stable parts solid, unstable dashed, bifurcations marked.
-    Returns the matplotlib Axes."""
+    continuation variable (the frequency in Hz with ``hz``); stable parts solid, unstable
+    dashed, bifurcations marked. Returns the matplotlib Axes."""
     fresh = ax is None
     if fresh:
         _, ax = plt.subplots(figsize=(7, 4.5))
@@ -32,7 +32,8 @@ def plot_curve(curve, ax=None, dof=None, harmonic=None, **line):
     else:
         y = curve.amplitudes(dof)[:, int(harmonic)]
         ylabel = f"|{name}| harmonic {harmonic}"
-    x = np.asarray(curve.values)
+    per_hz = 2 * np.pi if hz and curve.parameter is None else 1.0
+    x = np.asarray(curve.values) / per_hz
     color = line.pop("color", "C0")
     stable = np.asarray(curve.stable, dtype=bool)
     first = {True: True, False: True}
@@ -52,16 +53,16 @@ def plot_curve(curve, ax=None, dof=None, harmonic=None, **line):
             yb = curve.max_abs_of(b.Q, dof)
         else:
             yb = curve.layout.amplitudes(b.Q, dof)[int(harmonic)]
-        ax.plot([b.value], [yb], m, color=c, mfc="none", ms=7,
+        ax.plot([b.value / per_hz], [yb], m, color=c, mfc="none", ms=7,
                 label=b.kind if b.kind not in shown else None)
         shown.add(b.kind)
         if b.converged is False:   # the harmonics above H are not negligible here
-            ax.plot([b.value], [yb], "x", color="C3", ms=9, mew=1.2,
+            ax.plot([b.value / per_hz], [yb], "x", color="C3", ms=9, mew=1.2,
                     label=UNCONVERGED_LABEL if UNCONVERGED_LABEL not in shown else None)
             shown.add(UNCONVERGED_LABEL)
     unit = dict(getattr(curve.model, "units", ()) or ())
     if curve.parameter is None:
-        ax.set_xlabel("excitation frequency ω (rad/s)")
+        ax.set_xlabel("excitation frequency f (Hz)" if hz else "excitation frequency ω (rad/s)")
     else:
         ax.set_xlabel(f"{curve.parameter} ({unit.get(curve.parameter, '-')})")
     ax.set_ylabel(f"{ylabel} ({curve.model.coordinate_unit(name)})")

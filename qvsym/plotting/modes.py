@@ -73,8 +73,8 @@ def _mark_resonances(ax, mode, x, y):
         shown.add(label)
 
 
-def plot_mode(mode, ax=None, dof=None, quantity="max_abs", **line):
-    """Frequency-amplitude plot of a nonlinear mode against w (rad/s): ``quantity`` "max_abs"
+def plot_mode(mode, ax=None, dof=None, quantity="max_abs", *, hz=False, **line):
+    """Frequency-amplitude plot of a nonlinear mode against w (rad/s; f in Hz with ``hz``): ``quantity`` "max_abs"
     is max |q_dof(t)| (as the frequency-response curves draw it), "deflection" max
     |q_dof(t) - q_eq|, "amplitude" the first-harmonic amplitude. Returns the Axes."""
     from qvsym.errors import InputError
@@ -90,9 +90,10 @@ def plot_mode(mode, ax=None, dof=None, quantity="max_abs", **line):
         raise InputError(f"quantity {quantity!r}: use one of {', '.join(choices)}")
     values, ylabel = choices[quantity]
     y = values(i)
-    ax.plot(mode.omega, y, **_style(mode, line))
-    _mark_resonances(ax, mode, mode.omega, y)
-    _labels(ax, "frequency ω (rad/s)", f"{ylabel} ({unit})")
+    x = mode.omega / (2 * np.pi) if hz else mode.omega
+    ax.plot(x, y, **_style(mode, line))
+    _mark_resonances(ax, mode, x, y)
+    _labels(ax, "frequency f (Hz)" if hz else "frequency ω (rad/s)", f"{ylabel} ({unit})")
     if fresh:
         ax.set_title(f"{mode.model.name}: {_label(mode)}")
     ax.legend(loc="best", fontsize="small")
@@ -100,17 +101,18 @@ def plot_mode(mode, ax=None, dof=None, quantity="max_abs", **line):
     return ax
 
 
-def plot_frequency_energy(mode, ax=None, **line):
-    """Frequency-energy plot: w (rad/s) against the mean mechanical energy (J, log axis).
-    Returns the Axes."""
+def plot_frequency_energy(mode, ax=None, *, hz=False, **line):
+    """Frequency-energy plot: w (rad/s; f in Hz with ``hz``) against the mean mechanical
+    energy (J, log axis). Returns the Axes."""
     ax, fresh = _axes(ax)
     keep = mode.energy > 0
-    ax.semilogx(mode.energy[keep], mode.omega[keep], **_style(mode, line))
+    per = 2 * np.pi if hz else 1.0
+    ax.semilogx(mode.energy[keep], mode.omega[keep] / per, **_style(mode, line))
     if mode.internal_resonances:
         e = np.where(keep, mode.energy, np.nan)
-        _mark_resonances(ax, mode, e, mode.omega)
-    ax.axhline(mode.linear.omega[mode.mode - 1], color="0.6", lw=0.8, ls=":")
-    _labels(ax, "energy E = <T + V> (J)", "frequency ω (rad/s)")
+        _mark_resonances(ax, mode, e, mode.omega / per)
+    ax.axhline(mode.linear.omega[mode.mode - 1] / per, color="0.6", lw=0.8, ls=":")
+    _labels(ax, "energy E = <T + V> (J)", "frequency f (Hz)" if hz else "frequency ω (rad/s)")
     if fresh:
         ax.set_title(f"{mode.model.name}: frequency-energy plot, {_label(mode)}")
     ax.legend(loc="best", fontsize="small")

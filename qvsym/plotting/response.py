@@ -102,7 +102,7 @@ def plot_transmissibility(curves, output, reference=None, *, hz=False, linear=Tr
         lo = min(float(np.min(c.omega)) for c in curves)
         hi = max(float(np.max(c.omega)) for c in curves)
         omega = np.linspace(lo, hi, 600)
-        _, T = gain(lambda n, at: linear_curve_response(model, n, omega))
+        _, T = gain(lambda n, at: linear_curve_response(model, n, omega, method=curves[0].method))
         ax.plot(_x(omega, hz), T, "-", color="0.45", lw=1.0, label="linearized at rest", zorder=1)
     unit = ratio_unit(model.unit_of(output), None if reference is None else model.unit_of(reference))
     name = f"|{output}| / |{reference}|" if reference is not None else f"|{output}| at ω"

@@ -24,7 +24,8 @@ def plot_simulation(sim, b=0, dof=0, ax=None):
     ax.set_xlabel("time t (s)")
     name = sim.model.coordinates[i]
     ax.set_ylabel(f"{name} ({sim.model.coordinate_unit(name)})")
-    ax.set_title(f"{sim.model.name}: w = {sim.omega[b]:.6g} rad/s, S = {sim.steps_per_period}")
+    ax.set_title(f"{sim.model.name}: w = {sim.omega[b]:.6g} rad/s (f = {sim.omega[b] / (2 * np.pi):.6g} Hz), "
+                 f"S = {sim.steps_per_period}")
     ax.legend(loc="upper right", fontsize=7)
     return ax
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import matplotlib.pyplot as plt
+import numpy as np
 from matplotlib.lines import Line2D
 
 __all__ = ["plot_family", "plot_verification"]
@@ -46,16 +47,18 @@ def plot_family(study, ax=None, dof=None):
     return fig
 
 
-def plot_verification(verification, ax=None):
-    """The FRC (stable solid, unstable dashed, bifurcations) with the Newmark max |q| overlaid."""
+def plot_verification(verification, ax=None, *, hz=False):
+    """The FRC (stable solid, unstable dashed, bifurcations) with the Newmark max |q| overlaid
+    (against the frequency in Hz with ``hz``)."""
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 4.5))
-    verification.curve.plot(ax=ax, dof=verification.dof)
+    verification.curve.plot(ax=ax, dof=verification.dof, hz=hz)
     ok = verification.passed
-    ax.plot(verification.omega[ok], verification.newmark_max_abs[ok], "x", color="C3", ms=8, mew=1.5,
+    x = verification.omega / (2 * np.pi) if hz else verification.omega
+    ax.plot(x[ok], verification.newmark_max_abs[ok], "x", color="C3", ms=8, mew=1.5,
             label=f"Newmark, S = {verification.steps_per_period} (agrees)")
     if (~ok).any():
-        ax.plot(verification.omega[~ok], verification.newmark_max_abs[~ok], "+", color="k", ms=10, mew=1.5,
+        ax.plot(x[~ok], verification.newmark_max_abs[~ok], "+", color="k", ms=10, mew=1.5,
                 label="Newmark (disagrees)")
     ax.legend(loc="best", fontsize="small")
     ax.set_title(f"{verification.curve.model.name}: IHBM (H = {verification.harmonics}) verified by Newmark")

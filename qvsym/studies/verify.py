@@ -154,15 +154,17 @@ class Verification(StatusMixin):
         """Point-wise agreement within ``tolerance``, shape (K,) bool."""
         return ~self.diverged & (self.errors <= self.tolerance)
 
-    def table(self) -> str:
-        """A text table, one line per point."""
+    def table(self, hz=False) -> str:
+        """A text table, one line per point (frequencies in rad/s, or Hz with ``hz``)."""
         name = self.curve.layout.coordinates[self.dof]
+        per = 2 * np.pi if hz else 1.0
+        column, unit = ("f (Hz)", "Hz") if hz else ("omega", "rad/s")
         lines = [f"IHBM (H = {self.harmonics}) vs Newmark (S = {self.steps_per_period} steps/period, "
                  f"{self.periods} periods, last {self.periods - self.transient} for the DFT), dof {name}",
-                 f"{'omega':>10s} {'branch':>6s} {'a1 IHBM':>11s} {'a1 Newmark':>11s} {'max|q| IHBM':>12s} "
+                 f"{column:>10s} {'branch':>6s} {'a1 IHBM':>11s} {'a1 Newmark':>11s} {'max|q| IHBM':>12s} "
                  f"{'max|q| NM':>12s} {'harm err':>9s} {'coef err':>9s} {'max err':>9s}  ok   S"]
         for j in range(self.omega.size):
-            lines.append(f"{self.omega[j]:10.5f} {self.branch[j]:6d} {self.hb_harmonics[j, 1]:11.5e} "
+            lines.append(f"{self.omega[j] / per:10.5f} {self.branch[j]:6d} {self.hb_harmonics[j, 1]:11.5e} "
                          f"{self.newmark_harmonics[j, 1]:11.5e} {self.hb_max_abs[j]:12.5e} "
                          f"{self.newmark_max_abs[j]:12.5e} {self.harmonic_error[j]:9.2e} "
                          f"{self.coefficient_error[j]:9.2e} {self.max_abs_error[j]:9.2e}  "
@@ -173,7 +175,7 @@ class Verification(StatusMixin):
         lines += [f"note: {m}" for m in self.notes]
         if self.refinement is not None:
             r = self.refinement
-            lines.append(f"refinement at omega = {r.omega:.5f} (branch {r.branch}):")
+            lines.append(f"refinement at {'f' if hz else 'omega'} = {r.omega / per:.5f} {unit} (branch {r.branch}):")
             extra = "".join(f"  H={h} coef err" for h in r.floors)
             lines.append(f"  {'S':>5s}  H={r.harmonics} coef err  order  max err{extra}")
             for j, S in enumerate(r.steps_per_period):
@@ -234,11 +236,12 @@ class Verification(StatusMixin):
             out["refinement"] = self.refinement.to_json()
         return out
 
-    def plot(self, ax=None):
-        """The FRC (stable solid, unstable dashed, bifurcations) with the Newmark max |q| overlaid."""
+    def plot(self, ax=None, *, hz=False):
+        """The FRC (stable solid, unstable dashed, bifurcations) with the Newmark max |q| overlaid
+        (against the frequency in Hz with ``hz``)."""
         from qvsym.plotting.studies import plot_verification
 
-        return plot_verification(self, ax=ax)
+        return plot_verification(self, ax=ax, hz=hz)
 
 
 def stable_branches(curve):
