@@ -69,3 +69,15 @@ def test_bump_stop_needs_aft_and_is_linear_below_the_gap():
     travel = curve.output("travel")
     assert np.max(travel.amplitudes()[:, 1]) < p["g"]   # inside the gap: the claim applies
     np.testing.assert_allclose(travel.amplitudes()[:, 1], np.abs(exact), rtol=1e-8)
+
+
+def test_linear_car_is_the_same_by_closed_form_and_by_aft():
+    """The linearized car drawn beside a curve follows the curve's method (issue 28: it was
+    always the closed form); on a polynomial model both methods give the same FRF (AFT with
+    its default, exact sample count)."""
+    model = qvsym.load_model(str(EXAMPLES / "road-car-2dof.toml"))
+    omega = np.linspace(3.0, 90.0, 7)
+    closed = linear_curve_response(model, "body_acc", omega, harmonics=3)
+    aft = linear_curve_response(model, "body_acc", omega, harmonics=3, method="aft")
+    np.testing.assert_allclose(aft.coefficients, closed.coefficients, rtol=1e-12,
+                               atol=1e-12 * np.max(np.abs(closed.coefficients)))

@@ -25,7 +25,7 @@ HELP = "amplitude-frequency response curve (IHBM arclength continuation, stabili
 DESCRIPTION = (HELP + ". Writes the whole curve to --json, points first: omega, harmonics (points x (H+1) "
                "amplitudes of --dof), max_abs, coefficients (points x unknowns, every DOF), stable, multipliers "
                "([re, im] pairs) and bifurcations ({type, omega, amplitude, converged, ...}); "
-               "'outputs' (--output), 'comfort' (--comfort) and 'backbones' (--backbone) when asked; "
+               "'outputs' (--output), 'comfort' (--comfort) and 'backbones' with 'backbone_messages' (--backbone) when asked; "
                "qvsym.Curve.load reads it back. --csv writes one row per point. A bifurcation where the harmonics "
                "above H are estimated above 1 % of the response is marked unconverged. "
                "Exit 1 with the computed part saved when Newton fails after step reduction.")
