@@ -23,7 +23,7 @@ Q = 0, then corrected) and stops exactly at the bounds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -149,8 +149,9 @@ def continue_branch(problem, lam_range, **options):
         else:
             trace_compiled(trace, lane, bar)
     point_at = None if lane is None else lane.point_at(settings)
-    found = detection.locate_all(problem, trace.points, opts.dof, settings, point_at) if opts.locate else []
-    curve = build_curve(trace, found)
+    skipped = []
+    found = detection.locate_all(problem, trace.points, opts.dof, settings, point_at, skipped) if opts.locate else []
+    curve = _with_notes(build_curve(trace, found), skipped)
     if opts.checkpoint is not None:
         curve.save(opts.checkpoint)
     if trace.status == FAILED:
@@ -225,11 +226,19 @@ def continue_branches(problems, lam_range, **options):
     finish_traces(traces)
     out = []
     for trace, lane in zip(traces, lanes):
-        found = detection.locate_all(trace.problem, trace.points, opts.dof, settings, lane.point_at(settings)) \
-            if opts.locate else []
-        curve = build_curve(trace, found)
+        skipped = []
+        found = detection.locate_all(trace.problem, trace.points, opts.dof, settings, lane.point_at(settings),
+                                     skipped) if opts.locate else []
+        curve = _with_notes(build_curve(trace, found), skipped)
         out.append(ConvergenceError(trace.message, partial=curve) if trace.status == FAILED else curve)
     return out
+
+
+def _with_notes(curve, notes):
+    """``curve`` with ``notes`` (what was left out: a bifurcation not located) added to its message."""
+    if not notes:
+        return curve
+    return replace(curve, message="; ".join([curve.message] + list(notes)))
 
 
 def _start(trace, finish=True):

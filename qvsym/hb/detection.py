@@ -172,11 +172,13 @@ def _value(kind, p, problem, dof, ref_logdet=0.0):
     return test_functions(p, problem, dof)[kind]
 
 
-def _locate(kind, problem, a, b, dof, settings, point_at=None):
+def _locate(kind, problem, a, b, dof, settings, point_at=None, skipped=None):
     """Point where the test function ``kind`` vanishes between branch points a and b.
 
     Multipliers are computed at the trial points only for the kinds whose test function
-    uses them; the located point gets them whenever the branch has them."""
+    uses them; the located point gets them whenever the branch has them. A sign change that
+    cannot be located (the corrector fails on the way, or the root finder) is noted in
+    ``skipped`` (a list) and None returned."""
     with_mu = a.mu is not None  # multipliers at the located point too
     trial_mu = with_mu and kind in ("period-doubling", "neimark-sacker")
     ref = _branch_det(a)[1] if kind == "branch-point" else 0.0
@@ -197,7 +199,13 @@ def _locate(kind, problem, a, b, dof, settings, point_at=None):
         if not ga * gb < 0:
             return None
         sigma = brentq(g, 0.0, ds, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=100)
-    except (_Failed, ValueError, RuntimeError):  # fallback: a sign change not located is dropped (issue 28)
+    except (_Failed, ValueError, RuntimeError) as exc:
+        if skipped is not None:
+            why = "the corrector failed on the way" if isinstance(exc, _Failed) else \
+                (str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+            name = getattr(problem, "parameter", None) or "w"
+            skipped.append(f"a {kind.replace('peak', 'peak of a')} between {name} = {a.lam:.6g} and {b.lam:.6g} "
+                           f"was not located ({why}) and is left out")
         return None
     p = cache.get(sigma) or _point_at(problem, a, sigma, settings, trial_mu, point_at)
     if p is not None and with_mu and p.mu is None and not kind.startswith("peak"):
@@ -226,12 +234,13 @@ def _accept(kind, p):
     return bool(np.count_nonzero(on_circle) >= 2)
 
 
-def locate_all(problem, points, dof, settings, point_at=None):
+def locate_all(problem, points, dof, settings, point_at=None, skipped=None):
     """Locate every bifurcation and amplitude peak along ``points``.
 
     ``point_at(base, sigma)``: the branch point at arclength sigma from the point ``base``
     along its tangent, corrected, with its tangent (a BranchPoint without multipliers), or
-    None; the compiled core passes its own, the default is the Python corrector.
+    None; the compiled core passes its own, the default is the Python corrector. A sign
+    change of a test function that cannot be located is noted in ``skipped`` (a list of str).
 
     Returns
     -------
@@ -252,7 +261,7 @@ def locate_all(problem, points, dof, settings, point_at=None):
                     continue
             elif not a.tests[kind] * b.tests[kind] < 0:
                 continue
-            p = _locate(kind, problem, a, b, dof, settings, point_at)
+            p = _locate(kind, problem, a, b, dof, settings, point_at, skipped)
             if p is None or not _accept(kind, p):
                 continue
             if kind.startswith("peak") and float(layout.amplitudes(p.Q, dof)[int(kind[4:])]) <= floor:
