@@ -45,7 +45,10 @@ def test_a_negative_value_after_an_option_reaches_the_option():
 
 @pytest.mark.parametrize("argv, value", [(["frc", "duffing"], "-5:125"), (["verify", "duffing"], "-5:125"),
                                          (["simulate", "duffing"], "-5:125:10"),
-                                         (["loci", "duffing", "--param", "F=0.2:0.4"], "-5:125")])
+                                         (["loci", "duffing", "--param", "F=0.2:0.4"], "-5:125"),
+                                         (["classify", "duffing"], "-5"), (["study", "duffing", "--vary", "c=1,2"], "-5:125"),
+                                         (["bifurcation", "duffing", "--param", "F", "--range", "0.1:1:5"], "-5"),
+                                         (["map", "duffing", "--x", "F=0.1:1:5", "--y", "k=1:2:3"], "-5")])
 @pytest.mark.parametrize("joined", [False, True])
 def test_a_negative_frequency_is_one_clear_line(argv, value, joined, capsys):
     assert main(argv + ([f"--omega={value}"] if joined else ["--omega", value])) == 2
@@ -120,3 +123,13 @@ def test_loci_in_hz(tmp_path, capsys):
     assert cusp and "f (Hz) = " in cusp[0]
     f = float(cusp[0].split("f (Hz) = ")[1].split(",")[0])
     assert any(abs(p["omega"] / TWO_PI - f) < 1e-6 for p in data["points"] if p["type"] == "cusp")   # JSON: rad/s
+
+
+def test_frequency_axes_of_maps_and_diagrams_take_hz():
+    from qvsym.cli.map import parse_axis
+
+    axis = parse_axis("w=1:6Hz:10", "--x")
+    assert (axis.lo, axis.hi, axis.n) == pytest.approx((TWO_PI, 6 * TWO_PI, 10))
+    assert (parse_axis("me=1:6:10", "--y").lo, parse_axis("w=1:6:10", "--y").hi) == (1.0, 6.0)
+    with pytest.raises(InputError, match="must be positive"):
+        parse_axis("w=-1:6:10", "--x")

@@ -12,7 +12,8 @@ from .common import (
     check_output,
     model_from_args,
     parse_range,
-    parse_value,
+    parse_frequencies,
+    parse_frequency_range,
     progress_enabled,
     write_json,
 )
@@ -28,7 +29,7 @@ def add_arguments(p):
     p.add_argument("--param", default="omega", metavar="NAME",
                    help="swept parameter: omega (rad/s, default) or a model parameter")
     p.add_argument("--range", required=True, metavar="LO:HI:N", help="values LO..HI, N of them")
-    p.add_argument("--omega", metavar="W", help="fixed exciter frequency (rad/s) when --param is not omega")
+    p.add_argument("--omega", metavar="W", help="fixed exciter frequency (rad/s, or 2.5Hz) when --param is not omega")
     p.add_argument("--direction", choices=["forward", "backward", "both"], default="forward",
                    help="sweep direction (default forward)")
     p.add_argument("--fresh", action="store_true",
@@ -53,7 +54,9 @@ def run(args):
 
     from .classify import parse_vector
 
-    lo, hi, count = parse_range(args.range, "--range", count=True)
+    sweeps_omega = args.param in ("omega", "w")
+    lo, hi, count = parse_frequency_range(args.range, "--range", count=True) if sweeps_omega else \
+        parse_range(args.range, "--range", count=True)
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)
@@ -61,9 +64,7 @@ def run(args):
     if args.param not in ("omega", "w"):
         if args.omega is None:
             raise InputError(f"--param {args.param} needs --omega W (the fixed exciter frequency, rad/s)")
-        omega = parse_value(args.omega, "--omega")
-    elif lo <= 0:
-        raise InputError(f"--range {args.range}: omega values must be positive (rad/s)")
+        omega = parse_frequencies(args.omega, "--omega")[0]
     dof = str(args.dof)
     if dof.isdigit():
         dof = int(dof)

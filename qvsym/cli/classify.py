@@ -11,6 +11,7 @@ from .common import (
     add_outputs,
     check_output,
     model_from_args,
+    parse_frequencies,
     parse_value,
     write_json,
 )
@@ -25,7 +26,7 @@ DESCRIPTION = (HELP + ". Settles the motion (RK4, confirmed at twice the steps),
 
 def add_arguments(p):
     add_model(p)
-    p.add_argument("--omega", required=True, metavar="W", help="exciter frequency in rad/s")
+    p.add_argument("--omega", required=True, metavar="W", help="exciter frequency in rad/s, or in Hz: 2.5Hz")
     p.add_argument("--x0", metavar="X", help="initial displacement(s), SI; one value or one per "
                    "coordinate separated by commas (default rest)")
     p.add_argument("--v0", metavar="V", help="initial velocity(ies), SI, as --x0")
@@ -58,9 +59,10 @@ def parse_vector(text, what):
 def run(args):
     from qvsym.dynamics.classify import classify
 
-    omega = parse_value(args.omega, "--omega")
-    if omega <= 0:
-        raise InputError(f"--omega {args.omega}: the exciter frequency must be positive (rad/s)")
+    omegas = parse_frequencies(args.omega, "--omega")
+    if len(omegas) != 1:
+        raise InputError(f"--omega {args.omega!r}: classify takes one frequency, e.g. --omega 15.5 or 2.5Hz")
+    omega = omegas[0]
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)

@@ -157,8 +157,8 @@ def _one_unit(what, text, units, hz):
 
 def _positive(what, text, values, in_hz):
     if any(v <= 0 for v in values):
-        raise InputError(f"{what} {text!r}: a frequency must be positive ({'Hz' if in_hz else 'rad/s'}), "
-                         f"e.g. {what} {'0.5:20Hz' if in_hz else '5:125'}")
+        raise InputError(f"{what} {text!r}: a frequency must be positive ({'Hz' if in_hz else 'rad/s'}): "
+                         "give values above 0")
 
 
 def parse_frequency_range(text, what="--omega", hz=False, count=False):
@@ -176,19 +176,19 @@ def parse_frequency_range(text, what="--omega", hz=False, count=False):
         raise InputError(f"{what} {text!r}: N is a count; write the unit on the bounds, e.g. {what} 1:20Hz:50")
     in_hz = _one_unit(what, text, [u for _, u in bounds], hz)
     lo, hi = (parse_value(v, what) for v, _ in bounds)
-    _positive(what, text, (lo, hi), in_hz)
     if hi <= lo:
         raise InputError(f"{what} {text!r}: the upper bound must exceed the lower bound")
+    n = None
+    if count:
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise InputError(f"{what} {text!r}: N must be a whole number") from None
+        if n < 1:
+            raise InputError(f"{what} {text!r}: N must be at least 1")
+    _positive(what, text, (lo, hi), in_hz)
     scale = 2 * math.pi if in_hz else 1.0
-    if not count:
-        return lo * scale, hi * scale
-    try:
-        n = int(parts[2])
-    except ValueError:
-        raise InputError(f"{what} {text!r}: N must be a whole number") from None
-    if n < 1:
-        raise InputError(f"{what} {text!r}: N must be at least 1")
-    return lo * scale, hi * scale, n
+    return (lo * scale, hi * scale) if n is None else (lo * scale, hi * scale, n)
 
 
 def parse_frequencies(text, what="--omega", hz=False):

@@ -11,6 +11,8 @@ from .common import (
     add_outputs,
     check_output,
     model_from_args,
+    parse_frequencies,
+    parse_frequency_range,
     parse_range,
     parse_value,
     progress_enabled,
@@ -60,7 +62,10 @@ def parse_axis(text, what):
     if "=" not in text:
         raise InputError(f"{what} {text!r}: write NAME=LO:HI:N, for example {what} w=5:40:200")
     name, rng = text.split("=", 1)
-    lo, hi, n = parse_range(rng, f"{what} {name.strip()}", count=True)
+    if name.strip() in ("w", "omega"):   # a frequency axis: rad/s, or Hz written on a bound (w=1:6Hz:100)
+        lo, hi, n = parse_frequency_range(rng, f"{what} {name.strip()}", count=True)
+    else:
+        lo, hi, n = parse_range(rng, f"{what} {name.strip()}", count=True)
     return Axis(name.strip(), lo, hi, n)
 
 
@@ -78,7 +83,7 @@ def run(args):
     model = model_from_args(args)
     spec = SweepSpec(
         model=model, x=parse_axis(args.x, "--x"), y=parse_axis(args.y, "--y"), quantity=args.quantity,
-        omega=None if args.omega is None else parse_value(args.omega, "--omega"), periods=args.periods,
+        omega=None if args.omega is None else parse_frequencies(args.omega, "--omega")[0], periods=args.periods,
         transient=args.transient, steps_per_period=args.steps_per_period, x0=_vector(args.x0, "--x0"),
         v0=_vector(args.v0, "--v0"), dof=args.dof, max_period=args.max_period, chunk_size=args.chunk_size,
         engine=args.engine,

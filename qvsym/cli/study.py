@@ -12,7 +12,7 @@ from .common import (
     add_solver_options,
     check_output,
     model_from_args,
-    parse_range,
+    parse_frequency_range,
     parse_value,
     solver_options,
     write_json,
@@ -25,7 +25,7 @@ def add_arguments(p):
     add_model(p)
     p.add_argument("--vary", required=True, metavar="NAME=V1,V2,...",
                    help="the parameter and its values, e.g. --vary c1=200,400,800")
-    p.add_argument("--omega", default="0.5:25", metavar="LO:HI", help="frequency range (rad/s), default 0.5:25")
+    p.add_argument("--omega", default="0.5:25", metavar="LO:HI", help="frequency range (rad/s, or 0.1:4Hz), default 0.5:25")
     add_solver_options(p, harmonics=7)
     p.add_argument("--kind", choices=["frc", "bifurcation"], default="frc",
                    help="frc (default) or bifurcation diagrams in omega (Newmark)")
@@ -55,7 +55,7 @@ def run(args):
 
     model = model_from_args(args)
     name, values = parse_vary(args.vary)
-    lo, hi = parse_range(args.omega, "--omega", positive=True)
+    lo, hi = parse_frequency_range(args.omega, "--omega")
     solver = solver_options(args)
     if args.kind == "frc" and (args.store or args.scheduler or args.workers):
         raise InputError("--store, --scheduler and --workers apply to --kind bifurcation (Newmark sweeps)")
