@@ -133,3 +133,21 @@ def test_frequency_axes_of_maps_and_diagrams_take_hz():
     assert (parse_axis("me=1:6:10", "--y").lo, parse_axis("w=1:6:10", "--y").hi) == (1.0, 6.0)
     with pytest.raises(InputError, match="must be positive"):
         parse_axis("w=-1:6:10", "--x")
+
+
+def test_the_command_line_passes_method_only_when_given(monkeypatch, tmp_path):
+    """Without --method the library's default method applies (the command line does not pin
+    its own); with it, the value reaches the solver."""
+    import qvsym.hb.frc as frc_module
+    from qvsym.errors import ConvergenceError
+
+    seen = []
+
+    def spy(model, **kwargs):
+        seen.append(kwargs)
+        raise ConvergenceError("stopped by the test")
+
+    monkeypatch.setattr(frc_module, "frc", spy)
+    assert main(["frc", "duffing", "--omega", "1:2", "--quiet"]) == 1
+    assert main(["frc", "duffing", "--omega", "1:2", "--method", "aft", "--quiet"]) == 1
+    assert "method" not in seen[0] and seen[1]["method"] == "aft"

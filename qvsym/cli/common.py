@@ -36,20 +36,24 @@ def add_solver_options(parser, harmonics=5):
     --method, --aft-samples (one spelling, one meaning, one check)."""
     parser.add_argument("--harmonics", "-H", type=int, default=harmonics, metavar="H",
                         help=f"number of harmonics (default {harmonics})")
-    parser.add_argument("--method", choices=["closed-form", "aft"], default="closed-form",
-                        help="closed-form generated residuals (default) or AFT (alternating frequency-time, for "
-                             "terms without a closed form: abs, sign, Max, ...)")
+    parser.add_argument("--method", choices=["closed-form", "aft"],
+                        help="closed-form generated residuals or AFT (alternating frequency-time, for terms "
+                             "without a closed form: abs, sign, Max, ...); default: the library's default")
     parser.add_argument("--aft-samples", type=int, metavar="N",
                         help="AFT phases per period (with --method aft; non-smooth terms need 1024 or more)")
 
 
 def solver_options(args):
-    """Checked keyword arguments ``harmonics``, ``method``, ``samples`` from :func:`add_solver_options`."""
+    """Checked keyword arguments ``harmonics``, ``method``, ``samples`` from :func:`add_solver_options`
+    (``method`` only when --method is given, so the library's default applies otherwise)."""
     if args.harmonics < 1:
         raise InputError(f"--harmonics {args.harmonics}: H must be at least 1")
     if args.aft_samples is not None and (args.method != "aft" or args.aft_samples < 4):
         raise InputError("--aft-samples N needs --method aft and N >= 4")
-    return {"harmonics": args.harmonics, "method": args.method, "samples": args.aft_samples}
+    out = {"harmonics": args.harmonics, "samples": args.aft_samples}
+    if args.method is not None:
+        out["method"] = args.method
+    return out
 
 
 #: Python argument names of the library and the command-line options that set them; messages

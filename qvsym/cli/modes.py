@@ -41,8 +41,8 @@ def add_arguments(p):
     p.add_argument("--harmonics", "-H", type=int, default=5, metavar="H", help="number of harmonics (default 5)")
     p.add_argument("--dof", metavar="I", help="reference coordinate (index or name; default: the one with the "
                    "largest kinetic energy in the mode)")
-    p.add_argument("--method", choices=["closed-form", "aft"], default="closed-form",
-                   help="closed-form generated residuals (default) or AFT")
+    p.add_argument("--method", choices=["closed-form", "aft"],
+                   help="closed-form generated residuals or AFT; default: the library's default")
     p.add_argument("--max-points", type=int, default=2000, metavar="N", help="points per branch (default 2000)")
     add_hz(p)
     add_outputs(p)
@@ -100,10 +100,11 @@ def _branches(model, args, top):
 
     solver = backbone if args.backbone else nonlinear_mode
     rng = {"energy": (0.0, top)} if args.energy else {"amplitude": (0.0, top)}
+    method = {} if args.method is None else {"method": args.method}   # else the library's default
     out, code = [], 0
     for j in args.mode or [1]:
         try:
-            out.append(solver(model, j, harmonics=args.harmonics, dof=_dof(args.dof), method=args.method,
+            out.append(solver(model, j, harmonics=args.harmonics, dof=_dof(args.dof), **method,
                               max_points=args.max_points, progress=progress_enabled(args), **rng))
         except ConvergenceError as exc:
             if exc.partial is None:
