@@ -151,3 +151,19 @@ def test_the_command_line_passes_method_only_when_given(monkeypatch, tmp_path):
     assert main(["frc", "duffing", "--omega", "1:2", "--quiet"]) == 1
     assert main(["frc", "duffing", "--omega", "1:2", "--method", "aft", "--quiet"]) == 1
     assert "method" not in seen[0] and seen[1]["method"] == "aft"
+
+
+def test_curve_and_backbone_figures_in_hz():
+    """--hz draws f = w / (2 pi): the curve's and the backbone's x data, the fold marker, the label."""
+    import qvsym
+    from qvsym.modal.backbone import backbones_for_curve
+
+    curve = qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3)
+    ax = curve.plot(hz=True)
+    backbones_for_curve(curve)[0].plot(ax=ax, hz=True)
+    assert "Hz" in ax.get_xlabel()
+    xs = np.concatenate([line.get_xdata() for line in ax.get_lines()])
+    assert xs.max() == pytest.approx(2.5 / TWO_PI, rel=1e-12) and xs.min() == pytest.approx(0.5 / TWO_PI, rel=1e-12)
+    assert ax.get_lines()[-1].get_xdata()[0] == pytest.approx(1 / TWO_PI, rel=1e-9)   # the backbone at sqrt(k/m)
+    top = max(b.omega for b in curve.bifurcations if b.kind == "fold")
+    assert np.any(np.abs(xs - top / TWO_PI) < 1e-12)
