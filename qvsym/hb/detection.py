@@ -200,17 +200,24 @@ def _locate(kind, problem, a, b, dof, settings, point_at=None, skipped=None):
             return None
         sigma = brentq(g, 0.0, ds, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=100)
     except (_Failed, ValueError, RuntimeError) as exc:
-        if skipped is not None:
-            why = "the corrector failed on the way" if isinstance(exc, _Failed) else \
-                (str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-            name = getattr(problem, "parameter", None) or "w"
-            skipped.append(f"a {kind.replace('peak', 'peak of a')} between {name} = {a.lam:.6g} and {b.lam:.6g} "
-                           f"was not located ({why}) and is left out")
+        why = "the corrector failed on the way" if isinstance(exc, _Failed) else \
+            (str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+        _record_missed(skipped, kind, problem, a, b, why)
         return None
     p = cache.get(sigma) or _point_at(problem, a, sigma, settings, trial_mu, point_at)
+    if p is None:
+        _record_missed(skipped, kind, problem, a, b, "the corrector failed at the root")
     if p is not None and with_mu and p.mu is None and not kind.startswith("peak"):
         _add_multipliers(problem, p)  # a Peak carries no multipliers
     return p
+
+
+def _record_missed(skipped, kind, problem, a, b, why):
+    """One line in ``skipped`` (when given) for a sign change of ``kind`` between a and b not located."""
+    if skipped is not None:
+        name = getattr(problem, "parameter", None) or "w"
+        skipped.append(f"a {kind.replace('peak', 'peak of a')} between {name} = {a.lam:.6g} and {b.lam:.6g} "
+                       f"was not located ({why}) and is left out")
 
 
 class _Failed(Exception):
