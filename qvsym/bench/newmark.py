@@ -86,7 +86,7 @@ def c_baseline(B=1000, periods=300, S=128):
             subprocess.run([cc, "-O2", "-o", exe, src, "-lm"], check=True, capture_output=True, timeout=60)
             out = subprocess.run([exe, str(B), str(periods), str(S)], check=True, capture_output=True,
                                  text=True, timeout=600).stdout.split()
-        except (subprocess.SubprocessError, OSError):  # fallback: the row is labelled '(no C compiler)'
+        except (subprocess.SubprocessError, OSError):  # fallback: no C baseline; the row says so ('no C compiler')
             return None
     steps, iters, seconds, cpu = int(out[0]), int(out[1]), float(out[2]), float(out[4])
     return {"rate": steps / seconds, "cpu_rate": steps / cpu, "newton_per_step": iters / steps,

@@ -126,7 +126,7 @@ def correct(problem, y0, anchor, normal, ds, scale, settings, fixed_lam=None):
         if fixed_lam is not None:
             try:
                 dQ = np.linalg.solve(J, -R)
-            except np.linalg.LinAlgError:  # fallback: a failed correction (None); callers shorten the step
+            except np.linalg.LinAlgError:  # fallback: a failed correction (None): callers shorten the step or refuse
                 return None
             dy = np.concatenate([dQ, [0.0]])
         else:
@@ -134,7 +134,7 @@ def correct(problem, y0, anchor, normal, ds, scale, settings, fixed_lam=None):
             g = np.concatenate([R, [normal @ ((y - anchor) / scale) - ds]])
             try:
                 dy = np.linalg.solve(A, -g)
-            except np.linalg.LinAlgError:  # fallback: a failed correction (None); callers shorten the step
+            except np.linalg.LinAlgError:  # fallback: a failed correction (None): callers shorten the step or refuse
                 return None
         y = y + dy
         if not np.all(np.isfinite(y)):

@@ -91,7 +91,7 @@ def _purge_cache(model):
         try:
             f.unlink()
             removed = True
-        except OSError:  # fallback: a cache file that cannot be removed: the retry compiles from source anyway
+        except OSError:  # fallback: not removed: no second compile; the numba error is returned as it is
             pass
     for name in [m for m in sys.modules if m.startswith(f"qvsym_newmark_{model.module_stem}_")]:
         del sys.modules[name]
