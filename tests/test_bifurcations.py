@@ -164,3 +164,19 @@ x = "F*cos(w*t) - kb*Max(x - g, 0)"
     assert folds == pytest.approx([1.2592, 1.4330], abs=1e-3)  # AFT of a kink: ~1e-4 from the sampling
     # round-off harmonics never produce peaks; the even harmonics here are real (one-sided)
     assert all(p.amplitude > 1e-6 for p in curve.peaks)
+
+
+def test_a_period_two_branch_that_cannot_start_raises_convergence_error(lower_branch, monkeypatch):
+    """When the continuation fails before its first step (no partial branch), the failure is
+    the answer: a ConvergenceError naming it (was an AttributeError on the missing branch,
+    which the command line reported as an internal error)."""
+    import qvsym.hb.switching as switching
+    from qvsym.errors import ConvergenceError
+
+    def fails(*args, **kwargs):
+        raise ConvergenceError("no step from the period-doubling point")
+
+    monkeypatch.setattr(switching, "continue_branch", fails)
+    pd = min((b for b in lower_branch.bifurcations if b.kind == "period-doubling"), key=lambda b: b.omega)
+    with pytest.raises(ConvergenceError, match="no step from the period-doubling point"):
+        switching.switch_to_period_doubled(lower_branch, pd, omega=(8.0, 20.0), stability=False)

@@ -116,6 +116,8 @@ def switch_to_period_doubled(curve, bifurcation, omega=None, harmonics=None, dir
         half = continue_branch(problem, (lo, hi), start=y[:-1], start_lam=float(y[-1]), dof=curve.dof,
                               max_points=max_points, stability=stability, first_tangent=phi)
     except ConvergenceError as exc:  # fallback: the traced part is returned with its FAILED status and message
+        if exc.partial is None:   # nothing traced away from the point: the failure itself is the answer
+            raise
         half = exc.partial
     mu0 = floquet_multipliers(system, Q2, w0, J_Q=np.asarray(J))[0] if stability else \
         np.full(2 * curve.layout.n_dof, np.nan + 0j)
