@@ -115,8 +115,10 @@ def test_verify_prints_its_table_in_hz(tmp_path, capsys):
 
 def test_loci_in_hz(tmp_path, capsys):
     js = tmp_path / "l.json"
+    png = tmp_path / "l.png"
     assert main(["loci", "duffing", "--omega", "0.1:0.4Hz", "--hz", "--param", "F=0.2:0.4", "-H", "3",
-                 "--json", str(js)]) == 0
+                 "--json", str(js), "--plot", str(png)]) == 0
+    assert png.stat().st_size > 5000   # the chart with its Hz axis on top
     out = capsys.readouterr().out
     data = json.loads(js.read_text())
     cusp = [line for line in out.splitlines() if line.strip().startswith("cusp")]

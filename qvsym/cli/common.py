@@ -138,7 +138,7 @@ def add_hz(parser, figures=True):
     parser.add_argument("--hz", action="store_true",
                         help="frequencies in Hz: the ones you type (--omega; a value written 20Hz or 125rad/s "
                              "keeps its own unit) and the ones printed" + (" and drawn" if figures else "")
-                        + " (JSON stays in rad/s)")
+                        + " (JSON and CSV stay in rad/s)")
 
 
 #: a number followed by its unit: 20Hz, 20 hz, 125rad/s
