@@ -267,7 +267,7 @@ def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False
             try:
                 x1 = x0 - np.linalg.solve(Phi - np.eye(2 * n), r)
                 xT1, Phi1 = flow(x1)
-            except (np.linalg.LinAlgError, ConvergenceError):
+            except (np.linalg.LinAlgError, ConvergenceError):  # fallback: refining stops; the last orbit is kept
                 break
             if not np.linalg.norm(xT1 - x1) < np.linalg.norm(r):
                 break  # shooting is not converging (a poor start): keep the last orbit
@@ -486,7 +486,7 @@ def _select_many(s, vec, layout, omega):
 def _tracker():
     try:
         from qvsym.hb.exponent_tracking import track_exponents
-    except Exception:  # numba missing or broken: the full path everywhere
+    except Exception:  # fallback: numba missing or broken: the full path everywhere, same result
         return None
     return track_exponents
 

@@ -160,7 +160,7 @@ def advance(trace, ds):
             trace.newton += it
             try:
                 new = trace.point(y_new, J, Jl, cur.t * cur.scale, it, ds)
-            except np.linalg.LinAlgError:
+            except np.linalg.LinAlgError:  # fallback: no tangent at this point: the step is halved and retried
                 new = None
             if new is not None and keeps_direction(cur, new, settings.min_cos):
                 return new, ds
@@ -197,7 +197,7 @@ def _linear_size(trace, lam):
     R, J, _ = problem.evaluate(np.zeros(layout.size), lam)
     try:
         Q = np.linalg.solve(J, -np.asarray(R, dtype=float))
-    except np.linalg.LinAlgError:
+    except np.linalg.LinAlgError:  # fallback: a singular linearisation (an undamped resonance) limits nothing
         return np.inf
     return float(np.max(_size_bound(layout, Q[:, None])))
 
