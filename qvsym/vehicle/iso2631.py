@@ -205,17 +205,20 @@ class ComfortValues:
                 "basic_method_suffices": self.basic_method_suffices}
 
 
-def comfort_values(a, dt, w="Wk", *, weighted=False) -> ComfortValues:
-    """:class:`ComfortValues` of one acceleration record ``a`` (N,) sampled at ``dt`` (s),
-    weighted by ``w`` (or already weighted when ``weighted``)."""
+def comfort_values(a, dt, w="Wk", *, weighted=False):
+    """:class:`ComfortValues` of an acceleration record ``a`` (N,) sampled at ``dt`` (s),
+    weighted by ``w`` (or already weighted when ``weighted``); for records (B, N) a list of B
+    (one weighting pass for all)."""
     a, dt = _signal(a, dt)
-    if a.ndim != 1:
-        raise InputError(f"comfort_values takes one record (N,), got shape {a.shape}")
+    if a.ndim not in (1, 2):
+        raise InputError(f"comfort_values takes records (N,) or (B, N), got shape {a.shape}")
     W = weighting(w)
-    aw = a if weighted else weighted_signal(a, dt, W)
-    rms = float(np.sqrt(np.mean(aw ** 2)))
+    aw = np.atleast_2d(a if weighted else weighted_signal(a, dt, W))
+    rms = np.sqrt(np.mean(aw ** 2, axis=-1))
     duration = a.shape[-1] * dt
-    m = mtvv(aw, dt) if duration >= MTVV_TAU else np.nan
-    return ComfortValues(weighting=W.name, aw=rms, vdv=float(vdv(aw, dt)), mtvv=float(m),
-                         crest_factor=float(crest_factor(aw)), duration=float(duration),
-                         reaction=comfort_reaction(rms))
+    m = mtvv(aw, dt) if duration >= MTVV_TAU else np.full(aw.shape[0], np.nan)
+    v, cf = vdv(aw, dt), crest_factor(aw)
+    out = [ComfortValues(weighting=W.name, aw=float(rms[b]), vdv=float(v[b]), mtvv=float(m[b]),
+                         crest_factor=float(cf[b]), duration=float(duration), reaction=comfort_reaction(rms[b]))
+           for b in range(aw.shape[0])]
+    return out[0] if a.ndim == 1 else out

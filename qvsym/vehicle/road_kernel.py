@@ -79,11 +79,11 @@ def _build(variant, tm, parallel):
     text = text.replace("N_DOF", str(int(variant.n_dof)))
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     folder = Path(cache_dir()) / "road"
-    path = folder / f"{variant.module_stem}_road_{digest}.py"
+    path = folder / f"{variant.module_stem}_kernel_{digest}.py"
     if not path.is_file() or path.read_text() != text:
         folder.mkdir(parents=True, exist_ok=True)
         write_text_atomic(path, text)
-    spec = importlib.util.spec_from_file_location(f"qvsym_road_{variant.module_stem}_{digest}", path)
+    spec = importlib.util.spec_from_file_location(f"qvsym_road_kernel_{variant.module_stem}_{digest}", path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod  # numba's cache finds functions through their module
     spec.loader.exec_module(mod)
@@ -98,13 +98,14 @@ def run_road_kernel(kernel, tm, *, q0, v0, p, dt, nsteps, speed, s0, track, Z, Z
     s0 (NI, B) start position of each wheel (m); track (NI,) int, the track of each wheel;
     Z, Zs (NT, G, B) profile elevations and slopes of each track on its grid; slots (NI, 3).
     Returns a dict: ``q``, ``qd`` (n, S, B) every ``decimate``-th step from 0 (NaN after a
-    failure or past a trajectory's end), ``fail_step`` (B,) (-1: none), ``failure`` (B,),
-    ``iterations`` (B,)."""
+    failure or past a trajectory's end), ``inputs`` (NI, 3, S, B) the y, y', y'' each wheel
+    saw at those steps, ``fail_step`` (B,) (-1: none), ``failure`` (B,), ``iterations`` (B,)."""
     n, B = q0.shape
     M = np.asarray(tm.mass(p), dtype=float).reshape(n, n, B)
     S = int(np.max(nsteps)) // int(decimate) + 1
     out_q = np.full((n, S, B), np.nan)
     out_v = np.full((n, S, B), np.nan)
+    out_u = np.full((slots.shape[0], 3, S, B), np.nan)
     fail_step = np.full(B, -1, dtype=np.int64)
     failure = np.zeros(B, dtype=np.int64)
     iters = np.zeros(B, dtype=np.int64)
@@ -117,8 +118,8 @@ def run_road_kernel(kernel, tm, *, q0, v0, p, dt, nsteps, speed, s0, track, Z, Z
 
     kernel(f64(q0), f64(v0), f64(p), f64(M), f64(dt), i64(nsteps), f64(speed), f64(s0), i64(track), f64(Z), f64(Zs),
            f64(ds), i64(ng), i64(periodic), i64(slots), f64(omega), float(beta), float(gamma), float(bound), float(tol),
-           int(max_iter), int(decimate), out_q, out_v, fail_step, failure, iters)
-    return {"q": out_q, "qd": out_v, "fail_step": fail_step, "failure": failure, "iterations": iters}
+           int(max_iter), int(decimate), out_q, out_v, out_u, fail_step, failure, iters)
+    return {"q": out_q, "qd": out_v, "inputs": out_u, "fail_step": fail_step, "failure": failure, "iterations": iters}
 
 
 def _road_at(Z, Zs, tr, ds, ng, periodic, pos):
@@ -169,6 +170,7 @@ def run_road_numpy(tm, *, q0, v0, p, dt, nsteps, speed, s0, track, Z, Zs, ds, ng
     S = total // int(decimate) + 1
     out_q = np.full((n, S, B), np.nan)
     out_v = np.full((n, S, B), np.nan)
+    out_u = np.full((slots.shape[0], 3, S, B), np.nan)
     fail_step = np.full(B, -1, dtype=np.int64)
     failure = np.zeros(B, dtype=np.int64)
     iters = np.zeros(B, dtype=np.int64)
@@ -178,6 +180,7 @@ def run_road_numpy(tm, *, q0, v0, p, dt, nsteps, speed, s0, track, Z, Zs, ds, ng
     _set_inputs(p, 0.0, speed, s0, track, Z, Zs, ds, ng, periodic, slots)
     a = _solve(M, -np.asarray(tm.force(q, v, np.zeros(B), omega, p), dtype=float).reshape(n, B))
     out_q[:, 0], out_v[:, 0] = q, v
+    out_u[:, :, 0] = p[slots]
     c0, c1 = 1.0 / (beta * h * h), gamma / (beta * h)
     alive = np.ones(B, dtype=bool)
     bar = None
@@ -224,13 +227,14 @@ def run_road_numpy(tm, *, q0, v0, p, dt, nsteps, speed, s0, track, Z, Zs, ds, ng
             k = s // decimate
             out_q[:, k] = np.where(alive, q, np.nan)
             out_v[:, k] = np.where(alive, v, np.nan)
+            out_u[:, :, k] = p[slots]
         if bar is not None and s % 1024 == 0:
             bar.update(1024)
         if not alive.any():
             break
     if bar is not None:
         bar.close()
-    return {"q": out_q, "qd": out_v, "fail_step": fail_step, "failure": failure, "iterations": iters}
+    return {"q": out_q, "qd": out_v, "inputs": out_u, "fail_step": fail_step, "failure": failure, "iterations": iters}
 
 
 _MODULE = '''"""Road Newmark kernel of model {model!r} (fingerprint {fingerprint}), written by
@@ -348,7 +352,7 @@ def set_inputs(pb, t, b, speed, s0, track, Z, Zs, ds, ng, periodic, slots):
 
 @numba.njit(cache=True, parallel=PARALLEL)
 def kernel(q0, v0, p, M, dt_b, nsteps, speed, s0, track, Z, Zs, ds, ng, periodic, slots, omega, beta, gamma,
-           bound, tol, max_iter, decimate, out_q, out_v, fail_step, failure, iters):
+           bound, tol, max_iter, decimate, out_q, out_v, out_u, fail_step, failure, iters):
     n = N_DOF
     B = q0.shape[1]
     P = p.shape[0]
@@ -392,6 +396,9 @@ def kernel(q0, v0, p, M, dt_b, nsteps, speed, s0, track, Z, Zs, ds, ng, periodic
         for i in range(n):
             out_q[i, 0, b] = q[i]
             out_v[i, 0, b] = v[i]
+        for i in range(slots.shape[0]):
+            for c in range(3):
+                out_u[i, c, 0, b] = pb[slots[i, c]]
         nit = 0
         code = 0
         last = 0
@@ -458,6 +465,9 @@ def kernel(q0, v0, p, M, dt_b, nsteps, speed, s0, track, Z, Zs, ds, ng, periodic
                 for i in range(n):
                     out_q[i, k, b] = q[i]
                     out_v[i, k, b] = v[i]
+                for i in range(slots.shape[0]):
+                    for c in range(3):
+                        out_u[i, c, k, b] = pb[slots[i, c]]
         iters[b] = nit
         if code != 0:
             fail_step[b] = last

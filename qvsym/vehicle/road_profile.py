@@ -310,7 +310,9 @@ class RoadProfile:
         if total < end:
             raise InputError(f"the road of {total} m ends before the last obstacle ({end} m)")
         feature = min(l, r) if shape == "table" else l
-        step = min(feature / 64, 0.01) if ds is None else _positive(ds, "ds")
+        # the slope of a half-cosine or a table jumps at its corners; the spline smears a jump over
+        # one grid step, so those shapes get a finer grid
+        step = min(feature / 64, 0.01 if shape == "raised-cosine" else 0.002) if ds is None else _positive(ds, "ds")
         n = int(math.ceil(total / step)) + 1
         s = np.linspace(0.0, total, n)
         z, dz = np.zeros(n), np.zeros(n)

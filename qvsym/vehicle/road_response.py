@@ -9,8 +9,10 @@ wheel saw (a + b) / V earlier, with no delay written by the user. The run
    (Newton on the static equations, :func:`~qvsym.vehicle.road_model.static_equilibrium`);
 2. integrates on the compiled road kernel (:mod:`qvsym.vehicle.road_kernel`; Newmark average
    acceleration, one Newton solve per step, no Python per step) for ``settle + duration``;
-3. drops the first ``settle`` seconds from every statistic (default: the time the slowest free
-   transient of the linearised car takes to decay 1000 times, ln(1000) / min(-Re s)).
+3. drops the first ``settle`` seconds from every statistic (default on a periodic, random road:
+   the time the slowest free transient of the linearised car takes to decay 1000 times,
+   ln(1000) / min(-Re s); on a finite profile (obstacles, measurements) 0: the run and the
+   statistics start at the profile's start).
 
 **Random roads.** Given a class letter, a periodic ISO 8608 profile of period V x duration is
 synthesised per seed (:meth:`~qvsym.vehicle.road_profile.RoadProfile.iso8608`) and the statistics
@@ -37,7 +39,7 @@ import numpy as np
 
 from qvsym.errors import InputError
 from qvsym.results import COMPLETE, FAILED, PARTIAL, StatusMixin, status_fields
-from qvsym.vehicle.road_profile import RoadProfile, hermite
+from qvsym.vehicle.road_profile import RoadProfile
 
 __all__ = ["road_response", "RoadResponse", "STEPS_PER_PERIOD", "MIN_STEPS", "RoadSetup", "prepare_road"]
 
@@ -175,6 +177,11 @@ def prepare_road(model, profile, speed, duration, *, seed=0, dt=None, settle=Non
     omega = float(omega)
     lin = linearize(rm, p, omega=omega)
     messages = []
+    tracks = _member_tracks(profile, rm, speeds, seeds, duration, track_width, coherence, waviness,
+                            DEFAULT_BAND if band is None else band)
+    periodic = all(member[w.track].periodic for member in tracks for w in rm.wheels)
+    if settle is None and not periodic:
+        settle = 0.0   # a finite profile: the run starts at its start, the statistics too
     if settle is None:
         settle = lin.settling_time()
         if not math.isfinite(settle):
@@ -184,8 +191,6 @@ def prepare_road(model, profile, speed, duration, *, seed=0, dt=None, settle=Non
         settle = float(settle)
         if not (math.isfinite(settle) and settle >= 0):
             raise InputError(f"settle must be a time >= 0 (s), got {settle!r}")
-    tracks = _member_tracks(profile, rm, speeds, seeds, duration, track_width, coherence, waviness,
-                            DEFAULT_BAND if band is None else band)
     dt, n_window = _time_step(dt, lin, tracks, speeds, duration, messages)
     n_settle = int(math.ceil(settle / dt - 1e-9))
     offsets = np.array([w.offset for w in rm.wheels])
@@ -194,7 +199,7 @@ def prepare_road(model, profile, speed, duration, *, seed=0, dt=None, settle=Non
     V = np.repeat(speeds, len(tracks) // speeds.size)
     s0 = np.empty((rm.n_inputs, B))
     for b, member in enumerate(tracks):
-        start = -V[b] * n_settle * dt if all(member[w.track].periodic for w in rm.wheels) else 0.0
+        start = -V[b] * n_settle * dt if periodic else 0.0
         s0[:, b] = start + d_max - offsets
         for i, w in enumerate(rm.wheels):
             prof = member[w.track]
@@ -294,7 +299,8 @@ def road_response(model, profile="C", speed=20.0, duration=300.0, *, seed=0, dt=
     dt : float, optional
         Time step (s); default and checks in the module docstring.
     settle : float, optional
-        Time dropped before the statistics (s); default the linear settling time.
+        Time dropped before the statistics (s); default the linear settling time on periodic
+        (random) roads, 0 on finite profiles.
     wheels : dict, optional
         input name -> (track, offset m) where the layout is not to be inferred.
     params : dict, optional
@@ -341,13 +347,7 @@ def _assemble(setup, raw, engine, q0, decimate):
     rm = setup.rm
     n, S, B = raw["q"].shape
     t = np.arange(S) * setup.dt * decimate
-    inputs = np.empty((rm.n_inputs, 3, S, B))
-    for b, member in enumerate(setup.tracks):
-        for i, w in enumerate(rm.wheels):
-            prof = member[w.track]
-            pos = setup.s0[i, b] + setup.speeds[b] * t
-            for k in range(3):
-                inputs[i, k, :, b] = hermite(prof.z, prof.slope, prof.ds, pos, prof.periodic, k) * setup.speeds[b] ** k
+    inputs = raw["inputs"]  # (NI, 3, S, B): y, y', y'' as the kernel wrote them
     outputs = np.full((len(rm.model.output_names), S, B), np.nan)
     if rm.model.output_names:
         for b in range(B):
@@ -525,7 +525,10 @@ class RoadResponse(StatusMixin):
         x = self.record(name)
         if member is not None:
             return comfort_values(x[:, int(member)], self.dt, weighting)
-        values = [comfort_values(x[:, b], self.dt, weighting) for b in range(self.batch)]
+        if np.any(self.diverged):
+            raise InputError("some members diverged (their records hold NaN); ask for comfort(member=b) of the "
+                             "others")
+        values = comfort_values(x.T, self.dt, weighting)
         return values[0] if self.batch == 1 else values
 
     def road_holding(self, rattle_space=None, tire_load=None, travel=None):
