@@ -30,7 +30,8 @@ MAY_IMPORT = {
     "sweep": {"dynamics"},
     "locus": {"hb"},
     "modal": {"hb"},
-    "vehicle": {"sweep", "modal"},
+    "road": {"base"},
+    "vehicle": {"sweep", "modal", "road"},
     "studies": {"sweep", "locus", "modal", "vehicle"},
     "front": {"studies"},
 }

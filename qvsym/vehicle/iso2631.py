@@ -2,7 +2,7 @@
 weighted signal, a_w, VDV, MTVV, crest factor, the point vibration total value with its axis
 factors and the comfort reaction scale of annex C.
 
-**Weightings.** Wk (vertical) and Wd (horizontal) are those of :mod:`qvsym.hb.comfort`
+**Weightings.** Wk (vertical) and Wd (horizontal) are those of :mod:`qvsym.vehicle.comfort`
 (annex A of ISO 2631-1:1997, the same definitions as in ISO 8041). We, for rotational
 vibration (roll, pitch, yaw of a seated person, rad/s^2), is the band limiting of the others
 (f1 = 0.4 Hz, f2 = 100 Hz) with the acceleration-velocity transition f3 = f4 = 1 Hz,
@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qvsym.errors import InputError
-from qvsym.hb.comfort import WD, WK, Weighting
+from qvsym.vehicle.comfort import WD, WK, Weighting
 
 __all__ = ["WE", "WC", "WEIGHTINGS", "weighting", "weighted_signal", "vdv", "mtvv", "crest_factor", "running_rms",
            "comfort_reaction", "REACTIONS", "AXIS_FACTORS", "point_total_value", "ComfortValues", "comfort_values"]

@@ -4,7 +4,7 @@ The step is the one of :mod:`qvsym.time.newmark` (average acceleration by defaul
 the step equation with the consistent tangent K + gamma/(beta dt) C + M/(beta dt^2), the same
 convergence and divergence tests). What differs is the input: before each step the kernel
 evaluates, for every wheel i, the cubic Hermite spline of its track's profile (the spline of
-:func:`qvsym.vehicle.road_profile.hermite`) at the wheel's position s_i(t) = s0_i + V t, and
+:func:`qvsym.road.profile.hermite`) at the wheel's position s_i(t) = s0_i + V t, and
 writes y = z(s), y' = V dz/ds and y'' = V^2 d2z/ds2 into the parameter slots of the model's
 road-driven variant (:mod:`qvsym.vehicle.road_model`). No Python runs per step, and no input
 array of the run's length is stored: the profile grids are the only input.

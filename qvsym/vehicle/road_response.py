@@ -15,7 +15,7 @@ wheel saw (a + b) / V earlier, with no delay written by the user. The run
    statistics start at the profile's start).
 
 **Random roads.** Given a class letter, a periodic ISO 8608 profile of period V x duration is
-synthesised per seed (:meth:`~qvsym.vehicle.road_profile.RoadProfile.iso8608`) and the statistics
+synthesised per seed (:meth:`~qvsym.road.profile.RoadProfile.iso8608`) and the statistics
 window is exactly one period of it under every wheel (s_start = -V settle), sampled at whole
 steps: for a linear car the mean square over the window is then the trapezoid rule of the
 spectral integral whatever the phases (no statistical error; the remaining difference from the
@@ -39,7 +39,7 @@ import numpy as np
 
 from qvsym.errors import InputError
 from qvsym.results import COMPLETE, FAILED, PARTIAL, StatusMixin, status_fields
-from qvsym.vehicle.road_profile import RoadProfile
+from qvsym.road.profile import RoadProfile
 
 __all__ = ["road_response", "RoadResponse", "STEPS_PER_PERIOD", "MIN_STEPS", "RoadSetup", "prepare_road"]
 
@@ -167,7 +167,7 @@ def _time_step(dt, lin, tracks, speeds, duration, messages):
 def prepare_road(model, profile, speed, duration, *, seed=0, dt=None, settle=None, wheels=None, params=None,
                  track_width=None, coherence="isotropic", omega=0.0, waviness=2.0, band=None) -> RoadSetup:
     """Check the arguments of :func:`road_response` and build the batch (speed-major, then seed)."""
-    from qvsym.vehicle.iso8608 import DEFAULT_BAND
+    from qvsym.road.iso8608 import DEFAULT_BAND
     from qvsym.vehicle.road_model import linearize, road_model
 
     rm = road_model(model, wheels)

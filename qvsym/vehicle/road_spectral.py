@@ -12,7 +12,7 @@ and the wheels' one-sided cross-PSD at speed V, f = w / (2 pi) in Hz, is::
     S_ij(f) = (1 / V) G_ab(f / V) exp(-i 2 pi f (d_i - d_j) / V)
 
 with G_aa = Gd the road's PSD and G_ab = coh Gd between the tracks
-(:mod:`qvsym.vehicle.iso8608`). Two routes give each output's variance:
+(:mod:`qvsym.road.iso8608`). Two routes give each output's variance:
 
 - **spectral integral** (default): sigma^2 = integral of diag(H S H^*) over the band's
   frequencies n_min V .. n_max V (adaptive Gauss-Kronrod quadrature in ln f, scipy
@@ -39,7 +39,7 @@ import numpy as np
 
 from qvsym.errors import InputError
 from qvsym.results import COMPLETE, StatusMixin, status_fields
-from qvsym.vehicle.iso8608 import RoadPSD, coherence
+from qvsym.road.iso8608 import RoadPSD, coherence
 
 __all__ = ["road_spectral", "RoadSpectrum", "METHODS", "output_transfer", "input_cross_psd", "spectral_variance",
            "lyapunov_variance"]
@@ -78,7 +78,7 @@ def input_cross_psd(psd, wheels, speed, f, track_width=None, coherence_model="id
 
 def spectral_variance(lin, psd, wheels, speed, weighting=None, track_width=None, coherence_model="identical"):
     """Variance of every output (NO,) by the spectral integral over the band (module docstring);
-    ``weighting`` (a :class:`~qvsym.hb.comfort.Weighting`) multiplies the integrand by |W(f)|^2.
+    ``weighting`` (a :class:`~qvsym.vehicle.comfort.Weighting`) multiplies the integrand by |W(f)|^2.
     Returns (variance, converged (NO,) bool): False where the integral grows without bound."""
     from scipy.integrate import quad_vec
 
@@ -293,7 +293,7 @@ def road_spectral(model, road_class="C", speed=20.0, outputs=None, *, psd=None, 
         As for :func:`~qvsym.vehicle.road_response.road_response`.
     """
     from qvsym.vehicle.iso2631 import weighting as get_weighting
-    from qvsym.vehicle.iso8608 import DEFAULT_BAND
+    from qvsym.road.iso8608 import DEFAULT_BAND
     from qvsym.vehicle.road_model import linearize, road_model
 
     if method not in METHODS:

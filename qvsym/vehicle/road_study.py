@@ -28,7 +28,7 @@ from qvsym.errors import InputError
 from qvsym.model.catalog import load_model
 from qvsym.model.core import Model
 from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
-from qvsym.vehicle.iso8608 import CLASSES
+from qvsym.road.iso8608 import CLASSES
 
 __all__ = ["RoadGridSpec", "RoadGrid", "road_grid", "compute_road_chunk", "grid_fields"]
 

@@ -21,13 +21,13 @@ Default grid: 16 points per shortest wavelength (ds = 1 / (16 n_max)).
 
 **Two tracks** (:meth:`RoadProfile.iso8608_tracks`): the right track's component k is
 coh_k times the left one plus sqrt(1 - coh_k^2) times an independent one, which gives both
-tracks the PSD Gd and the cross-PSD coh Gd (:func:`qvsym.vehicle.iso8608.coherence`).
+tracks the PSD Gd and the cross-PSD coh Gd (:func:`qvsym.road.iso8608.coherence`).
 
 **Measured profiles** (:meth:`RoadProfile.from_csv`, :meth:`RoadProfile.from_samples`): a
 not-a-knot cubic spline through the samples, resampled on a uniform grid of the median
 spacing when the spacing is not uniform (recorded in ``meta``).
 
-**Obstacles** (:mod:`qvsym.vehicle.obstacles`): humps, speed tables, potholes, steps and trains
+**Obstacles** (:mod:`qvsym.road.obstacles`): humps, speed tables, potholes, steps and trains
 of humps, sampled with their exact elevations and slopes. Profiles add (``a + b``) on a common
 grid. :meth:`RoadProfile.psd` is Welch's estimate of Gd(n); :meth:`RoadProfile.fit_class` fits the
 ISO 8608 form in one-third-octave bands and names the class.
@@ -41,8 +41,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qvsym.errors import InputError
-from qvsym.vehicle.iso8608 import COHERENCE_MODELS, DEFAULT_BAND, N0, RoadPSD, class_of, coherence
-from qvsym.vehicle.obstacles import footprint, obstacle_shape, step_shape
+from qvsym.road.iso8608 import COHERENCE_MODELS, DEFAULT_BAND, N0, RoadPSD, class_of, coherence
+from qvsym.road.obstacles import footprint, obstacle_shape, step_shape
 
 __all__ = ["RoadProfile", "ClassFit", "hermite", "POINTS_PER_WAVELENGTH"]
 
@@ -260,7 +260,7 @@ class RoadProfile:
     def hump(cls, height, length, *, at=10.0, total=None, shape="half-cosine", ramp=None, ds=None):
         """One obstacle of ``height`` (m) and ``length`` (m) starting ``at`` m from the start of
         a flat road of ``total`` m (default at + length + 40 m); shapes of
-        :mod:`qvsym.vehicle.obstacles` ("half-cosine", "raised-cosine", "table")."""
+        :mod:`qvsym.road.obstacles` ("half-cosine", "raised-cosine", "table")."""
         return cls.hump_train(height, length, spacing=None, count=1, at=at, total=total, shape=shape, ramp=ramp,
                               ds=ds)
 
@@ -351,7 +351,7 @@ class RoadProfile:
         """A measured profile from a CSV file of (distance, elevation) rows in m (``scale``
         multiplies both, e.g. 1e-3 for mm). One header line is allowed; every other row must
         hold numbers in the two ``columns``."""
-        from qvsym.vehicle.profile_io import read_profile_csv
+        from qvsym.road.profile_io import read_profile_csv
 
         s, z = read_profile_csv(path, columns=columns, delimiter=delimiter)
         factor = float(scale)
@@ -361,7 +361,7 @@ class RoadProfile:
 
     def to_csv(self, path):
         """Write the grid as CSV (distance_m, elevation_m), atomically."""
-        from qvsym.vehicle.profile_io import write_profile_csv
+        from qvsym.road.profile_io import write_profile_csv
 
         write_profile_csv(path, self.distance, self.z)
 
