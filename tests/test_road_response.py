@@ -1,0 +1,166 @@
+"""The car on a road: qvsym.road_spectral (exact linear statistics) and qvsym.road_response
+(the compiled Newmark kernel driven by profile splines).
+
+References: the Lyapunov covariance of the car and the road's shaping filter (scipy
+solve_continuous_lyapunov) for the spectral integral; that spectral integral for the
+time-domain RMS; a hand-written quarter car integrated by scipy's DOP853 for a single hump;
+the same half car on hand-delayed tracks for the wheelbase delay.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from qvsym.errors import InputError, ModelError
+from qvsym.model.presets import quarter_car_2dof
+from qvsym.road.iso8608 import RoadPSD
+from qvsym.road.obstacles import obstacle_shape
+from qvsym.road.profile import RoadProfile
+from qvsym.vehicle.road_response import road_response
+from qvsym.vehicle.road_spectral import road_spectral
+
+LINEAR = {"ks2": 0.0, "ks3": 0.0, "cs2": 0.0}
+OUTPUTS = ("travel", "tire_force", "tire_load_ratio", "body_acc")
+
+
+def test_spectral_integral_equals_lyapunov_covariance():
+    # a rational road PSD (white noise through two first-order filters) makes the car plus
+    # filter a finite linear system; its stationary covariance is a second exact route
+    psd = RoadPSD.filtered("C", cut_on=0.01, cut_off=3.0)
+    for speed in (10.0, 30.0):
+        a = road_spectral("quarter-car-2dof", speed=speed, psd=psd, params=LINEAR)
+        b = road_spectral("quarter-car-2dof", speed=speed, psd=psd, params=LINEAR, method="lyapunov")
+        for name in OUTPUTS:
+            assert a.std(name) == pytest.approx(b.std(name), rel=1e-6), name
+            assert math.isfinite(a.std(name)) and a.std(name) > 0
+
+
+def test_lyapunov_reports_white_noise_reaching_an_output():
+    # one filter pole: the road velocity is white, and the tyre force holds ct y'
+    psd = RoadPSD.filtered("C", cut_on=0.01)
+    b = road_spectral("quarter-car-2dof", speed=20.0, psd=psd, params=LINEAR, method="lyapunov")
+    assert math.isinf(b.std("tire_force")) and "infinite variance of tire_force" in b.message
+    assert math.isfinite(b.std("travel"))
+
+
+def test_time_domain_rms_matches_the_spectral_answer():
+    spec = road_spectral("quarter-car-2dof", "C", 20.0, params=LINEAR)
+    res = road_response("quarter-car-2dof", "C", 20.0, 120.0, seed=1, params=LINEAR)
+    assert res.status == 0 and res.backend == "numba"
+    # the window is one period of the synthesised road, so only the Newmark period error
+    # (pi f dt)^2 / 3 < 0.8 % at the top frequency separates the two; the issue asks 3 %
+    for name in OUTPUTS:
+        assert res.rms(name) == pytest.approx(spec.rms(name), rel=1e-2), name
+    assert res.weighted_rms("body_acc") == pytest.approx(spec.weighted_rms("body_acc"), rel=1e-2)
+    c = res.comfort("body_acc")
+    assert c.aw == pytest.approx(spec.weighted_rms("body_acc"), rel=3e-2)   # filter start-up included
+    f, S = res.psd("travel")
+    band = (f > 0.5) & (f < 20)
+    exact = spec.psd_of("travel", f[band])
+    # Welch's estimate of one record scatters; its band integral does not
+    assert np.trapezoid(S[band], f[band]) == pytest.approx(np.trapezoid(exact, f[band]), rel=0.1)
+
+
+def _quarter_car_rhs(p, V, height, length, at):
+    ms, mu, ks, ks2, ks3, cs, cs2, kt, ct = (p[k] for k in ("ms", "mu", "ks", "ks2", "ks3", "cs", "cs2", "kt", "ct"))
+
+    def road(t):
+        z, dz = obstacle_shape(V * t - (at + length / 2), height, length, "raised-cosine")
+        return float(z), float(V * dz)
+
+    def rhs(t, x):
+        zs, zu, vs, vu = x
+        y, yd = road(t)
+        s, sd = zs - zu, vs - vu
+        fs = cs * sd + cs2 * sd ** 2 + ks * s + ks2 * s ** 2 + ks3 * s ** 3
+        return [vs, vu, -fs / ms, (fs - ct * (vu - yd) - kt * (zu - y)) / mu]
+
+    return rhs
+
+
+@pytest.mark.parametrize("params", [LINEAR, {}], ids=["linear", "nonlinear"])
+def test_single_hump_against_dop853(params):
+    h, l, at, V = 0.05, 2.0, 3.0, 5.0
+    hump = RoadProfile.hump(h, l, at=at, total=30.0, shape="raised-cosine")
+    p = dict(quarter_car_2dof().parameters) | params
+    errors = []
+    for dt in (2e-3, 1e-3):
+        res = road_response("quarter-car-2dof", hump, V, 4.0, dt=dt, params=params)
+        t = res.t
+        ref = solve_ivp(_quarter_car_rhs(p, V, h, l, at), (0.0, t[-1]), [0, 0, 0, 0], method="DOP853",
+                        t_eval=t, rtol=1e-11, atol=1e-13, max_step=0.01)
+        travel = ref.y[0] - ref.y[1]
+        errors.append(np.max(np.abs(res.signal("travel")[:, 0] - travel)) / np.max(np.abs(travel)))
+    # Newmark is second order: halving the step divides the error by about 4
+    assert errors[1] < 2e-3
+    assert 3.0 < errors[0] / errors[1] < 5.0
+
+
+def test_wheelbase_delay_equals_hand_delayed_tracks():
+    a, b, V = 1.2, 1.4, 10.0
+    L = a + b
+    hump = RoadProfile.hump(0.04, 1.5, at=10.0, total=40.0, shape="raised-cosine")
+    auto = road_response("half-car-4dof", hump, V, 2.5)
+    assert [w.offset for w in auto.wheels] == pytest.approx([0.0, L], abs=1e-9)
+    # the same car with both wheels at the front axle, the front track moved L ahead: the
+    # delay is now in the road, written by hand
+    front = RoadProfile.hump(0.04, 1.5, at=10.0 - L, total=40.0, shape="raised-cosine")
+    hand = road_response("half-car-4dof", {"left": front, "right": hump}, V, 2.5,
+                         wheels={"yf": ("left", 0.0), "yr": ("right", 0.0)})
+    assert np.max(np.abs(hand.signal("yf") - auto.signal("yf"))) < 1e-9
+    for name in ("body_acc", "pitch_acc", "travel_f", "travel_r"):
+        x, y = auto.signal(name), hand.signal(name)
+        assert np.max(np.abs(x - y)) <= 1e-6 * np.max(np.abs(x)), name
+
+
+def test_random_road_rear_input_is_the_front_one_delayed():
+    # a step dividing both the window and the wheelbase time (a + b) / V = 0.13 s
+    res = road_response("half-car-4dof", "C", 20.0, 5.2, seed=4, dt=0.13 / 400)
+    assert res.dt == pytest.approx(0.13 / 400, rel=1e-12)
+    yf, yr = res.signal("yf")[:, 0], res.signal("yr")[:, 0]
+    np.testing.assert_allclose(yr[400:], yf[:-400], rtol=0, atol=1e-10)
+    assert np.max(np.abs(yr - yf)) > 1e-3          # the two wheels do see different road
+
+
+def test_batch_of_seeds_and_speeds_equals_single_runs():
+    many = road_response("quarter-car-2dof", "D", [15.0, 25.0], 20.0, seed=[0, 1])
+    assert many.batch == 4 and list(many.speed) == [15.0, 15.0, 25.0, 25.0]
+    one = road_response("quarter-car-2dof", "D", 25.0, 20.0, seed=1, dt=many.dt)
+    assert one.rms("body_acc") == pytest.approx(many.rms("body_acc")[3], rel=1e-12)
+
+
+def test_road_holding_counts_lift_off():
+    res = road_response("quarter-car-2dof", "D", 25.0, 30.0, seed=0)
+    assert res.status == 0
+    rh = res.road_holding(rattle_space=0.05)
+    ratio = res.record("tire_load_ratio")[:, 0]
+    assert 0 < rh.lift_off["tire_load_ratio"] == pytest.approx(np.mean(ratio < -1.0))
+    assert rh.tire_load["tire_load_ratio"] == pytest.approx(res.rms("tire_load_ratio"))
+    assert 0 <= rh.rattle["travel"] <= 1
+
+
+def test_divergence_is_reported_not_hidden():
+    # the nonlinear quarter car leaves the road for good on class E at 30 m/s (its quadratic
+    # damper term cs2 s'^2 is not odd in s'); the run says where, and statistics are NaN
+    res = road_response("quarter-car-2dof", "E", 30.0, 30.0, seed=0)
+    assert res.status == -1 and "diverged at t =" in res.message
+    assert math.isnan(res.rms("body_acc"))
+    with pytest.raises(InputError, match="diverged"):
+        res.comfort("body_acc")
+
+
+@pytest.mark.parametrize("call, error, words", [
+    (lambda: road_response("quarter-car-2dof", "C", 0.0, 10.0), InputError, "speed must be a positive number"),
+    (lambda: road_response("quarter-car-2dof", "Q", 20.0, 10.0), InputError, "unknown road class"),
+    (lambda: road_response("duffing", "C", 20.0, 10.0), ModelError, "has no road inputs"),
+    (lambda: road_response("quarter-car-2dof", "C", 20.0, 10.0, dt=0.01), InputError, "cannot resolve the road band"),
+    (lambda: road_response("quarter-car-2dof", RoadProfile.flat(10.0), 20.0, 10.0), InputError, "too short"),
+    (lambda: road_response("quarter-car-2dof", "C", 20.0, -1.0), InputError, "duration must be a positive"),
+    (lambda: road_spectral("quarter-car-2dof", "C", 20.0, method="lyapunov"), InputError, "rational road PSD"),
+])
+def test_bad_road_input_gets_one_clear_line(call, error, words):
+    with pytest.raises(error, match=words) as info:
+        call()
+    assert "\n" not in str(info.value)
