@@ -27,7 +27,8 @@ EXPORTS = {
     "lyapunov_spectrum": "function", "model_from_toml": "function", "model_to_toml": "function",
     "modes": "function", "nondimensionalize": "function", "nonlinear_mode": "function", "reproduce": "function",
     "simulate": "function", "switch_to_period_doubled": "function", "time_domain": "function",
-    "verify": "function",
+    "verify": "function", "RoadProfile": "class", "RoadPSD": "class", "road_response": "function",
+    "RoadResponse": "class", "road_spectral": "function", "RoadSpectrum": "class",
 }
 
 
@@ -64,7 +65,7 @@ def test_no_export_shares_its_name_with_a_package():
     import qvsym
 
     packages = {info.name.split(".")[-1] for info in pkgutil.iter_modules(qvsym.__path__)}
-    assert packages >= {"hb", "locus", "modal", "vehicle"}   # the walker saw the packages
+    assert packages >= {"hb", "locus", "modal", "vehicle", "road"}   # the walker saw the packages
     clash = sorted(set(qvsym.__all__) & packages)
     assert not clash, f"exported names that are also packages of qvsym (rename the package): {clash}"
 

@@ -235,7 +235,9 @@ def static_equilibrium(rm, p, y0=None, omega=0.0, tol=1e-12, max_iter=50):
 
 @dataclass(frozen=True)
 class Linearization:
-    """The linear model about a static equilibrium q0::
+    """The linear model about a static equilibrium q0.
+
+    With dq = q - q0 and the inputs y (m)::
 
         M dq'' + K dq + C dq' + Fy y + Fyd y' = 0
         o = o0 + Dq dq + Dv dq' + Dy y + Dyd y' + Dydd y''
