@@ -56,6 +56,8 @@ _EXPORTS = {
     "RoadResponse": "qvsym.vehicle.road_response",
     "road_spectral": "qvsym.vehicle.road_spectral",
     "RoadSpectrum": "qvsym.vehicle.road_spectral",
+    "road_grid": "qvsym.vehicle.road_study",
+    "RoadGrid": "qvsym.vehicle.road_study",
     "QvsymError": "qvsym.errors",
     "InputError": "qvsym.errors",
     "ModelError": "qvsym.errors",

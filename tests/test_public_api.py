@@ -28,7 +28,8 @@ EXPORTS = {
     "modes": "function", "nondimensionalize": "function", "nonlinear_mode": "function", "reproduce": "function",
     "simulate": "function", "switch_to_period_doubled": "function", "time_domain": "function",
     "verify": "function", "RoadProfile": "class", "RoadPSD": "class", "road_response": "function",
-    "RoadResponse": "class", "road_spectral": "function", "RoadSpectrum": "class",
+    "RoadResponse": "class", "road_spectral": "function", "RoadSpectrum": "class", "road_grid": "function",
+    "RoadGrid": "class",
 }
 
 

@@ -164,3 +164,33 @@ def test_bad_road_input_gets_one_clear_line(call, error, words):
     with pytest.raises(error, match=words) as info:
         call()
     assert "\n" not in str(info.value)
+
+
+def test_road_figures_have_labelled_axes():
+    import matplotlib.pyplot as plt
+
+    res = road_response("quarter-car-2dof", "C", 20.0, 20.0, seed=0, params=LINEAR)
+    spec = road_spectral("quarter-car-2dof", "C", 20.0, params=LINEAR)
+    fig = res.plot()
+    assert [ax.get_ylabel() for ax in fig.axes] == ["y (m)", "travel (m)", "tire_force (N)", "tire_load_ratio (1)"]
+    ax = res.plot_psd("body_acc", spec)
+    assert ax.get_xlabel() == "frequency (Hz)" and ax.get_lines()[1].get_linestyle() == "--"
+    ax = RoadProfile.iso8608("C", 200.0).plot(span=(0, 50))
+    assert ax.get_ylabel() == "elevation z (mm)"
+    plt.close("all")
+
+
+def test_road_grid_is_resumable_and_equals_single_runs(tmp_path):
+    from qvsym import road_grid
+
+    kw = dict(classes="BC", seeds=(0, 1), duration=10.0, backend="serial", store=tmp_path / "grid")
+    first = road_grid("quarter-car-2dof", [15.0, 25.0], **kw)
+    assert first.status == 0 and first.fields["aw"].shape == (2, 2, 2) and len(first.computed) == 4
+    again = road_grid("quarter-car-2dof", [15.0, 25.0], **kw)
+    assert again.computed == () and len(again.reused) == 4
+    np.testing.assert_array_equal(again.fields["aw"], first.fields["aw"])
+    one = road_response("quarter-car-2dof", "C", 25.0, 10.0, seed=1)
+    assert first.fields["rms_travel"][1, 1, 1] == pytest.approx(one.rms("travel"), rel=1e-12)
+    assert first.fields["aw"][1, 1, 1] == pytest.approx(one.comfort("body_acc").aw, rel=1e-12)
+    # a rougher class, the same phases: every response grows by 2 (Gd four times larger)
+    np.testing.assert_array_less(first.fields["aw"][:, 0], first.fields["aw"][:, 1])

@@ -563,6 +563,13 @@ class RoadResponse(StatusMixin):
                 "wheels": [w.to_json() for w in self.wheels], "statistics": self.table(),
                 "profiles": self.profiles, "messages": list(self.messages), **status_fields(self)}
 
+    def plot_psd(self, name, spectrum=None, member=0, ax=None):
+        """Welch PSD of ``name`` against frequency (Hz), with the exact linear PSD of
+        ``spectrum`` (a :class:`~qvsym.vehicle.road_spectral.RoadSpectrum`) dashed. Returns the Axes."""
+        from qvsym.plotting.road import plot_road_psd
+
+        return plot_road_psd(self, name, spectrum=spectrum, member=member, ax=ax)
+
     def plot(self, names=None, member=0, fig=None):
         """Time histories of ``names`` (default the road inputs and the first outputs). Returns the Figure."""
         from qvsym.plotting.road import plot_road_response
