@@ -1,8 +1,8 @@
 """Road profiles (qvsym.road) and the ISO 2631-1 figures of merit (qvsym.vehicle.iso2631).
 
 References: ISO 8608:2016 (class means Gd(n0) = 16e-6 4^(k-1) m^3, n0 = 0.1 cycles/m),
-ISO 2631-1:1997 Table 3 (Wk, Wd weighting factors at the one-third-octave band centres),
-ISO 8041:2005 (the weightings' values at the reference frequency 100 rad/s), and closed forms
+ISO 8041:2005 (the weightings' values at the reference frequency 100 rad/s; Wk and Wd against
+ISO 2631-1 Table 3 are tested in test_response.py), and closed forms
 (VDV and running RMS of a sine, the Fourier integral of a hump, the variance of a power-law PSD).
 """
 
@@ -16,23 +16,6 @@ from qvsym.road.iso8608 import CLASSES, RoadPSD, class_gd0, class_of
 from qvsym.road.obstacles import obstacle_shape, train_fourier
 from qvsym.road.profile import RoadProfile
 from qvsym.vehicle.iso2631 import WEIGHTINGS, comfort_reaction, comfort_values, point_total_value
-
-#: ISO 2631-1:1997 Table 3, weighting factors x 1000 at the nominal band centres (Hz)
-TABLE3_F = [0.1, 0.125, 0.16, 0.2, 0.25, 0.315, 0.4, 0.5, 0.63, 0.8, 1, 1.25, 1.6, 2, 2.5, 3.15, 4, 5, 6.3, 8, 10,
-            12.5, 16, 20, 25, 31.5, 40, 50, 63, 80]
-TABLE3_WK = [31.2, 48.6, 79.0, 121, 182, 263, 352, 418, 459, 477, 482, 484, 494, 531, 631, 804, 967, 1039, 1054,
-             1036, 988, 902, 768, 636, 513, 405, 314, 246, 186, 132]
-TABLE3_WD = [62.4, 97.3, 158, 243, 365, 530, 713, 853, 944, 992, 1011, 1008, 968, 890, 776, 642, 512, 409, 323, 253,
-             202, 161, 125, 100, 80.0, 63.2, 49.4, 38.8, 29.5, 21.1]
-
-
-@pytest.mark.parametrize("name, table", [("Wk", TABLE3_WK), ("Wd", TABLE3_WD)])
-def test_weightings_match_iso2631_table3(name, table):
-    # the table rounds to three significant digits (at most 0.5 % at 31.2); 0.4 % leaves room
-    # for that rounding and nothing else
-    got = WEIGHTINGS[name](np.array(TABLE3_F)) * 1000
-    np.testing.assert_allclose(got, table, rtol=4e-3)
-
 
 @pytest.mark.parametrize("name, value", [("Wd", 0.1261), ("We", 0.06287), ("Wc", 0.5145)])
 def test_weightings_at_the_iso8041_reference_frequency(name, value):

@@ -56,19 +56,25 @@ def plot_road_response(res, names=None, member=0, fig=None):
 def plot_road_psd(res, name, spectrum=None, member=0, ax=None):
     """Welch PSD of output ``name`` of a road run (solid) and, with ``spectrum`` (a
     :class:`~qvsym.vehicle.road_spectral.RoadSpectrum` at the run's speed), the exact
-    linear PSD (dashed black); log-log against frequency in Hz; returns the Axes."""
+    linear PSD (dashed black); log-log against frequency in Hz over the road's band (the
+    spectral answer is zero outside it); returns the Axes."""
     if ax is None:
         _, ax = plt.subplots(figsize=(6.5, 3.8))
+    V = float(res.speed[int(member)])
+    lo, hi = res.profiles[int(member)]["left"]["band"]
     f, S = res.psd(name, member=member)
-    keep = f > 0
-    ax.loglog(f[keep], S[keep], "-", lw=0.9, color="C0", label="time domain (Welch)")
+    keep = (f > 0) & (f >= 0.5 * lo * V) & (f <= 1.5 * hi * V)
+    ax.loglog(f[keep], S[keep], "-", lw=0.9, color="C0", label="time domain, Welch (the model as given)")
     if spectrum is not None:
-        ax.loglog(f[keep], spectrum.psd_of(name, f[keep], speed=float(res.speed[int(member)])), "--", color="k",
-                  lw=1.0, label="linear spectral answer")
+        exact = spectrum.psd_of(name, f[keep], speed=V)
+        ax.loglog(f[keep], np.where(exact > 0, exact, np.nan), "--", color="k", lw=1.0,
+                  label="exact linear answer (linearised at rest)")
+    top = float(np.max(S[keep])) if np.any(keep) else 1.0
+    ax.set_ylim(top * 1e-6, top * 3)
     unit = _unit(res.model, name)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel(f"PSD of {name} ({unit}^2/Hz)")
-    ax.set_title(f"{res.model.name}: class {res.road_class or '-'}, {res.speed[int(member)]:g} m/s")
+    ax.set_title(f"{res.model.name}: class {res.road_class or '-'}, {V:g} m/s")
     ax.legend(fontsize=8)
     return ax
 
