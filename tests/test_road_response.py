@@ -131,6 +131,16 @@ def test_batch_of_seeds_and_speeds_equals_single_runs():
     assert one.rms("body_acc") == pytest.approx(many.rms("body_acc")[3], rel=1e-12)
 
 
+def test_numpy_engine_equals_the_compiled_kernel():
+    # the same scheme written twice: the numba kernel (no Python per step) and a numpy loop
+    fast = road_response("half-car-4dof", "D", 20.0, 2.0, seed=3)
+    slow = road_response("half-car-4dof", "D", 20.0, 2.0, seed=3, backend="numpy", dt=fast.dt)
+    assert (fast.backend, slow.backend) == ("numba", "numpy")
+    for name in ("body_acc", "pitch_acc", "travel_r"):
+        x = fast.signal(name)
+        np.testing.assert_allclose(slow.signal(name), x, rtol=0, atol=1e-8 * np.max(np.abs(x)))
+
+
 def test_road_holding_counts_lift_off():
     res = road_response("quarter-car-2dof", "D", 25.0, 30.0, seed=0)
     assert res.status == 0

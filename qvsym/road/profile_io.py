@@ -17,7 +17,7 @@ __all__ = ["read_profile_csv", "write_profile_csv"]
 def _number(text):
     try:
         return float(text)
-    except ValueError:
+    except ValueError:  # fallback: not a number; the caller skips it as the header or raises
         return None
 
 

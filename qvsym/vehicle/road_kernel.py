@@ -57,7 +57,7 @@ def road_kernel(variant, tm, parallel=False):
     try:
         kernel = _build(variant, tm, parallel)
         result = (kernel, "")
-    except Exception as exc:  # numba typing/lowering errors: say why; the caller reports it
+    except Exception as exc:  # fallback: numba cannot compile it; the numpy engine runs, messages say why
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         result = (None, f"the model's force kernel does not compile with numba ({type(exc).__name__}: {msg[:120]})")
     _COMPILE[key] = time.perf_counter() - t0
