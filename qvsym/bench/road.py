@@ -6,13 +6,17 @@
   and (b) the exact linear spectral answer of the same car (road_spectral), the cheapest
   number an engineer could get instead;
 - the speed x class grid: 10 speeds x 8 classes x 3 seeds of 100 s each (quick: 3 x 2 x 3 of
-  30 s) on 2 worker processes against the same grid in this process (the parallel speed-up).
-  Runs that diverge (the nonlinear car leaves the road on the rough classes) count as runs.
+  30 s) on a warm pool of 2 worker processes against the same grid in this process (the
+  parallel speed-up; pool start and warm-up reported apart, and a control row of pure Python
+  on 2 processes against 1 says what the machine gives right now). Runs that diverge (the
+  nonlinear car leaves the road on the rough classes) count as runs.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 from . import Row
 
@@ -24,6 +28,25 @@ def _timed(fn):
     t0 = time.perf_counter()
     out = fn()
     return time.perf_counter() - t0, out
+
+
+def _warm(seconds):
+    """Load the road kernel in a worker, then hold it so that the other worker warms up too."""
+    from qvsym.vehicle.road_response import road_response
+
+    road_response(MODEL, "C", 20.0, 1.0, seed=0)
+    time.sleep(seconds)
+    return True
+
+
+def _burn(seconds):
+    """CPU-bound pure Python for about ``seconds`` (the control of the parallel speed-up)."""
+    t0 = time.perf_counter()
+    n = 0
+    while time.perf_counter() - t0 < seconds:
+        for i in range(10000):
+            n += i * i
+    return n
 
 
 def run(quick: bool):
@@ -56,11 +79,22 @@ def run(quick: bool):
     seconds = 30.0 if quick else 100.0
     kw = dict(classes=classes, seeds=(0, 1, 2), duration=seconds)
     t1, serial = _timed(lambda: road_grid(MODEL, speeds, backend="serial", **kw))
-    t2, pooled = _timed(lambda: road_grid(MODEL, speeds, backend="processes", workers=2, **kw))
+    ctx = multiprocessing.get_context("spawn")
+    t_start, pool = _timed(lambda: ProcessPoolExecutor(max_workers=2, mp_context=ctx))
+    try:
+        # every worker loads the generated module and the compiled kernel once (reported apart)
+        t_warm, _ = _timed(lambda: [f.result() for f in [pool.submit(_warm, 1.0) for _ in range(2)]])
+        t2, pooled = _timed(lambda: road_grid(MODEL, speeds, backend="processes", executor=pool, **kw))
+        w1 = _burn(1.0)
+        w2 = sum(f.result() for f in [pool.submit(_burn, 1.0) for _ in range(2)])
+    finally:
+        pool.shutdown()
+    rows.append(Row(GROUP, "control: CPU-bound pure Python, 2 processes vs 1 (machine capacity)", w2 / w1, "x",
+                    extra={"note": "about 2 on an idle 2-core machine; below, other load shares the cores"}))
     same = bool(np.array_equal(serial.fields["aw"], pooled.fields["aw"], equal_nan=True))
     n = serial.spec.n_points
     rows.append(Row(GROUP, f"grid {len(speeds)} speeds x {len(classes)} classes x 3 seeds of {seconds:g} s: "
                     "2 workers vs 1", t2, "s", baseline=t1, baseline_name="1 worker (in process)", ratio=t1 / t2,
                     extra={"runs": n, "diverged": int(np.count_nonzero(serial.fields["diverged"])),
-                           "bit_identical": same, "includes": "pool start and per-worker kernel load"}))
+                           "bit_identical": same, "pool_start_s": t_start, "warm_up_s (per worker, in parallel)": t_warm}))
     return rows
