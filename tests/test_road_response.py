@@ -204,3 +204,46 @@ def test_road_grid_is_resumable_and_equals_single_runs(tmp_path):
     assert first.fields["aw"][1, 1, 1] == pytest.approx(one.comfort("body_acc").aw, rel=1e-12)
     # a rougher class, the same phases: every response grows by 2 (Gd four times larger)
     np.testing.assert_array_less(first.fields["aw"][:, 0], first.fields["aw"][:, 1])
+
+
+def _periodic_train(h, l, L, shape, n=4000):
+    s = np.arange(n) * (L / n)
+    z, dz = obstacle_shape((s + L / 2) % L - L / 2, h, l, shape)
+    return RoadProfile(L / n, z, dz, periodic=True, band=(1 / L, 4 / l), name="hump train")
+
+
+def test_hump_train_by_ihbm_equals_the_time_domain_on_the_true_train():
+    # the nonlinear quarter car over raised-cosine humps 5 cm x 2 m every 8 m at 5 m/s: IHBM of
+    # the Fourier-series input (K = H = 10, AFT) against Newmark on the sampled train itself
+    import qvsym
+    from qvsym.vehicle.hump_train import hump_train_model, omega_of
+
+    h, l, L, V = 0.05, 2.0, 8.0, 5.0
+    train = hump_train_model("quarter-car-2dof", h, l, L, harmonics=10, shape="raised-cosine")
+    w0 = omega_of(V, L)
+    curve = qvsym.frc(train, omega=(0.97 * w0, w0), harmonics=10, method="aft", stability=False)
+    assert curve.omega[-1] == pytest.approx(w0, rel=1e-12)
+    res = road_response("quarter-car-2dof", _periodic_train(h, l, L, "raised-cosine"), V, 20 * L / V, settle=30.0)
+    # the truncation at 10 harmonics (of the input, a_k ~ 1/k^3, and of the response) and
+    # Newmark's period error
+    for name, rel in (("travel", 1e-3), ("tire_force", 1e-3), ("body_acc", 1e-3)):
+        assert curve.output(name).rms()[-1] == pytest.approx(res.rms(name), rel=rel), name
+
+
+def test_hump_train_inputs_carry_the_wheelbase_phase():
+    from qvsym.codegen.loader import time_domain
+    from qvsym.vehicle.hump_train import hump_train_model, omega_of
+
+    h, l, L, V = 0.06, 3.0, 11.0, 12.0
+    train = hump_train_model("half-car-4dof", h, l, L, harmonics=16, shape="raised-cosine")
+    tm = time_domain(train)
+    w = omega_of(V, L)
+    t = np.linspace(0.0, 2 * L / V, 301)
+    y = np.asarray(tm.input_values(t, w, np.array(train.parameter_vector())[:, None] * np.ones(t.size)))
+    # 16 harmonics of a raised cosine (its curvature jumps at the ends) miss by up to 3e-3 of the
+    # height next to the ends
+    for i, d in enumerate((0.0, 1.2 + 1.4)):
+        x = (V * t - d + L / 2) % L - L / 2
+        exact, _ = obstacle_shape(x, h, l, "raised-cosine")
+        np.testing.assert_allclose(y[i], exact, rtol=0, atol=5e-3 * h)
+    assert np.max(np.abs(y[0] - y[1])) > 0.5 * h      # the rear wheel is not at the front one
