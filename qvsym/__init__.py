@@ -57,6 +57,7 @@ _EXPORTS = {
     "road_spectral": "qvsym.vehicle.road_spectral",
     "RoadSpectrum": "qvsym.vehicle.road_spectral",
     "road_grid": "qvsym.vehicle.road_study",
+    "hump_train_model": "qvsym.vehicle.hump_train",
     "RoadGrid": "qvsym.vehicle.road_study",
     "QvsymError": "qvsym.errors",
     "InputError": "qvsym.errors",
