@@ -247,3 +247,17 @@ def test_hump_train_inputs_carry_the_wheelbase_phase():
         exact, _ = obstacle_shape(x, h, l, "raised-cosine")
         np.testing.assert_allclose(y[i], exact, rtol=0, atol=5e-3 * h)
     assert np.max(np.abs(y[0] - y[1])) > 0.5 * h      # the rear wheel is not at the front one
+
+
+@pytest.mark.slow
+def test_road_grid_on_a_dask_cluster_equals_the_serial_grid():
+    distributed = pytest.importorskip("distributed")
+    from qvsym import road_grid
+
+    kw = dict(classes="C", seeds=(0, 1), duration=5.0)
+    serial = road_grid("quarter-car-2dof", [15.0, 25.0], backend="serial", **kw)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                                  silence_logs=40) as cluster:
+        remote = road_grid("quarter-car-2dof", [15.0, 25.0], scheduler=cluster.scheduler_address, **kw)
+    for k in serial.fields:
+        np.testing.assert_array_equal(serial.fields[k], remote.fields[k], err_msg=k)

@@ -43,6 +43,7 @@ def add_arguments(p):
     p.add_argument("--grid", action="store_true", help="speed x class x seed study (needs --class letters)")
     p.add_argument("--workers", type=int, metavar="K", help="with --grid: local worker processes")
     p.add_argument("--store", metavar="DIR", help="with --grid: save every finished run in DIR (rerun resumes)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --grid: run on this Dask cluster")
     p.add_argument("--csv", metavar="PATH", help="write the statistics table as CSV")
     add_outputs(p)
 
@@ -91,6 +92,8 @@ def _road(args):
 def run(args):
     if args.grid:
         return _run_grid(args)
+    if args.workers or args.store or args.scheduler:
+        raise InputError("--workers, --store and --scheduler apply to --grid")
     from qvsym.vehicle.road_response import road_response
 
     for path in (args.json, args.csv, args.plot):
@@ -231,6 +234,8 @@ def _run_grid(args):
 
     if args.profile or args.hump or args.linear:
         raise InputError("--grid runs random roads: give --class letters, not --profile, --hump or --linear")
+    if args.scheduler and args.workers:
+        raise InputError("--scheduler and --workers exclude each other: the cluster has its own workers")
     for path in (args.json, args.csv, args.plot):
         check_output(path, args.force)
     model = model_from_args(args)
@@ -240,6 +245,7 @@ def _run_grid(args):
     grid = road_grid(model, speeds, classes, seeds, duration=args.duration or 100.0,
                      acceleration=_acceleration(model, args.acceleration) or "body_acc", weighting=args.weighting,
                      rattle_space=args.rattle_space, dt=args.dt, store=args.store, workers=args.workers,
+                     scheduler=args.scheduler,
                      progress=progress_enabled(args))
     if args.json:
         write_json(args.json, grid.to_json())
