@@ -58,6 +58,7 @@ _EXPORTS = {
     "RoadSpectrum": "qvsym.vehicle.road_spectral",
     "road_grid": "qvsym.vehicle.road_study",
     "hump_train_model": "qvsym.vehicle.hump_train",
+    "full_car_7dof": "qvsym.vehicle.full_car",
     "RoadGrid": "qvsym.vehicle.road_study",
     "QvsymError": "qvsym.errors",
     "InputError": "qvsym.errors",

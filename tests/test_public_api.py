@@ -29,7 +29,7 @@ EXPORTS = {
     "simulate": "function", "switch_to_period_doubled": "function", "time_domain": "function",
     "verify": "function", "RoadProfile": "class", "RoadPSD": "class", "road_response": "function",
     "RoadResponse": "class", "road_spectral": "function", "RoadSpectrum": "class", "road_grid": "function",
-    "RoadGrid": "class", "hump_train_model": "function",
+    "RoadGrid": "class", "hump_train_model": "function", "full_car_7dof": "function",
 }
 
 

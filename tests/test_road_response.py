@@ -261,3 +261,36 @@ def test_road_grid_on_a_dask_cluster_equals_the_serial_grid():
         remote = road_grid("quarter-car-2dof", [15.0, 25.0], scheduler=cluster.scheduler_address, **kw)
     for k in serial.fields:
         np.testing.assert_array_equal(serial.fields[k], remote.fields[k], err_msg=k)
+
+
+@pytest.mark.slow   # generating the 7-DOF modules takes about 20 s
+def test_full_car_on_identical_tracks_moves_as_the_half_car():
+    # mb and Iy twice the half car's, identical tracks: no roll, heave and pitch of the half car
+    from qvsym.vehicle.full_car import full_car_7dof
+
+    hump = RoadProfile.hump(0.04, 1.5, at=10.0, total=40.0, shape="raised-cosine")
+    full = road_response(full_car_7dof(), hump, 10.0, 2.5)
+    assert [(w.track, round(w.offset, 9)) for w in full.wheels] == [("left", 0.0), ("right", 0.0), ("left", 2.6),
+                                                                    ("right", 2.6)]
+    half = road_response("half-car-4dof", hump, 10.0, 2.5, dt=full.dt)
+    for a, b in (("body_acc", "body_acc"), ("pitch_acc", "pitch_acc"), ("travel_fl", "travel_f"),
+                 ("travel_rr", "travel_r"), ("tire_load_ratio_fr", "tire_load_ratio_f")):
+        y = half.signal(b)
+        assert np.max(np.abs(full.signal(a) - y)) <= 1e-12 * np.max(np.abs(y)), a
+    assert np.max(np.abs(full.signal("roll_acc"))) < 1e-12
+
+
+@pytest.mark.slow
+def test_full_car_on_correlated_tracks_against_the_spectral_answer():
+    from qvsym.vehicle.full_car import full_car_7dof
+
+    car = full_car_7dof().with_params(ks3=0.0, cs2=0.0)
+    spec = road_spectral(car, "C", 20.0)                       # isotropic tracks tw = 1.5 m apart
+    res = road_response(car, "C", 20.0, 300.0, seed=1)
+    # over one period the two tracks' independent phases leave cross terms (a statistical
+    # error of about 1-2 % here, unlike the deterministic single track)
+    for name in ("body_acc", "pitch_acc", "roll_acc", "seat_acc", "travel_fl", "tire_load_ratio_rr"):
+        assert res.rms(name) == pytest.approx(spec.rms(name), rel=4e-2), name
+    apart = road_spectral(car, "C", 20.0, coherence="independent").rms("roll_acc")
+    same = road_spectral(car, "C", 20.0, coherence="identical").rms("roll_acc")
+    assert apart > spec.rms("roll_acc") > 0.5 * apart and same < 1e-6 * apart   # output rows by differences

@@ -92,7 +92,9 @@ def spectral_variance(lin, psd, wheels, speed, weighting=None, track_width=None,
         f = math.exp(u)
         O, _ = output_transfer(lin, [f])
         S = input_cross_psd(psd, wheels, speed, [f], track_width, coherence_model)
-        s = np.real(np.einsum("ki,ij,kj->k", O[0], S[0], np.conj(O[0])))
+        # a Hermitian form of the positive semi-definite S: below 0 only by rounding (a roll
+        # output on identical tracks), so clipped there
+        s = np.maximum(np.real(np.einsum("ki,ij,kj->k", O[0], S[0], np.conj(O[0]))), 0.0)
         if weighting is not None:
             s = s * float(weighting(f)) ** 2
         return s * f
