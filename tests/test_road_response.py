@@ -294,3 +294,49 @@ def test_full_car_on_correlated_tracks_against_the_spectral_answer():
     apart = road_spectral(car, "C", 20.0, coherence="independent").rms("roll_acc")
     same = road_spectral(car, "C", 20.0, coherence="identical").rms("roll_acc")
     assert apart > spec.rms("roll_acc") > 0.5 * apart and same < 1e-6 * apart   # output rows by differences
+
+
+def _damped_car(**values):
+    """The road quarter car with a damper odd in the velocity (cs s' + cs2 |s'| s') and an
+    asymmetric one (cc in compression, cr in rebound, by Min and Max)."""
+    from dataclasses import replace
+
+    m = quarter_car_2dof()
+    sd = "(zs_dot - zu_dot)"
+    D = f"cs*{sd}**2/2 + cs2*Abs{sd}**3/3 + cc*Min({sd}, 0)**2/2 + cr*Max({sd}, 0)**2/2 + ct*(zu_dot - y_dot)**2/2"
+    car = replace(m, name="quarter-car-2dof-dampers", dissipation=D,
+                  parameters=tuple(m.parameters) + (("cc", 0.0), ("cr", 0.0)))
+    return car.with_params(**values)
+
+
+@pytest.mark.parametrize("values", [{}, {"cs": 0.0, "cs2": 0.0, "cc": 400.0, "cr": 1200.0}],
+                         ids=["odd", "asymmetric"])
+def test_physical_dampers_on_the_compiled_kernel_against_dop853(values):
+    # the road kernel compiles Abs, Min and Max, and a hump run equals DOP853 on the car
+    # written out here
+    h, l, at, V = 0.06, 2.0, 3.0, 6.0
+    car = _damped_car(**values)
+    p = dict(car.parameters)
+    hump = RoadProfile.hump(h, l, at=at, total=30.0, shape="raised-cosine")
+    res = road_response(car, hump, V, 3.0, dt=5e-4)
+    assert res.backend == "numba"
+
+    def rhs(t, x):
+        zs, zu, vs, vu = x
+        z, dz = obstacle_shape(V * t - (at + l / 2), h, l, "raised-cosine")
+        s, sd = zs - zu, vs - vu
+        fs = (p["cs"] * sd + p["cs2"] * abs(sd) * sd + p["cc"] * min(sd, 0.0) + p["cr"] * max(sd, 0.0)
+              + p["ks"] * s + p["ks2"] * s ** 2 + p["ks3"] * s ** 3)
+        return [vs, vu, -fs / p["ms"], (fs - p["ct"] * (vu - V * float(dz)) - p["kt"] * (zu - float(z))) / p["mu"]]
+
+    ref = solve_ivp(rhs, (0.0, res.t[-1]), [0, 0, 0, 0], method="DOP853", t_eval=res.t, rtol=1e-11, atol=1e-13,
+                    max_step=2e-3)
+    travel = ref.y[0] - ref.y[1]
+    assert np.max(np.abs(res.signal("travel")[:, 0] - travel)) < 2e-3 * np.max(np.abs(travel))
+
+
+def test_an_odd_damper_keeps_the_car_on_class_e():
+    # the preset's cs2 s'^2 is not odd in s' (it pushes in rebound) and the car diverges on class
+    # E at 30 m/s (test_divergence_is_reported_not_hidden); with cs2 |s'| s' it does not
+    res = road_response(_damped_car(), "E", 30.0, 30.0, seed=0)
+    assert res.status == 0 and np.isfinite(res.rms("body_acc"))
