@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qvsym.errors import InputError
+from qvsym.road.checks import positive
 
 __all__ = ["CLASSES", "N0", "DEFAULT_BAND", "class_gd0", "class_of", "RoadPSD", "coherence", "COHERENCE_MODELS"]
 
@@ -112,7 +113,7 @@ class RoadPSD:
     @classmethod
     def iso8608(cls, road_class="C", *, waviness=2.0, band=DEFAULT_BAND, gd0=None) -> "RoadPSD":
         """The ISO 8608 PSD of a class (or of an explicit ``gd0`` in m^3) on ``band``."""
-        value = class_gd0(road_class) if gd0 is None else _positive(gd0, "gd0")
+        value = class_gd0(road_class) if gd0 is None else positive(gd0, "gd0")
         w = float(waviness)
         if not (math.isfinite(w) and 0.5 <= w <= 4):
             raise InputError(f"waviness must lie between 0.5 and 4 (ISO 8608: 2), got {waviness}")
@@ -122,9 +123,9 @@ class RoadPSD:
     def filtered(cls, road_class="C", *, cut_on=0.01, cut_off=None, gd0=None, band=None) -> "RoadPSD":
         """Gd(n) = Gd(n0) n0^2 / (n^2 + nc^2) [/ (1 + (n / nh)^2)]: white road velocity through
         one (or two) first-order filters. ``band`` defaults to all frequencies (0, inf)."""
-        value = class_gd0(road_class) if gd0 is None else _positive(gd0, "gd0")
-        nc = _positive(cut_on, "cut_on")
-        nh = None if cut_off is None else _positive(cut_off, "cut_off")
+        value = class_gd0(road_class) if gd0 is None else positive(gd0, "gd0")
+        nc = positive(cut_on, "cut_on")
+        nh = None if cut_off is None else positive(cut_off, "cut_off")
         if nh is not None and nh <= nc:
             raise InputError(f"cut_off ({nh}) must exceed cut_on ({nc}) cycles/m")
         lo_hi = (0.0, math.inf) if band is None else _band(band)
@@ -146,7 +147,7 @@ class RoadPSD:
     def temporal(self, f, speed):
         """One-sided time PSD S(f) = Gd(f / V) / V (m^2/Hz) of the elevation under a wheel at
         ``speed`` V (m/s), at frequencies ``f`` (Hz)."""
-        V = _positive(speed, "speed")
+        V = positive(speed, "speed")
         return self(np.asarray(f, dtype=float) / V) / V
 
     def variance(self) -> float:
@@ -188,19 +189,9 @@ def coherence(n, track_width, model="isotropic", waviness=2.0):
         return np.ones_like(n)
     if model != "isotropic":
         raise InputError(f"unknown coherence model {model!r}; use one of {', '.join(COHERENCE_MODELS)}")
-    B = _positive(track_width, "track_width")
+    B = positive(track_width, "track_width")
     v = float(waviness) / 2
     x = 2 * np.pi * np.abs(n) * B
     with np.errstate(invalid="ignore", over="ignore"):
         c = 2 ** (1 - v) * x ** v * kv(v, x) / gamma(v)
     return np.where(x > 0, np.nan_to_num(c, nan=0.0), 1.0)
-
-
-def _positive(value, what):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{what} must be a positive number, got {value!r}")
-    return v

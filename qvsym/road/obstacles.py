@@ -31,40 +31,21 @@ import math
 import numpy as np
 
 from qvsym.errors import InputError
+from qvsym.road.checks import finite, positive
 
 __all__ = ["SHAPES", "obstacle_shape", "step_shape", "train_fourier", "footprint"]
 
 SHAPES = ("half-cosine", "raised-cosine", "table")
 
 
-def _positive(value, what):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{what} must be a positive number (m), got {value!r}")
-    return v
-
-
-def _finite(value, what):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise InputError(f"{what} must be finite, got {value!r}")
-    return v
-
-
 def footprint(shape, length, ramp=None):
     """(total length l (m), plateau p (m), ramp r (m)) of an obstacle, checked."""
     if shape not in SHAPES:
         raise InputError(f"unknown obstacle shape {shape!r}; use one of {', '.join(SHAPES)}")
-    length = _positive(length, "obstacle length")
+    length = positive(length, "obstacle length")
     if shape != "table":
         return length, 0.0, 0.0
-    r = _positive(ramp if ramp is not None else length / 4, "ramp length")
+    r = positive(ramp if ramp is not None else length / 4, "ramp length")
     if 2 * r > length:
         raise InputError(f"a table of length {length} m cannot have two ramps of {r} m: give ramp <= length / 2")
     return length, length - 2 * r, r
@@ -73,7 +54,7 @@ def footprint(shape, length, ramp=None):
 def obstacle_shape(x, height, length, shape="half-cosine", ramp=None):
     """(z, dz/dx) of one obstacle at local coordinates ``x`` (m, from its centre), shape of ``x``."""
     x = np.asarray(x, dtype=float)
-    h = _finite(height, "obstacle height")
+    h = finite(height, "obstacle height")
     l, p, r = footprint(shape, length, ramp)
     inside = np.abs(x) <= l / 2
     if shape == "half-cosine":
@@ -94,8 +75,8 @@ def step_shape(x, height, ramp):
     """(z, dz/dx) of a step of ``height`` (m) whose raised-cosine transition of length
     ``ramp`` (m) is centred at x = 0: 0 before, ``height`` after."""
     x = np.asarray(x, dtype=float)
-    h = _finite(height, "step height")
-    r = _positive(ramp, "step ramp length")
+    h = finite(height, "step height")
+    r = positive(ramp, "step ramp length")
     u = np.clip(x / r + 0.5, 0.0, 1.0)
     z = h * (1 - np.cos(math.pi * u)) / 2
     dz = np.where((u > 0) & (u < 1), h * math.pi / (2 * r) * np.sin(math.pi * u), 0.0)
@@ -105,9 +86,9 @@ def step_shape(x, height, ramp):
 def train_fourier(height, length, spacing, harmonics, shape="half-cosine", ramp=None):
     """Fourier cosine coefficients (a_0, a_1, ..., a_K), shape (K + 1,), of a train of
     obstacles every ``spacing`` m, centred on one obstacle (module docstring); z in m."""
-    h = _finite(height, "obstacle height")
+    h = finite(height, "obstacle height")
     l, p, r = footprint(shape, length, ramp)
-    L = _positive(spacing, "spacing")
+    L = positive(spacing, "spacing")
     if l > L:
         raise InputError(f"obstacles of length {l} m do not fit a spacing of {L} m: give spacing >= length")
     K = int(harmonics)

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qvsym.errors import InputError
+from qvsym.road.checks import positive
 from qvsym.road.iso8608 import COHERENCE_MODELS, DEFAULT_BAND, N0, RoadPSD, class_of, coherence
 from qvsym.road.obstacles import footprint, obstacle_shape, step_shape
 
@@ -236,11 +237,11 @@ class RoadProfile:
     def harmonic(cls, amplitude, wavelength, length, *, phase=0.0, ds=None):
         """z = amplitude cos(2 pi s / wavelength + phase), periodic over ``length``, which must
         hold a whole number of wavelengths."""
-        a, lam, L = float(amplitude), _positive(wavelength, "wavelength"), _positive(length, "length")
+        a, lam, L = float(amplitude), positive(wavelength, "wavelength"), positive(length, "length")
         cycles = L / lam
         if abs(cycles - round(cycles)) > 1e-9 * max(cycles, 1) or round(cycles) < 1:
             raise InputError(f"a harmonic profile of period {L} m needs a whole number of wavelengths of {lam} m")
-        step = lam / POINTS_PER_WAVELENGTH if ds is None else _positive(ds, "ds")
+        step = lam / POINTS_PER_WAVELENGTH if ds is None else positive(ds, "ds")
         n = max(int(math.ceil(L / step)), 2)
         s = np.arange(n) * (L / n)
         arg = 2 * math.pi * s / lam + float(phase)
@@ -251,7 +252,7 @@ class RoadProfile:
     @classmethod
     def flat(cls, length, *, ds=0.05):
         """A flat road of ``length`` m."""
-        n = int(math.ceil(_positive(length, "length") / _positive(ds, "ds"))) + 1
+        n = int(math.ceil(positive(length, "length") / positive(ds, "ds"))) + 1
         return cls(length / (n - 1), np.zeros(n), np.zeros(n), band=(0.0, 0.0), name="flat",
                    meta={"kind": "flat"})
 
@@ -267,24 +268,24 @@ class RoadProfile:
     @classmethod
     def table(cls, height, ramp, plateau, *, at=10.0, total=None, ds=None):
         """A trapezoid speed table: ramps of ``ramp`` m either side of a ``plateau`` m long top."""
-        length = 2 * _positive(ramp, "ramp length") + _positive(plateau, "plateau length")
+        length = 2 * positive(ramp, "ramp length") + positive(plateau, "plateau length")
         return cls.hump(height, length, at=at, total=total, shape="table", ramp=ramp, ds=ds)
 
     @classmethod
     def pothole(cls, depth, length, *, at=10.0, edge=None, total=None, ds=None):
         """A pothole of ``depth`` (m, > 0) and ``length`` (m), its edges sloping over ``edge`` m
         (default length / 10)."""
-        depth, length = _positive(depth, "pothole depth"), _positive(length, "pothole length")
-        edge = length / 10 if edge is None else _positive(edge, "pothole edge")
+        depth, length = positive(depth, "pothole depth"), positive(length, "pothole length")
+        edge = length / 10 if edge is None else positive(edge, "pothole edge")
         return cls.hump(-depth, length, at=at, total=total, shape="table", ramp=edge, ds=ds)
 
     @classmethod
     def step(cls, height, *, at=10.0, ramp=0.05, total=None, ds=None):
         """A step up (``height`` > 0) or down, its transition a raised cosine over ``ramp`` m
         starting ``at`` m."""
-        r = _positive(ramp, "step ramp length")
-        total = at + r + 40.0 if total is None else _positive(total, "total length")
-        step = min(r / 32, 0.01) if ds is None else _positive(ds, "ds")
+        r = positive(ramp, "step ramp length")
+        total = at + r + 40.0 if total is None else positive(total, "total length")
+        step = min(r / 32, 0.01) if ds is None else positive(ds, "ds")
         n = int(math.ceil(total / step)) + 1
         s = np.linspace(0.0, total, n)
         z, dz = step_shape(s - (float(at) + r / 2), height, r)
@@ -299,20 +300,20 @@ class RoadProfile:
         count = int(count)
         if count < 1:
             raise InputError(f"count must be at least 1, got {count}")
-        if count > 1 and (spacing is None or _positive(spacing, "spacing") < l):
+        if count > 1 and (spacing is None or positive(spacing, "spacing") < l):
             raise InputError(f"a train of obstacles {l} m long needs a spacing of at least {l} m")
         spacing = 0.0 if spacing is None else float(spacing)
         at = float(at)
         if at < 0:
             raise InputError(f"at must be >= 0 m, got {at}")
         end = at + (count - 1) * spacing + l
-        total = end + 40.0 if total is None else _positive(total, "total length")
+        total = end + 40.0 if total is None else positive(total, "total length")
         if total < end:
             raise InputError(f"the road of {total} m ends before the last obstacle ({end} m)")
         feature = min(l, r) if shape == "table" else l
         # the slope of a half-cosine or a table jumps at its corners; the spline smears a jump over
         # one grid step, so those shapes get a finer grid
-        step = min(feature / 64, 0.01 if shape == "raised-cosine" else 0.002) if ds is None else _positive(ds, "ds")
+        step = min(feature / 64, 0.01 if shape == "raised-cosine" else 0.002) if ds is None else positive(ds, "ds")
         n = int(math.ceil(total / step)) + 1
         s = np.linspace(0.0, total, n)
         z, dz = np.zeros(n), np.zeros(n)
@@ -455,15 +456,6 @@ class RoadProfile:
 
 # ----------------------------------------------------------------------------- helpers
 
-def _positive(value, what):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{what} must be a positive number, got {value!r}")
-    return v
-
 
 def _seed(seed):
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -478,11 +470,11 @@ def _phases(seed, count):
 
 def _synthesis_grid(psd, length, ds):
     """The periodic grid of a synthesis: N points over the period L, the FFT indices k of the band."""
-    L = _positive(length, "length")
+    L = positive(length, "length")
     lo, hi = psd.band
     if not math.isfinite(hi):
         raise InputError("a synthesised profile needs a finite band: give band=(n_min, n_max) to the PSD")
-    step = 1.0 / (POINTS_PER_WAVELENGTH * hi) if ds is None else _positive(ds, "ds")
+    step = 1.0 / (POINTS_PER_WAVELENGTH * hi) if ds is None else positive(ds, "ds")
     n = int(math.ceil(L / step))
     n += n % 2
     if n > MAX_POINTS:
