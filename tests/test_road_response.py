@@ -340,3 +340,29 @@ def test_an_odd_damper_keeps_the_car_on_class_e():
     # E at 30 m/s (test_divergence_is_reported_not_hidden); with cs2 |s'| s' it does not
     res = road_response(_damped_car(), "E", 30.0, 30.0, seed=0)
     assert res.status == 0 and np.isfinite(res.rms("body_acc"))
+
+
+def test_equivalent_linearisation_is_exact_gaussian_expectation_and_near_the_simulation():
+    from qvsym.vehicle.equivalent import state_covariance
+
+    eq = road_spectral("quarter-car-2dof", "C", 20.0, method="equivalent")
+    assert "approximate" in eq.message and eq.method == "equivalent"
+    lin = eq.lins[0]
+    # the cubature is exact for the cubic suspension: E[ks + 2 ks2 s + 3 ks3 s^2] = ks + 3 ks3 E[s^2]
+    # (s = zs - zu of zero mean), the damper's E[cs + 2 cs2 s'] = cs
+    P = state_covariance(lin, eq.psd, eq.wheels, 20.0)
+    pv = dict(eq.model.parameters)
+    var_s = P[0, 0] - 2 * P[0, 1] + P[1, 1]
+    assert lin.K[0, 0] == pytest.approx(pv["ks"] + 3 * pv["ks3"] * var_s, rel=1e-5)   # the fixed point's tolerance
+    assert lin.C[0, 0] == pytest.approx(pv["cs"], rel=1e-10)
+    # against the nonlinear simulation: body acceleration within 5 % where the car linearised
+    # at rest misses by 21 % (class C, 20 m/s)
+    at_rest = road_spectral("quarter-car-2dof", "C", 20.0)
+    res = road_response("quarter-car-2dof", "C", 20.0, 300.0, seed=1)
+    assert eq.rms("body_acc") == pytest.approx(res.rms("body_acc"), rel=5e-2)
+    assert eq.weighted_rms("body_acc") == pytest.approx(res.weighted_rms("body_acc"), rel=5e-2)
+    assert abs(at_rest.rms("body_acc") / res.rms("body_acc") - 1) > 0.15
+    # on the linear car it is the exact answer
+    flat = road_spectral("quarter-car-2dof", "C", 20.0, method="equivalent", params=LINEAR)
+    assert flat.rms("body_acc") == pytest.approx(road_spectral("quarter-car-2dof", "C", 20.0, params=LINEAR)
+                                                  .rms("body_acc"), rel=1e-9)

@@ -66,7 +66,8 @@ def run(quick: bool):
     per_step = t_numpy / slow.steps
     rows.append(Row(GROUP, f"{duration:g} s class D at 25 m/s, nonlinear 2-DOF, dt {res.dt:.3g} s: kernel vs numpy",
                     best, "s", baseline=per_step * res.steps,
-                    baseline_name=f"numpy engine, {short:g} s timed, scaled by steps", ratio=per_step * res.steps / best,
+                    baseline_name=f"numpy engine, {short:g} s timed, scaled by steps",
+                    ratio=per_step * res.steps / best,
                     extra={"steps": res.steps, "steps_per_s": res.steps / best, "status": res.message,
                            "rms_body_acc": res.rms("body_acc")}))
     road_spectral(MODEL, "D", 25.0)
@@ -96,5 +97,6 @@ def run(quick: bool):
     rows.append(Row(GROUP, f"grid {len(speeds)} speeds x {len(classes)} classes x 3 seeds of {seconds:g} s: "
                     "2 workers vs 1", t2, "s", baseline=t1, baseline_name="1 worker (in process)", ratio=t1 / t2,
                     extra={"runs": n, "diverged": int(np.count_nonzero(serial.fields["diverged"])),
-                           "bit_identical": same, "pool_start_s": t_start, "warm_up_s (per worker, in parallel)": t_warm}))
+                           "bit_identical": same, "pool_start_s": t_start,
+                           "warm_up_s (per worker, in parallel)": t_warm}))
     return rows

@@ -26,6 +26,10 @@ with G_aa = Gd the road's PSD and G_ab = coh Gd between the tracks
   z2' = 2 pi nh V (z - z2). An output that white noise reaches directly has infinite variance
   (reported as inf).
 
+For a nonlinear car, ``method="equivalent"`` iterates the Gaussian equivalent linearisation
+(:mod:`qvsym.vehicle.equivalent`) per speed and integrates with it: a fast estimate, labelled
+approximate in the message.
+
 RMS values include the mean (the outputs at the static equilibrium): rms^2 = o0^2 + sigma^2;
 a weighted RMS has no mean (W(0) = 0).
 """
@@ -39,75 +43,13 @@ import numpy as np
 
 from qvsym.errors import InputError
 from qvsym.results import COMPLETE, StatusMixin, status_fields
-from qvsym.road.iso8608 import RoadPSD, coherence
+from qvsym.road.iso8608 import RoadPSD
+from qvsym.vehicle.road_transfer import EPSREL, input_cross_psd, output_transfer, spectral_variance  # noqa: F401
 
 __all__ = ["road_spectral", "RoadSpectrum", "METHODS", "output_transfer", "input_cross_psd", "spectral_variance",
            "lyapunov_variance"]
 
-METHODS = ("integral", "lyapunov")
-#: relative tolerance of the spectral quadrature
-EPSREL = 1e-11
-
-
-def output_transfer(lin, f):
-    """Output transfer functions O(i 2 pi f) per unit input, shape (NF, NO, NI), and the
-    coordinates' Q, (NF, n, NI), at frequencies ``f`` (Hz, shape (NF,))."""
-    w = 2 * np.pi * np.atleast_1d(np.asarray(f, dtype=float))
-    Z = lin.K[None] - (w ** 2)[:, None, None] * lin.M[None] + 1j * w[:, None, None] * lin.C[None]
-    rhs = -(lin.Fy[None] + 1j * w[:, None, None] * lin.Fyd[None])
-    Q = np.linalg.solve(Z, rhs)
-    iw = (1j * w)[:, None, None]
-    O = (lin.Dq[None] + iw * lin.Dv[None]) @ Q + lin.Dy[None] + iw * lin.Dyd[None] + iw ** 2 * lin.Dydd[None]
-    return O, Q
-
-
-def input_cross_psd(psd, wheels, speed, f, track_width=None, coherence_model="identical"):
-    """Cross-PSD S_ij(f) (m^2/Hz) of the wheels' inputs at ``speed``, shape (NF, NI, NI)."""
-    f = np.atleast_1d(np.asarray(f, dtype=float))
-    V = float(speed)
-    n = f / V
-    g = psd(n) / V
-    tracks = [w.track for w in wheels]
-    d = np.array([w.offset for w in wheels])
-    same = np.array([[a == b for b in tracks] for a in tracks])
-    coh = np.ones_like(n) if all(same.ravel()) else coherence(n, track_width, coherence_model, psd.waviness)
-    mix = np.where(same[None], 1.0, coh[:, None, None])
-    phase = np.exp(-2j * np.pi * f[:, None, None] * (d[:, None] - d[None, :])[None] / V)
-    return g[:, None, None] * mix * phase
-
-
-def spectral_variance(lin, psd, wheels, speed, weighting=None, track_width=None, coherence_model="identical"):
-    """Variance of every output (NO,) by the spectral integral over the band (module docstring);
-    ``weighting`` (a :class:`~qvsym.vehicle.comfort.Weighting`) multiplies the integrand by |W(f)|^2.
-    Returns (variance, converged (NO,) bool): False where the integral grows without bound."""
-    from scipy.integrate import quad_vec
-
-    lo, hi = psd.band[0] * speed, psd.band[1] * speed
-    finite = math.isfinite(hi)
-    fn = lin.natural_frequencies()
-    f_lo = lo if lo > 0 else 1e-6 * max(min(fn[fn > 0], default=1.0), psd.cut_on * speed or 1.0)
-    f_hi = hi if finite else 1e6 * max(float(np.max(fn)) if fn.size else 1.0, (psd.cut_off or 1.0) * speed)
-
-    def integrand(u):
-        f = math.exp(u)
-        O, _ = output_transfer(lin, [f])
-        S = input_cross_psd(psd, wheels, speed, [f], track_width, coherence_model)
-        # a Hermitian form of the positive semi-definite S: below 0 only by rounding (a roll
-        # output on identical tracks), so clipped there
-        s = np.maximum(np.real(np.einsum("ki,ij,kj->k", O[0], S[0], np.conj(O[0]))), 0.0)
-        if weighting is not None:
-            s = s * float(weighting(f)) ** 2
-        return s * f
-
-    breaks = sorted({math.log(x) for x in list(fn) + [psd.cut_on * speed, (psd.cut_off or 0) * speed]
-                     if x and f_lo < x < f_hi})
-    total, _ = quad_vec(integrand, math.log(f_lo), math.log(f_hi), epsrel=EPSREL, epsabs=0.0, points=breaks or None,
-                        limit=2000)
-    converged = np.ones(total.shape, dtype=bool)
-    if not finite:
-        tail = integrand(math.log(f_hi))
-        converged = tail <= 1e-9 * np.maximum(total, 1e-300)
-    return np.asarray(total, dtype=float), converged
+METHODS = ("integral", "lyapunov", "equivalent")
 
 
 def _shaping_filter(psd, speed):
@@ -218,6 +160,8 @@ class RoadSpectrum(StatusMixin):
     weighting: str = "Wk"
     method: str = "integral"
     lin: object = field(default=None, repr=False)
+    lins: tuple = field(default=(), repr=False)
+    iterations: tuple = ()
     wheels: tuple = ()
     track_width: float | None = None
     coherence_model: str = "identical"
@@ -248,17 +192,27 @@ class RoadSpectrum(StatusMixin):
 
         i = self._index(name)
         if weighting is None or get_weighting(weighting).name == self.weighting:
-            if self.method != "integral":
+            if self.method == "lyapunov":
                 raise InputError("weighted RMS values come from the spectral integral: use method='integral'")
             return self._shape(np.sqrt(self.weighted_variance[i]))
         W = get_weighting(weighting)
-        return self._shape([np.sqrt(spectral_variance(self.lin, self.psd, self.wheels, V, W, self.track_width,
+        return self._shape([np.sqrt(spectral_variance(self._lin_at(V), self.psd, self.wheels, V, W, self.track_width,
                                                       self.coherence_model)[0][i]) for V in self.speed])
+
+    def _lin_at(self, V):
+        """The linear car at speed ``V`` (the equivalent linearisation depends on the speed)."""
+        if not self.lins:
+            return self.lin
+        k = int(np.argmin(np.abs(self.speed - V)))
+        if not math.isclose(self.speed[k], V, rel_tol=1e-12):
+            raise InputError(f"the equivalent linearisation was made at {', '.join(f'{v:g}' for v in self.speed)} "
+                             f"m/s, not {V:g} m/s")
+        return self.lins[k]
 
     def psd_of(self, name, f, speed=None):
         """One-sided PSD of an output at frequencies ``f`` (Hz), unit^2/Hz, at ``speed`` (default the first)."""
         V = float(self.speed[0] if speed is None else speed)
-        O, _ = output_transfer(self.lin, f)
+        O, _ = output_transfer(self._lin_at(V), f)
         S = input_cross_psd(self.psd, self.wheels, V, f, self.track_width, self.coherence_model)
         i = self._index(name)
         return np.real(np.einsum("ki,kij,kj->k", O[:, i], S, np.conj(O[:, i])))
@@ -288,7 +242,9 @@ def road_spectral(model, road_class="C", speed=20.0, outputs=None, *, psd=None, 
         Outputs to report (default all).
     psd : RoadPSD, optional
         The road PSD (default ISO 8608 of ``road_class``, ``waviness``, ``band``).
-    method : {"integral", "lyapunov"}
+    method : {"integral", "lyapunov", "equivalent"}
+        The exact routes for the car linearised at rest, or ``"equivalent"``: the approximate
+        Gaussian equivalent linearisation of the nonlinear car (:mod:`qvsym.vehicle.equivalent`).
     weighting : str
         ISO 2631-1 weighting of :meth:`RoadSpectrum.weighted_rms` ("Wk", "Wd", "We").
     wheels, params, track_width, coherence :
@@ -322,9 +278,18 @@ def road_spectral(model, road_class="C", speed=20.0, outputs=None, *, psd=None, 
         if not (math.isfinite(tw) and tw > 0):
             raise InputError("correlated tracks need the track width: pass track_width=... (m) or declare tw")
     W = get_weighting(weighting)
-    var, wvar, notes = [], [], []
+    var, wvar, notes, lins, iterations = [], [], [], [], []
     for V in speeds:
-        if method == "integral":
+        if method == "equivalent":
+            from qvsym.vehicle.equivalent import equivalent_linearization
+
+            lin_v, count = equivalent_linearization(rm, p, psd, V, track_width=tw,
+                                                    coherence_model=coherence if two else "identical")
+            lins.append(lin_v)
+            iterations.append(count)
+            v, _ = spectral_variance(lin_v, psd, rm.wheels, V, None, tw, coherence)
+            wv, _ = spectral_variance(lin_v, psd, rm.wheels, V, W, tw, coherence)
+        elif method == "integral":
             v, ok = spectral_variance(lin, psd, rm.wheels, V, None, tw, coherence)
             v = np.where(ok, v, np.inf)
             wv, _ = spectral_variance(lin, psd, rm.wheels, V, W, tw, coherence)
@@ -337,6 +302,11 @@ def road_spectral(model, road_class="C", speed=20.0, outputs=None, *, psd=None, 
         bad = [names[i] for i in np.flatnonzero(np.any(np.isinf(var), axis=1)) if names[i] in chosen]
         notes.append(f"infinite variance of {', '.join(bad)}: white road noise reaches them directly")
     msg = "complete (exact linear answer at the static equilibrium)" + (f"; {notes[0]}" if notes else "")
-    return RoadSpectrum(model=rm.model, psd=psd, speed=speeds, outputs=names, reported=chosen, mean=lin.o0, variance=var,
+    if method == "equivalent":
+        msg = (f"complete (approximate: Gaussian equivalent linearisation, {', '.join(map(str, iterations))} "
+               "iteration(s); compare with road_response)")
+    return RoadSpectrum(model=rm.model, psd=psd, speed=speeds, outputs=names, reported=chosen, mean=lin.o0,
+                        variance=var,
                         weighted_variance=wvar, weighting=W.name, method=method, lin=lin, wheels=rm.wheels,
-                        track_width=tw, coherence_model=coherence if two else "identical", message=msg)
+                        track_width=tw, coherence_model=coherence if two else "identical", message=msg,
+                        lins=tuple(lins), iterations=tuple(iterations))
