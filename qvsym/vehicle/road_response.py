@@ -350,8 +350,8 @@ def _assemble(setup, raw, engine, q0, decimate):
     inputs = raw["inputs"]  # (NI, 3, S, B): y, y', y'' as the kernel wrote them
     outputs = np.full((len(rm.model.output_names), S, B), np.nan)
     if rm.model.output_names:
+        pb = np.repeat(setup.p[:, None], S, axis=1)   # one (P, S) block; only the input rows change
         for b in range(B):
-            pb = np.repeat(setup.p[:, None], S, axis=1)
             for i in range(rm.n_inputs):
                 pb[rm.slots[i]] = inputs[i, :, :, b]
             outputs[:, :, b] = np.asarray(rm.tm.output_values(raw["q"][:, :, b], raw["qd"][:, :, b], t,
