@@ -68,8 +68,10 @@ def test_grid_prints_seed_means(capsys):
     (["--dt", "0.05", "--duration", "5"], "cannot resolve the road band"),
     (["--hump", "0.1:2", "--linear"], "--linear needs a random road"),
     (["--grid", "--hump", "0.1:2"], "--grid runs random roads"),
+    (["--plot", "figure.jpg"], "must end in .png, .pdf or .svg"),
+    (["--workers", "2"], "apply to --grid"),
 ])
 def test_bad_road_input_is_one_line_and_exit_2(argv, fragment, capsys):
     code, out, err = run(["road", "quarter-car-2dof", *argv], capsys)
-    assert code == 2
+    assert code == 2, err
     assert fragment in err and err.count("\n") == 1

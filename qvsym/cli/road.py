@@ -48,6 +48,14 @@ def add_arguments(p):
     add_outputs(p)
 
 
+def _check_outputs(args):
+    """Refuse every output file before anything runs, so nothing is written half."""
+    for path in (args.json, args.csv, args.plot):
+        check_output(path, args.force)
+    if args.plot and not str(args.plot).lower().endswith((".png", ".pdf", ".svg")):
+        raise InputError(f"--plot {args.plot}: the figure file must end in .png, .pdf or .svg")
+
+
 def _numbers(text, what, whole=False):
     out = []
     for part in str(text).split(","):
@@ -96,8 +104,7 @@ def run(args):
         raise InputError("--workers, --store and --scheduler apply to --grid")
     from qvsym.vehicle.road_response import road_response
 
-    for path in (args.json, args.csv, args.plot):
-        check_output(path, args.force)
+    _check_outputs(args)
     model = model_from_args(args)
     profile, duration = _road(args)
     speeds = _numbers(args.speed, "--speed")
@@ -236,8 +243,7 @@ def _run_grid(args):
         raise InputError("--grid runs random roads: give --class letters, not --profile, --hump or --linear")
     if args.scheduler and args.workers:
         raise InputError("--scheduler and --workers exclude each other: the cluster has its own workers")
-    for path in (args.json, args.csv, args.plot):
-        check_output(path, args.force)
+    _check_outputs(args)
     model = model_from_args(args)
     speeds = _numbers(args.speed, "--speed")
     seeds = _numbers(args.seed, "--seed", whole=True)
