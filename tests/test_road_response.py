@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.stats import norm
 
 from qvsym.errors import InputError, ModelError
 from qvsym.model.presets import quarter_car_2dof
@@ -149,6 +150,15 @@ def test_road_holding_counts_lift_off():
     assert 0 < rh.lift_off["tire_load_ratio"] == pytest.approx(np.mean(ratio < -1.0))
     assert rh.tire_load["tire_load_ratio"] == pytest.approx(res.rms("tire_load_ratio"))
     assert 0 <= rh.rattle["travel"] <= 1
+    # the Gaussian estimate of the fraction beyond the rattle space from the same record's sigma
+    sd = np.std(res.record("travel")[:, 0])
+    assert rh.rattle_gaussian["travel"] == pytest.approx(2 * norm.sf(0.05 / sd), rel=1e-12)
+    counts, edges = res.histogram("travel", bins=40)
+    assert np.sum(counts * np.diff(edges)) == pytest.approx(1.0, rel=1e-12)
+    lo, hi = res.extremes("travel")
+    assert edges[0] == lo and edges[-1] == hi
+    row = next(r for r in res.table() if r["output"] == "travel")
+    assert row["rms"] == res.rms("travel") and row["unit"] == "m"
 
 
 def test_divergence_is_reported_not_hidden():
