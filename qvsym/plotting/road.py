@@ -94,5 +94,11 @@ def plot_road_grid(grid, name="aw", fig=None):
              "vdv": "VDV (m/s^1.75)"}.get(name, name)
     ax.set_ylabel(label)
     ax.set_yscale("log")
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.set_title(f"{grid.spec.model.name}: seed mean of {len(grid.spec.seeds)} road(s), {grid.spec.duration:g} s each")
     ax.legend(fontsize=7, ncol=2)
     return fig
