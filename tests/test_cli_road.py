@@ -36,6 +36,19 @@ def test_random_road_table_json_csv_and_linear_column(tmp_path, capsys):
     assert float(rows["body_acc"]["linear_rms"]) == pytest.approx(res.rms("body_acc"), rel=1e-2)
 
 
+def test_equivalent_column_is_labelled_approximate(tmp_path, capsys):
+    c = tmp_path / "e.csv"
+    code, out, err = run(["road", "quarter-car-2dof", "--class", "C", "--speed", "20", "--duration", "30",
+                          "--equivalent", "--csv", str(c)], capsys)
+    assert code == 0, err
+    assert "equivalent rms" in out and "approximate" in out
+    from qvsym.vehicle.road_spectral import road_spectral
+
+    rows = {r["output"]: r for r in csv.DictReader(c.open())}
+    eq = road_spectral("quarter-car-2dof", "C", 20.0, method="equivalent")
+    assert float(rows["body_acc"]["equivalent_rms"]) == eq.rms("body_acc")
+
+
 def test_hump_and_profile(tmp_path, capsys):
     png = tmp_path / "h.png"
     code, out, err = run(["road", "quarter-car-2dof", "--hump", "0.08:3:raised-cosine", "--speed", "8",
@@ -66,7 +79,7 @@ def test_grid_prints_seed_means(capsys):
     (["--hump", "0.1"], "write H:L or H:L:SHAPE"),
     (["--profile", "missing.csv"], "does not exist"),
     (["--dt", "0.05", "--duration", "5"], "cannot resolve the road band"),
-    (["--hump", "0.1:2", "--linear"], "--linear needs a random road"),
+    (["--hump", "0.1:2", "--linear"], "--linear and --equivalent need a random road"),
     (["--grid", "--hump", "0.1:2"], "--grid runs random roads"),
     (["--plot", "figure.jpg"], "must end in .png, .pdf or .svg"),
     (["--workers", "2"], "apply to --grid"),

@@ -14,7 +14,8 @@ DESCRIPTION = (HELP + ". The model's [inputs] are driven by the road at --speed 
                "a wheelbase later); the run starts from the static equilibrium on the compiled Newmark kernel and "
                "drops the settling time before the statistics. Prints mean, RMS, extremes of every output, the "
                "ISO 2631-1 values of the acceleration (a_w, VDV, MTVV, crest factor, reaction) and the tyre "
-               "lift-off and bump-stop fractions; --linear adds the exact linear RMS at the static equilibrium. "
+               "lift-off and bump-stop fractions; --linear adds the exact linear RMS at the static equilibrium, --equivalent the approximate RMS "
+               "of the Gaussian equivalent linearisation of the nonlinear car. "
                "--grid runs every --speed x --class x --seed and prints the seed means of a_w.")
 
 
@@ -40,6 +41,8 @@ def add_arguments(p):
     p.add_argument("--rattle-space", type=float, default=None, metavar="M",
                    help="suspension working space (m) for the bump-stop probability")
     p.add_argument("--linear", action="store_true", help="add the exact linear RMS (random roads only)")
+    p.add_argument("--equivalent", action="store_true", help="add the RMS of the Gaussian equivalent "
+                   "linearisation (approximate, fast; random roads only)")
     p.add_argument("--grid", action="store_true", help="speed x class x seed study (needs --class letters)")
     p.add_argument("--workers", type=int, metavar="K", help="with --grid: local worker processes")
     p.add_argument("--store", metavar="DIR", help="with --grid: save every finished run in DIR (rerun resumes)")
@@ -98,6 +101,8 @@ def _road(args):
 
 
 def run(args):
+    import numpy as np
+
     if args.grid:
         return _run_grid(args)
     if args.workers or args.store or args.scheduler:
@@ -113,8 +118,8 @@ def run(args):
         if len(seeds) > 1:
             raise InputError("--seed takes one value with --profile or --hump (the road is fixed)")
         seeds = 0
-        if args.linear:
-            raise InputError("--linear needs a random road (--class); a profile has no road PSD")
+        if args.linear or args.equivalent:
+            raise InputError("--linear and --equivalent need a random road (--class); a profile has no road PSD")
     if args.duration is not None:
         duration = args.duration
     if duration is None:
@@ -122,20 +127,22 @@ def run(args):
     res = road_response(model, profile, speeds, duration, seed=seeds, dt=args.dt)
     acc = _acceleration(model, args.acceleration)
     rows = _rows(res, acc, args)
-    linear = None
-    if args.linear:
+    spectra = {}
+    for flag, method, key in ((args.linear, "integral", "linear"), (args.equivalent, "equivalent", "equivalent")):
+        if not flag:
+            continue
         from qvsym.vehicle.road_spectral import road_spectral
 
-        linear = road_spectral(model, profile, speeds, weighting=args.weighting)
+        spectra[key] = road_spectral(model, profile, speeds, weighting=args.weighting, method=method)
         for row in rows:
-            row["linear_rms"] = linear.rms(row["output"]) if len(speeds) == 1 else float(
-                linear.rms(row["output"])[speeds.index(row["speed"])])
+            value = np.atleast_1d(spectra[key].rms(row["output"]))
+            row[f"{key}_rms"] = float(value[speeds.index(row["speed"])])
     if args.json:
         data = res.to_json()
         data["comfort"] = _comfort(res, acc, args.weighting)
         data["road_holding"] = res.road_holding(rattle_space=args.rattle_space).to_json() if res.status != -1 else None
-        if linear is not None:
-            data["linear"] = linear.to_json()
+        for key, spectrum in spectra.items():
+            data[key] = spectrum.to_json()
         write_json(args.json, data)
     if args.csv:
         _write_rows(args.csv, rows)
@@ -156,7 +163,7 @@ def _write_rows(path, rows):
     from qvsym.atomic import write_text_atomic
 
     keys = ["member", "speed", "seed", "output", "unit", "mean", "rms", "std", "min", "max"]
-    keys += [k for k in ("linear_rms",) if rows and k in rows[0]]
+    keys += [k for k in ("linear_rms", "equivalent_rms") if rows and k in rows[0]]
     lines = [",".join(keys)] + [",".join(repr(r[k]) if isinstance(r[k], float) else str(r[k]) for k in keys)
                                 for r in rows]
     write_text_atomic(path, "\n".join(lines) + "\n")
@@ -202,9 +209,9 @@ def _rows(res, acc, args):
 
 def _print(res, rows, acc, args):
     head = f"{'output':<20} {'unit':<7} {'mean':>11} {'rms':>11} {'min':>11} {'max':>11}"
-    linear = rows and "linear_rms" in rows[0]
-    if linear:
-        head += f" {'linear rms':>11}"
+    extra = [k for k in ("linear_rms", "equivalent_rms") if rows and k in rows[0]]
+    for k in extra:
+        head += f" {k.replace('_', ' '):>14}"
     for b in range(res.batch):
         seed = f", seed {int(res.seed[b])}" if res.seed[b] >= 0 else ""
         road = f"class {res.road_class}" if res.road_class else res.profiles[b]["left"]["name"]
@@ -216,9 +223,12 @@ def _print(res, rows, acc, args):
                 continue
             line = (f"{r['output']:<20} {r['unit']:<7} {r['mean']:>11.4g} {r['rms']:>11.4g} {r['min']:>11.4g} "
                     f"{r['max']:>11.4g}")
-            if linear:
-                line += f" {r['linear_rms']:>11.4g}"
+            for k in extra:
+                line += f" {r[k]:>14.4g}"
             print(line)
+        if "equivalent_rms" in extra:
+            print("equivalent rms: approximate (Gaussian equivalent linearisation about the static equilibrium, "
+                  "mean shifts not modelled)")
         if res.diverged[b]:
             continue
         if acc is not None:
@@ -239,8 +249,9 @@ def _run_grid(args):
     from qvsym.cli.common import progress_enabled
     from qvsym.vehicle.road_study import road_grid
 
-    if args.profile or args.hump or args.linear:
-        raise InputError("--grid runs random roads: give --class letters, not --profile, --hump or --linear")
+    if args.profile or args.hump or args.linear or args.equivalent:
+        raise InputError("--grid runs random roads: give --class letters, not --profile, --hump, --linear or "
+                         "--equivalent")
     if args.scheduler and args.workers:
         raise InputError("--scheduler and --workers exclude each other: the cluster has its own workers")
     _check_outputs(args)
