@@ -81,3 +81,10 @@ def test_linear_car_is_the_same_by_closed_form_and_by_aft():
     aft = linear_curve_response(model, "body_acc", omega, harmonics=3, method="aft")
     np.testing.assert_allclose(aft.coefficients, closed.coefficients, rtol=1e-12,
                                atol=1e-12 * np.max(np.abs(closed.coefficients)))
+
+
+def test_full_car_example_is_the_preset_function_written_as_toml():
+    # the README's command line file is what qvsym.full_car_7dof() writes, not a stale copy
+    text = (EXAMPLES / "full-car-7dof.toml").read_text()
+    assert text == qvsym.model_to_toml(qvsym.full_car_7dof())
+    assert qvsym.load_model(str(EXAMPLES / "full-car-7dof.toml")).fingerprint == qvsym.full_car_7dof().fingerprint
