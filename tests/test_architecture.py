@@ -30,6 +30,7 @@ MAY_IMPORT = {
     "sweep": {"dynamics"},
     "locus": {"hb"},
     "modal": {"hb"},
+    "quasiperiodic": {"hb"},
     "vehicle": {"sweep", "modal"},
     "studies": {"sweep", "locus", "modal", "vehicle"},
     "front": {"studies"},
