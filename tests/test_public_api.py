@@ -27,7 +27,7 @@ EXPORTS = {
     "lyapunov_spectrum": "function", "model_from_toml": "function", "model_to_toml": "function",
     "modes": "function", "nondimensionalize": "function", "nonlinear_mode": "function", "reproduce": "function",
     "simulate": "function", "switch_to_period_doubled": "function", "time_domain": "function",
-    "verify": "function",
+    "verify": "function", "tori": "function", "two_tone_response": "function", "Torus": "class",
 }
 
 

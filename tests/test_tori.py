@@ -1,0 +1,49 @@
+"""Tori born at the Neimark-Sacker points of quarter-car-2dof-exciter (qvsym.tori), against
+long time-domain runs started on the computed torus."""
+
+import numpy as np
+import pytest
+
+import qvsym
+from qvsym.dynamics.torus import torus_test
+from qvsym.studies.examples import NEIMARK_SACKER_EXAMPLE as NS
+
+
+@pytest.fixture(scope="module")
+def ns_points():
+    model = qvsym.load_model(NS["model"]).with_params(**NS["params"])
+    curve = qvsym.frc(model, omega=(74.0, 79.0), harmonics=NS["harmonics"])
+    points = [b for b in curve.bifurcations if b.kind == "neimark-sacker"]
+    assert len(points) == 2
+    return model, points
+
+
+@pytest.mark.slow
+def test_torus_from_the_lower_neimark_sacker_point_against_simulation(ns_points):
+    model, (lower, _) = ns_points
+    branch = qvsym.tori(model, start=lower, omega=(74.0, 78.0), harmonics=(NS["harmonics"], 3))
+    assert branch.success and "end of the range" in branch.message
+    # born at the NS point with the critical multiplier's angle: arg mu / 2 pi there
+    assert branch.omega[0] == pytest.approx(lower.omega, abs=1e-3)
+    mu = lower.multipliers[np.argmax(np.abs(lower.multipliers.imag))]
+    assert branch.rotation_number[0] == pytest.approx(abs(np.angle(mu)) / (2 * np.pi), abs=1e-4)
+    for w in (75.8, 77.0):
+        torus = branch.at(w)
+        x = torus.state(0.0, 0.0)
+        # Newmark from a point of the torus (the lower NS point is supercritical, the torus
+        # attracts); S = 256 steps per period shift the body mode's period by ~1e-6
+        sim = qvsym.simulate(model, w, periods=3000, steps_per_period=256, transient=0, x0=x[:2], v0=x[2:])
+        points = sim.poincare[:, 1000:, 0]
+        test = torus_test(points)
+        assert test.passed
+        assert abs(abs(np.mean(test.rotation)) - torus.rotation_number) < 1e-3
+        # every simulated section point within 1 % (of the curve's spread) of the invariant curve
+        assert np.max(torus.distance(points)) < 1e-2
+        # the spread of zs on the section against the long DOP853 runs from rest (the example)
+        assert torus.spread(0) == pytest.approx(NS["torus_spread_zs"][w], rel=2e-3)
+    assert branch.at(75.8).rotation_number == pytest.approx(NS["rotation_number"], abs=1e-4)
+
+
+def test_tori_refuses_a_start_that_is_not_a_neimark_sacker_point():
+    with pytest.raises(qvsym.InputError, match="Neimark-Sacker Bifurcation"):
+        qvsym.tori("quarter-car-2dof-exciter", start=None, omega=(70.0, 80.0))
