@@ -32,7 +32,7 @@ MAY_IMPORT = {
     "modal": {"hb"},
     "quasiperiodic": {"hb"},
     "vehicle": {"sweep", "modal"},
-    "studies": {"sweep", "locus", "modal", "vehicle"},
+    "studies": {"sweep", "locus", "modal", "vehicle", "quasiperiodic"},
     "front": {"studies"},
 }
 

@@ -42,6 +42,21 @@ def test_torus_from_the_lower_neimark_sacker_point_against_simulation(ns_points)
         # the spread of zs on the section against the long DOP853 runs from rest (the example)
         assert torus.spread(0) == pytest.approx(NS["torus_spread_zs"][w], rel=2e-3)
     assert branch.at(75.8).rotation_number == pytest.approx(NS["rotation_number"], abs=1e-4)
+    # carried back down from w = 77, the torus shrinks onto the periodic branch at the NS point
+    back = qvsym.tori(model, start=branch.at(77.0), omega=(74.0, 78.0), direction=-1)
+    assert back.success and back.collapse == pytest.approx(lower.omega, abs=1e-3)
+    assert "collapsed onto the periodic branch" in back.message
+
+
+@pytest.mark.slow
+def test_torus_from_the_upper_neimark_sacker_point_grows_above_it(ns_points):
+    # the upper NS point is subcritical (NEIMARK_SACKER_EXAMPLE): the torus born there exists
+    # above it, where the periodic orbit is stable again
+    model, (_, upper) = ns_points
+    branch = qvsym.tori(model, start=upper, omega=(74.0, 80.0), harmonics=(NS["harmonics"], 3))
+    assert branch.success and branch.collapse is None
+    assert np.all(branch.omega >= upper.omega - 1e-6) and branch.omega[-1] > 80.0
+    assert np.all(np.diff(branch.amplitude) > 0)
 
 
 def test_tori_refuses_a_start_that_is_not_a_neimark_sacker_point():

@@ -101,40 +101,9 @@ def _checked_start(start):
     return np.asarray(start.Q, dtype=float), float(start.omega)
 
 
-# long: the start (mode, fixed-size first point), the continuation and the ending are one story
-def tori(model, start, omega, harmonics=None, amplitude=None, step=0.05, max_points=300, progress=None):
-    """The branch of invariant 2-tori born at the Neimark-Sacker point ``start``, continued in w.
-
-    Parameters
-    ----------
-    model : Model or str
-        With the parameter values of the curve the bifurcation was found on.
-    start : Bifurcation
-        A ``"neimark-sacker"`` entry of ``Curve.bifurcations``.
-    omega : (lo, hi)
-        Range of w (rad/s) inside which the torus is followed.
-    harmonics : (H1, H2), optional
-        Box truncation; default (H of the curve, 3).
-    amplitude : float, optional
-        Size (RMS, coordinate units) of the quasi-periodic part at the first point; default 2 %
-        of the RMS of the periodic orbit's harmonics.
-    step : float
-        First continuation step (scaled arclength).
-    max_points : int
-    progress : callable (count, omega, rotation_number) or None
-        Called after every accepted point (the continuation takes seconds to minutes).
-
-    Returns
-    -------
-    QuasiPeriodicBranch (kind "torus"); ``.at(w)`` gives a :class:`Torus`.
-    """
-    from qvsym.model.catalog import load_model
-
-    model = load_model(model)
+def _start_from_ns(model, start, harmonics, amplitude, lo, hi):
+    """First torus point at a fixed size eps of the mode: (system, y0, growing direction u, eps, scale)."""
     Q, w_ns = _checked_start(start)
-    lo, hi = (float(v) for v in omega)
-    if not lo < hi:
-        raise InputError(f"omega must be a range lo < hi (rad/s), got {omega!r}")
     n = len(model.coordinates)
     H = (len(Q) // n - 1) // 2
     layout1 = Layout(tuple(model.coordinates), H)
@@ -146,22 +115,91 @@ def tori(model, start, omega, harmonics=None, amplitude=None, step=0.05, max_poi
     u /= system.quasi_amplitude(u.ravel())
     eps = 0.02 * float(np.sqrt(0.5 * np.sum(C0[1:] ** 2))) if amplitude is None else float(amplitude)
     N = system.size
-    ref = {"g": (tr.D2 @ u).ravel()}
-    uf, x0 = u.ravel(), C0.ravel()
+    g, uf, x0 = (tr.D2 @ u).ravel(), u.ravel(), C0.ravel()
 
     def fixed_size(y):
         R, J, Jw, Jw2 = system.residual_jacobian(y[:N], y[N + 1], y[N])
-        F = np.concatenate([R, [ref["g"] @ y[:N], uf @ (y[:N] - x0) - eps]])
+        F = np.concatenate([R, [g @ y[:N], uf @ (y[:N] - x0) - eps]])
         top = np.column_stack([J, Jw2, Jw])
-        return F, np.vstack([top, np.append(ref["g"], [0.0, 0.0]), np.append(uf, [0.0, 0.0])])
+        return F, np.vstack([top, np.append(g, [0.0, 0.0]), np.append(uf, [0.0, 0.0])])
 
-    size = max(float(np.max(np.abs(C0))), 1e-300)
-    scale = np.append(np.full(N, size), [abs(s.imag), max(hi - lo, 1e-9 * hi)])
+    scale = _scale(C0, s.imag, lo, hi)
     y0 = np.concatenate([x0 + eps * uf, [s.imag, w_ns]])
     y0, its, ok = newton(fixed_size, y0, 1e-10, 40, scale)
     if not ok:
         raise ConvergenceError(f"no torus of size {eps:.3g} near the Neimark-Sacker point at w = {w_ns:g} rad/s "
                                f"({its} Newton iterations): pass a smaller amplitude= or more harmonics")
+    return system, y0, np.append(uf, [0.0, 0.0]), eps, scale
+
+
+def _scale(C, w2, lo, hi):
+    return np.append(np.full(C.size, max(float(np.max(np.abs(C))), 1e-300)), [abs(w2), max(hi - lo, 1e-9 * hi)])
+
+
+def _start_from_torus(model, torus, harmonics, amplitude, direction, lo, hi):
+    """A torus of a branch as the first point: (system, y0, direction in w, eps, scale)."""
+    tr = torus.truncation
+    if harmonics is not None and tuple(harmonics) != tr.harmonics:
+        raise InputError(f"harmonics {harmonics!r} differ from the start torus's {tr.harmonics}; omit harmonics=")
+    system = two_frequency_system(model, tr.harmonics, "autonomous", samples=tr.samples)
+    torus = torus_at(system, torus)
+    y0 = np.concatenate([torus.coefficients.ravel(), [torus.omega2, torus.omega]])
+    way = np.zeros(y0.size)
+    way[-1] = 1.0 if direction >= 0 else -1.0
+    periodic = torus.coefficients[1:][~tr.quasi_mask()[1:]]
+    eps = 0.02 * float(np.sqrt(0.5 * np.sum(periodic ** 2))) if amplitude is None else float(amplitude)
+    return system, y0, way, eps, _scale(torus.coefficients, torus.omega2, lo, hi)
+
+
+# long: the continuation and the three ways a branch ends are one story
+def tori(model, start, omega, harmonics=None, amplitude=None, step=0.05, max_points=300, progress=None,
+         direction=1):
+    """The branch of invariant 2-tori born at the Neimark-Sacker point ``start``, continued in w.
+
+    Parameters
+    ----------
+    model : Model or str
+        With the parameter values of the curve the bifurcation was found on.
+    start : Bifurcation or Torus
+        A ``"neimark-sacker"`` entry of ``Curve.bifurcations`` (the branch leaves it in the
+        direction in which the torus grows), or a :class:`Torus` of a branch (for example
+        ``branch.at(w)``) continued in the sense ``direction`` of w.
+    omega : (lo, hi)
+        Range of w (rad/s) inside which the torus is followed.
+    harmonics : (H1, H2), optional
+        Box truncation; default (H of the curve, 3), or the start torus's.
+    amplitude : float, optional
+        Size (RMS, coordinate units) of the quasi-periodic part at the first point from a
+        Neimark-Sacker point; default 2 % of the RMS of the periodic orbit's harmonics (of the
+        part with k2 = 0 for a Torus start).
+        The torus counts as collapsed onto the periodic branch below half of it.
+    step : float
+        First continuation step (scaled arclength).
+    max_points : int
+    progress : callable (count, omega, rotation_number) or None
+        Called after every accepted point (the continuation takes seconds to minutes);
+        without it the progress is logged (INFO) every 20 points.
+    direction : +1 or -1
+        Sense of w from a Torus start.
+
+    Returns
+    -------
+    QuasiPeriodicBranch (kind "torus"); ``.at(w)`` gives a :class:`Torus`.
+    """
+    from qvsym.model.catalog import load_model
+    from qvsym.quasiperiodic.solution import Torus as TorusType
+
+    model = load_model(model)
+    lo, hi = (float(v) for v in omega)
+    if not lo < hi:
+        raise InputError(f"omega must be a range lo < hi (rad/s), got {omega!r}")
+    if isinstance(start, TorusType):
+        system, y0, way, eps, scale = _start_from_torus(model, start, harmonics, amplitude, direction, lo, hi)
+    else:
+        system, y0, way, eps, scale = _start_from_ns(model, start, harmonics, amplitude, lo, hi)
+    tr, N = system.truncation, system.size
+    ref = {"g": (tr.D2 @ tr.blocks(y0[:N])).ravel()}
+    w_first = float(y0[N + 1])
 
     def fun(y):
         R, J, Jw, Jw2 = system.residual_jacobian(y[:N], y[N + 1], y[N])
@@ -169,7 +207,7 @@ def tori(model, start, omega, harmonics=None, amplitude=None, step=0.05, max_poi
                                                            np.append(ref["g"], [0.0, 0.0])])
 
     t0 = null_tangent(fun(y0)[1], scale)
-    if float(uf @ t0[:N]) < 0:     # away from the periodic orbit: the quasi-periodic part grows
+    if float(way @ t0) < 0:     # from an NS point: away from the periodic orbit (the torus grows)
         t0 = -t0
     history = [system.quasi_amplitude(y0[:N])]
 
@@ -179,9 +217,14 @@ def tori(model, start, omega, harmonics=None, amplitude=None, step=0.05, max_poi
         history.append(a)
         if not lo <= y[N + 1] <= hi:
             return f"reached the end of the range at w = {y[N + 1]:.6g} rad/s"
-        if a < 0.5 * eps and a < history[-2]:
-            a0 = history[-2]
-            w_end = previous[N + 1] + (y[N + 1] - previous[N + 1]) * a0 ** 2 / (a0 ** 2 - a ** 2)
+        mask = tr.quasi_mask()
+        crossed = float(np.sum(tr.blocks(y[:N])[mask] * tr.blocks(previous[:N])[mask])) < 0
+        if crossed or (a < 0.5 * eps and a < history[-2]):
+            a0, w0, w1 = history[-2], previous[N + 1], y[N + 1]
+            # w - w_NS is proportional to a^2 near a Neimark-Sacker point, on both sides of it
+            # (a crossed branch is the same torus shifted by pi in theta2): the vertex of that parabola
+            w_end = w0 + (w1 - w0) * a0 ** 2 / (a0 ** 2 - a ** 2)
+            ref["collapse"] = float(w_end)
             return (f"collapsed onto the periodic branch (quasi-periodic part -> 0) near w = {w_end:.6g} rad/s, "
                     "a Neimark-Sacker point of it")
         return None
@@ -198,10 +241,10 @@ def tori(model, start, omega, harmonics=None, amplitude=None, step=0.05, max_poi
     if retries:
         reason += f"; {retries} corrector failure(s) retried with a halved step"
     if status != COMPLETE:
-        log.warning("torus branch from w = %.6g rad/s: %s", w_ns, reason)
+        log.warning("torus branch from w = %.6g rad/s: %s", w_first, reason)
     w, w2 = points[:, N + 1], points[:, N]
     C = points[:, :N].reshape(len(points), tr.width, tr.n_dof)
     amp = np.array([system.quasi_amplitude(c) for c in C])
     locked = [(i, f) for i, f in enumerate(locked_ratio(r) for r in w2 / w) if f is not None]
     return QuasiPeriodicBranch(model, tr, w, w2, C, amp, locked, status, reason, retries, "torus",
-                               lambda guess: torus_at(system, guess))
+                               lambda guess: torus_at(system, guess), ref.get("collapse"))

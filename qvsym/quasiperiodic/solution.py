@@ -117,6 +117,9 @@ class QuasiPeriodicBranch(StatusMixin):
         ``"torus"`` (from a Neimark-Sacker point, w2 free) or ``"two-tone"`` (w2 = r w forced).
     corrector : callable or None
         Torus -> Torus at the same w, by Newton (used by :meth:`at`).
+    collapse : float or None
+        w (rad/s) where the torus shrank onto the periodic branch (a Neimark-Sacker point of
+        it), when the branch ended so; None otherwise.
     """
 
     model: object
@@ -131,6 +134,7 @@ class QuasiPeriodicBranch(StatusMixin):
     retries: int = 0
     kind: str = "torus"
     corrector: object = field(default=None, repr=False)
+    collapse: float | None = None
 
     def __len__(self):
         return len(self.omega)
@@ -166,5 +170,5 @@ class QuasiPeriodicBranch(StatusMixin):
 
         return to_jsonable({"kind": self.kind, "model": self.model.name, "harmonics": list(self.truncation.harmonics),
                             "omega": self.omega, "omega2": self.omega2, "rotation_number": self.rotation_number,
-                            "amplitude": self.amplitude, "retries": self.retries,
+                            "amplitude": self.amplitude, "retries": self.retries, "collapse": self.collapse,
                             "locked": [[int(i), str(f)] for i, f in self.locked], **status_fields(self)})
