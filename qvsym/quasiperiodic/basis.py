@@ -134,6 +134,12 @@ class Truncation:
         return D
 
     @cached_property
+    def stacked(self) -> np.ndarray:
+        """[E; E D1; E D2] on the grid, (3 G, K): the values and both hypertime derivatives of a
+        series in one product with its coefficients."""
+        return np.ascontiguousarray(np.vstack([self.E, self.E @ self.D1, self.E @ self.D2]))
+
+    @cached_property
     def D1(self):
         return self.derivative(1)
 

@@ -102,27 +102,32 @@ class TwoFrequencySystem:
         tr = self.truncation
         n, K = tr.n_dof, tr.width
         C = tr.blocks(x)
-        D, q, qd = self._signals(C, w, w2)
+        G = tr.E.shape[0]
+        # two matrix products in all (small products each pay the BLAS start-up, which a
+        # loaded machine multiplies): the series and its two derivatives, then one projection
+        Z = (tr.stacked @ C).reshape(3, G, n)
+        q, q1, q2 = Z[0].T, Z[1].T, Z[2].T
+        qd = w * q1 + w2 * q2
+        D = w * tr.D1 + w2 * tr.D2
         t, p = self._arguments(w, params)
         f, Kt, Ct = (np.asarray(a, dtype=float) for a in self.time.force_and_tangents(q, qd, t, w, p))
-        G = q.shape[1]
         Kt = np.broadcast_to(Kt, (n, n, G))
         Ct = np.broadcast_to(Ct, (n, n, G))
-        M = self._mass(params)
-        E, ED = tr.E, tr.E @ D
-        J = np.empty((K, n, K, n))
-        for i in range(n):
-            for j in range(n):
-                J[:, i, :, j] = tr.P @ (Kt[i, j][:, None] * E + Ct[i, j][:, None] * ED)
-        J += np.einsum("kl,ij->kilj", D @ D, M)
-        R = (tr.P @ f.T + D @ D @ C @ M.T).ravel()
         fw = np.asarray(self.time.force_dw(q, qd, t, w, p), dtype=float)
-        out = []
-        for Dk, extra in ((tr.D1, fw), (tr.D2, 0.0)):
-            qdk = (E @ (Dk @ C)).T                                         # (n, G)
-            g = np.einsum("ijg,jg->ig", Ct, qdk) + extra
-            out.append((tr.P @ g.T + (Dk @ D + D @ Dk) @ C @ M.T).ravel())
-        return R, J.reshape(K * n, K * n), out[0], out[1]
+        E = tr.stacked[:G]
+        ED = w * tr.stacked[G:2 * G] + w2 * tr.stacked[2 * G:]
+        A = Kt[:, :, :, None] * E[None, None] + Ct[:, :, :, None] * ED[None, None]     # (n, n, G, K)
+        g1 = np.einsum("ijg,jg->ig", Ct, q1) + fw
+        g2 = np.einsum("ijg,jg->ig", Ct, q2)
+        B = np.concatenate([A.transpose(2, 0, 1, 3).reshape(G, n * n * K), f.T, g1.T, g2.T], axis=1)
+        out = tr.P @ B                                                                   # (K, n n K + 3 n)
+        M = self._mass(params)
+        J = out[:, :n * n * K].reshape(K, n, n, K).transpose(0, 1, 3, 2) + np.einsum("kl,ij->kilj", D @ D, M)
+        rest = out[:, n * n * K:]
+        R = (rest[:, :n] + D @ D @ C @ M.T).ravel()
+        Rw = (rest[:, n:2 * n] + (tr.D1 @ D + D @ tr.D1) @ C @ M.T).ravel()
+        Rw2 = (rest[:, 2 * n:] + (tr.D2 @ D + D @ tr.D2) @ C @ M.T).ravel()
+        return R, J.reshape(K * n, K * n), Rw, Rw2
 
     def quasi_amplitude(self, x):
         """RMS over the torus of the part of q with k2 != 0, per DOF summed: sqrt(sum (a^2 + b^2) / 2)."""
