@@ -39,8 +39,17 @@ def newton(fun, y, tol=1e-10, max_iterations=30, scale=None):
 
 
 def null_tangent(J, scale, previous=None):
-    """Unit tangent (scaled unknowns) of F(y) = 0 from its Jacobian J (m, m + 1)."""
+    """Unit tangent (scaled unknowns) of F(y) = 0 from its Jacobian J (m, m + 1), oriented as
+    ``previous``: the solution of [J diag(scale); previous^T] z = [0; 1] (one solve), or the last
+    right singular vector without a previous tangent or where that system is singular."""
     Js = J * scale[None, :]
+    if previous is not None:
+        try:
+            z = np.linalg.solve(np.vstack([Js, previous]), np.append(np.zeros(J.shape[0]), 1.0))
+        except np.linalg.LinAlgError:  # fallback: a singular bordered matrix, the SVD below decides
+            z = None
+        if z is not None and np.all(np.isfinite(z)):
+            return z / np.linalg.norm(z)
     _, _, Vt = np.linalg.svd(Js)
     t = Vt[-1]
     if previous is not None and float(t @ previous) < 0:
