@@ -42,6 +42,14 @@ def test_torus_from_the_lower_neimark_sacker_point_against_simulation(ns_points)
         # the spread of zs on the section against the long DOP853 runs from rest (the example)
         assert torus.spread(0) == pytest.approx(NS["torus_spread_zs"][w], rel=2e-3)
     assert branch.at(75.8).rotation_number == pytest.approx(NS["rotation_number"], abs=1e-4)
+    # attracting: QR Lyapunov spectrum from the torus, 32000 periods (measured 0.0007 +- 0.0017
+    # and -0.0223 +- 0.0021 1/s; the example's Benettin run over 65536 periods: lambda_2 = -0.024)
+    x = branch.at(75.8).state(0.0, 0.0)
+    spectrum = qvsym.lyapunov_spectrum(model, 75.8, x0=x[:2], v0=x[2:], periods=32000, transient=0)
+    lam, err = spectrum.exponents, spectrum.errors
+    assert abs(lam[0]) < 3 * err[0] and err[0] < 0.005
+    assert lam[1] < -5 * err[1] and lam[1] == pytest.approx(-0.024, abs=0.006)
+    assert np.all(lam[2:] < -1.0)
     # carried back down from w = 77, the torus shrinks onto the periodic branch at the NS point
     back = qvsym.tori(model, start=branch.at(77.0), omega=(74.0, 78.0), direction=-1)
     assert back.success and back.collapse == pytest.approx(lower.omega, abs=1e-3)
