@@ -126,23 +126,24 @@ def test_short_map_windows_do_not_alias():
         assert min(_relative(p, stored) for p in cycle) < 1e-3   # the orbit DOP853 reaches from rest
 
 
-def test_a_slow_spiral_is_unsettled_not_period_4():
+def test_a_slow_spiral_is_period_1_not_period_4():
     # x'' + c x' + x = cos(0.8 t), c = 1e-7: the transient turns by a quarter per forcing period and
     # decays by |mu| = exp(-c T / 2) per period, so the samples return after 4 periods (|mu^4 - 1| =
-    # 1.6e-6) long before they approach the fixed point; the old return test called this period-4
+    # 1.6e-6) long before they approach the fixed point; the old return test called this period-4.
+    # They never settle within the budget; Newton shooting from the centre of the samples finds the
+    # stable period-1 orbit they approach, and it decides (no longer "unsettled")
     model = qvsym.load_model("duffing").with_params(m=1.0, c=1e-7, k=1.0, k3=0.0, F=1.0)
     c = classify(model, 0.8, transient=100, periods=200, max_transient=1000)
-    assert c.motion == "unsettled"
+    assert c.motion == "period-1"
+    assert any("too slowly to settle" in note for note in c.evidence["notes"])
     cycle = c.evidence["cycle"]
-    assert 4 in cycle["candidates"] and cycle["status"] == "far"
-    # the orbit Newton found behind candidate 4 is the exact period-1 response of the oscillator
+    assert cycle["status"] == "converging" and cycle["distance"] > 1e-2    # far from it, but approaching
+    # the orbit is the exact period-1 response of the oscillator, |mu| = exp(-c T / 2)
     A = 1.0 * (1 - 0.64) / ((1 - 0.64) ** 2 + (1e-7 * 0.8) ** 2)
     B = 1.0 * 1e-7 * 0.8 / ((1 - 0.64) ** 2 + (1e-7 * 0.8) ** 2)
     assert cycle["orbit"]["period"] == 1
     np.testing.assert_allclose(cycle["orbit"]["point"], [A, B * 0.8], rtol=1e-5, atol=1e-6 * A)  # RK4 at S = 128
-    assert cycle["distance"] > 1e-2    # the samples are far from it: not settled
-    failed = " ".join(c.evidence["checks"]["failed"])
-    assert "Liouville" in failed       # and a damped one-DOF oscillator cannot carry a torus
+    assert c.evidence["floquet"]["multiplier_abs"][0] == pytest.approx(np.exp(-1e-7 * np.pi / 0.8), abs=1e-7)
 
 
 def test_map_uses_the_same_decisions():

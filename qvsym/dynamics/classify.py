@@ -465,6 +465,25 @@ def _centre_orbit(model, omega, P, S, s):
     return orbit
 
 
+def _slow_spiral(model, omega, P, S, s):
+    """The CycleTest ("converging") of a stable period-1 orbit inside the samples P that they
+    approach (largest distance of the second half below that of the first), or None."""
+    from qvsym.dynamics.cycles import CycleTest
+    from qvsym.dynamics.poincare import attractor_scale
+
+    orbit = _centre_orbit(model, omega, P, S, s)
+    if orbit is None or not orbit.stable:
+        return None
+    scale = attractor_scale(P)
+    dist = orbit.distance(P, scale)
+    K = dist.size
+    first, second = float(np.max(dist[:K // 2])), float(np.max(dist[K // 2:]))
+    if not second < first:
+        return None
+    return CycleTest("converging", orbit, np.full(1, np.nan), [1], float(dist[-1]), first, second, scale,
+                     ["decided by Newton shooting from the centre of the samples (slow spiral)"])
+
+
 def _decide(model, omega, meas, s):
     """(motion, checks, notes, K, Ks, bands, torus) from a measurement."""
     spec = meas.spec
@@ -541,6 +560,18 @@ def _nonperiodic(model, omega, ident, s):
             notes.append(f"the periodic orbit was reached during the measuring window, after {meas.done} periods")
             return _periodic(model, omega, end, ident, s, notes, late=True)
         motion, checks, more, K, Ks, bands, torus = _decide(model, omega, meas, s)
+        slow = _slow_spiral(model, omega, P, meas.steps_per_period, s) if motion != "chaotic" else None
+        if slow is not None:
+            # a stable orbit whose multipliers sit near the unit circle: the samples spiral in
+            # too slowly for the settling test; Newton found the orbit, it decides
+            from qvsym.dynamics.settling import Settled
+
+            end = Settled("periodic", "converging", meas.steps_per_period, meas.last.final[:, 0], meas.done, slow,
+                          tail, settled.history)
+            notes.append(f"the samples approach a stable period-1 orbit too slowly to settle (|mu_1| = "
+                         f"{abs(slow.orbit.multipliers[0]):.6f}, distance {slow.distance:.2g} of its size after "
+                         f"{meas.done} periods): Newton shooting decided, before any '{motion}' label")
+            return _periodic(model, omega, end, ident, s, notes, late=True)
         remaining = s.max_transient - meas.done
         if motion != "unsettled" or remaining <= 0 or rounds == MAX_ROUNDS - 1:
             break
