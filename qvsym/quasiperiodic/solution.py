@@ -85,8 +85,12 @@ class Torus:
             raise InputError(f"points must have shape ({curve.shape[1]}, K), got {P.shape}")
         spread = np.ptp(curve, axis=0)
         spread = np.where(spread > 0, spread, 1.0)
-        d = (P.T[:, None, :] - curve[None, :, :]) / spread
-        return np.sqrt(np.min(np.sum(d ** 2, axis=-1), axis=1))
+        X, Y = P.T / spread, curve / spread
+        out = np.empty(X.shape[0])
+        for i in range(0, X.shape[0], 128):   # chunks bound the (chunk, samples) distance table
+            d2 = np.sum(X[i:i + 128] ** 2, axis=1)[:, None] - 2 * X[i:i + 128] @ Y.T + np.sum(Y ** 2, axis=1)
+            out[i:i + 128] = np.sqrt(np.maximum(np.min(d2, axis=1), 0.0))
+        return out
 
     def spread(self, dof=0, samples=512):
         """max - min of coordinate ``dof`` on the section (units of the coordinate)."""
