@@ -31,8 +31,9 @@ MAY_IMPORT = {
     "locus": {"hb"},
     "modal": {"hb"},
     "road": {"base"},
+    "quasiperiodic": {"hb"},
     "vehicle": {"sweep", "modal", "road"},
-    "studies": {"sweep", "locus", "modal", "vehicle"},
+    "studies": {"sweep", "locus", "modal", "vehicle", "quasiperiodic"},
     "front": {"studies"},
 }
 

@@ -21,6 +21,7 @@ COMMANDS = ["generate", "frc", "simulate", "classify", "bifurcation", "study", "
             "map", "reproduce", "bench", "loci"]
 COMMANDS.append("modes")
 COMMANDS.append("road")
+COMMANDS.append("torus")
 
 
 class _Parser(argparse.ArgumentParser):
