@@ -171,4 +171,6 @@ def test_phase_excitation_needs_a_parameter():
     with pytest.raises(InputError, match="phase=<parameter name>"):
         two_frequency_system(linear_two_tone(), (2, 2), "phase", "nope")
     with pytest.raises(InputError, match="unknown excitation"):
+        two_frequency_system(linear_two_tone(), (2, 2), "tone")
+    with pytest.raises(InputError, match="one declared frequency ratio"):
         two_frequency_system(linear_two_tone(), (2, 2), "ratio")

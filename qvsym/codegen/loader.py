@@ -120,12 +120,18 @@ def find_module(model, harmonics=None, subharmonic=1):
     return None
 
 
-def load_module(model, harmonics=None, subharmonic=1, generate=True):
+def load_module(model, harmonics=None, subharmonic=1, generate=True, periodic=True):
     """Return the fresh generated module of ``model`` (time-domain if ``harmonics`` is None).
 
     Generates it into the user module folder if no fresh committed or user module exists
     (this step imports SymPy). Raises GenerationError if ``generate`` is False and none is found.
+    ``periodic`` (the default, which the periodic harmonic balance relies on) refuses a model
+    that declares frequency ratios (a second tone cos(r w t)) with a ModelError naming
+    :func:`qvsym.two_tone_response`; :func:`time_domain` loads such a model with ``periodic=False``.
     """
+    if periodic or harmonics is not None:
+        model.refuse_frequency_ratios("the periodic harmonic balance",
+                                      "qvsym.two_tone_response (command line: qvsym frc MODEL --ratio)")
     name = module_name(model, harmonics, subharmonic)
     reasons = []
     mod = _committed(model, name, harmonics, subharmonic, reasons)
@@ -156,10 +162,11 @@ def load_module(model, harmonics=None, subharmonic=1, generate=True):
 
 
 def time_domain(model):
-    """The model's generated time-domain module (mass, force, tangents, ...)."""
+    """The model's generated time-domain module (mass, force, tangents, ...); a model with
+    frequency ratios (cos(r w t)) loads too: these functions take t, w and p as they are."""
     from qvsym.model.catalog import load_model
 
-    return load_module(load_model(model))
+    return load_module(load_model(model), periodic=False)
 
 
 #: ``KIND`` of the second-order companion modules (exact second derivatives, for bifurcation loci)

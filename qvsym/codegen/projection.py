@@ -350,7 +350,9 @@ def degrees(eom):
     for fi in eom.force:
         for node in sp.preorder_traversal(fi):
             if isinstance(node, (sp.sin, sp.cos)) and s.t in node.free_symbols:
-                ratios.append(abs(sp.expand(node.args[0]).coeff(s.t) / s.w))
+                k = sp.expand(sp.expand(node.args[0]).coeff(s.t) / s.w)
+                # a declared frequency ratio r (cos(r w t)) is the second tone: w's own ratio is k at r = 0
+                ratios.append(abs(k.subs({x: 0 for x in k.free_symbols})))
         g = fi.replace(lambda e: isinstance(e, (sp.sin, sp.cos)) and s.t in e.free_symbols, lambda e: dummy)
         if not g.is_polynomial(*state):
             degree = None

@@ -72,6 +72,12 @@ class Model:
         accelerations ``<q>_ddot`` (replaced through the equations of motion), inputs (with
         ``<y>_dot``, ``<y>_ddot``), parameters, ``t`` and ``w``: for example
         ``("travel", "zs - zu")``, ``("tire_force", "kt*(y - zu)")``, ``("body_acc", "zs_ddot")``.
+    frequency_ratios : tuple of str
+        Parameters that are frequency ratios r of a second excitation tone: forces and inputs
+        may then use ``cos(r*w*t)`` (any a w t + b r w t with rational a, b, inside cos/sin
+        only). Such a model is not periodic in w t: the periodic harmonic balance refuses it
+        and :func:`qvsym.two_tone_response` and Newmark ``simulate`` solve it
+        (docs/design.md section 17).
     """
 
     name: str
@@ -85,6 +91,7 @@ class Model:
     units: tuple = field(default=(), compare=False)
     inputs: tuple = ()
     outputs: tuple = ()
+    frequency_ratios: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not re.match(r"^[A-Za-z][A-Za-z0-9_\-]*$", self.name):
@@ -134,6 +141,14 @@ class Model:
                                      "parameter name: rename the input")
         taken |= {y for y, _ in inputs} | {y + "_dot" for y, _ in inputs} | {y + "_ddot" for y, _ in inputs}
         outputs = _named_expressions(self.outputs, "output", taken)
+        ratios = (self.frequency_ratios,) if isinstance(self.frequency_ratios, str) else tuple(self.frequency_ratios)
+        for r in ratios:
+            if r not in pseen:
+                raise ModelError(f"frequency ratio {r!r} is not a parameter: declare it in [parameters] "
+                                 "(its value is the second frequency over w)")
+        if len(set(ratios)) != len(ratios):
+            raise ModelError(f"frequency_ratios {list(ratios)} names a parameter twice")
+        object.__setattr__(self, "frequency_ratios", ratios)
         object.__setattr__(self, "coordinates", coords)
         object.__setattr__(self, "parameters", tuple(params))
         object.__setattr__(self, "forces", tuple(forces))
@@ -208,6 +223,14 @@ class Model:
         """Stem of generated module names, for example ``quarter_vehicle``."""
         return self.name.replace("-", "_").lower()
 
+    def refuse_frequency_ratios(self, what, fix="qvsym.two_tone_response (or simulate)"):
+        """Raise ModelError if the model declares frequency ratios: ``what`` (a method that
+        needs forcing periodic in w t) cannot solve it; the message names ``fix``."""
+        if self.frequency_ratios:
+            names = ", ".join(self.frequency_ratios)
+            raise ModelError(f"model {self.name!r} is forced at a second frequency {names}*w "
+                             f"(frequency_ratios = [{names}]), which {what} cannot represent: use {fix}")
+
     def parameter_vector(self):
         """Parameter values as a tuple of floats in argument order."""
         return tuple(v for _, v in self.parameters)
@@ -249,6 +272,8 @@ class Model:
             payload["inputs"] = [list(i) for i in self.inputs]
         if self.outputs:
             payload["outputs"] = [list(o) for o in self.outputs]
+        if self.frequency_ratios:
+            payload["frequency_ratios"] = list(self.frequency_ratios)
         text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -180,16 +180,20 @@ def check_model(model: Model) -> ParsedModel:
     Checks: syntax and known symbols; which symbols each energy may use (T: velocities and
     parameters; V: coordinates, inputs and parameters; D: coordinates, velocities, inputs,
     input rates and parameters); inputs use parameters, t and w only; forces, inputs and
-    outputs periodic in w t (t only inside cos/sin(r w t + phase) with rational r).
+    outputs periodic in w t (t only inside cos/sin(k w t + phase) with rational k). A
+    parameter declared in ``model.frequency_ratios`` (r) may appear only there, as
+    cos/sin(a w t + b r w t + phase) with rational a, b: nowhere in the energies, in no
+    amplitude, in no phase.
     """
     s = model_symbols(model)
     table = s.by_name
+    ratios = tuple(table[r] for r in model.frequency_ratios)
     inputs = []
     for name, text in model.inputs:
         Y = parse_expression(text, table, f"input {name}")
         _check_uses(Y, set(s.params) | {s.t, s.w}, f"input {name}",
                     "an input is a prescribed function of time: it may use parameters, t and w only")
-        check_periodic(Y, s.t, s.w, f"input {name}")
+        check_periodic(Y, s.t, s.w, f"input {name}", ratios)
         inputs.append(Y)
     T = parse_expression(model.kinetic, table, "kinetic energy")
     V = parse_expression(model.potential, table, "potential energy")
@@ -209,17 +213,20 @@ def check_model(model: Model) -> ParsedModel:
                 "or declare a base motion in [inputs] and use its name")
     _check_uses(D, allowed_D, "dissipation function",
                 "D may use coordinates, velocities, inputs, input rates and parameters only")
+    for what, E in (("kinetic energy", T), ("potential energy", V), ("dissipation function", D)):
+        _check_uses(E, E.free_symbols - set(ratios) | {s.t}, what,
+                    "a frequency ratio may appear only in cos/sin(r*w*t) of the forces and inputs")
     forces = dict(model.forces)
     fexprs = []
     for c in model.coordinates:
         text = forces.get(c, "0")
         F = parse_expression(text, table, f"force on {c}")
-        check_periodic(F, s.t, s.w, f"force on {c}")
+        check_periodic(F, s.t, s.w, f"force on {c}", ratios)
         fexprs.append(F)
     outputs = []
     for name, text in model.outputs:
         O = parse_expression(text, s.output_table, f"output {name}")
-        check_periodic(O, s.t, s.w, f"output {name}")
+        check_periodic(O, s.t, s.w, f"output {name}", ratios)
         outputs.append(O)
     return ParsedModel(s, T, V, D, tuple(fexprs), tuple(inputs), tuple(outputs))
 
@@ -230,8 +237,17 @@ def _check_uses(expr, allowed, what, hint):
         raise ModelError(f"{what} uses {', '.join(extra)}: {hint}")
 
 
-def check_periodic(expr, t, w, what):
-    """Raise unless ``t`` appears in ``expr`` only inside cos/sin(r*w*t + phase), r rational."""
+def check_periodic(expr, t, w, what, ratios=()):
+    """Raise unless ``t`` appears in ``expr`` only inside cos/sin(k*w*t + phase), k rational.
+
+    With frequency-ratio symbols ``ratios`` the argument may be (a + b r) w t + phase with
+    a, b rational, and r may appear nowhere else in ``expr``."""
+    if ratios:
+        stray = set(ratios) & expr.subs(t, 0).free_symbols
+        if stray:
+            name = ", ".join(sorted(str(r) for r in stray))
+            raise ModelError(f"{what}: the frequency ratio {name} appears outside cos/sin({name}*w*t); "
+                             "use another parameter for amplitudes and phases")
     if t not in expr.free_symbols:
         return
     if isinstance(expr, (sp.sin, sp.cos)):
@@ -239,8 +255,8 @@ def check_periodic(expr, t, w, what):
         if t in arg.free_symbols:
             coeff = arg.coeff(t)
             rest = sp.simplify(arg - coeff * t)
-            ratio = sp.simplify(coeff / w)
-            if t in rest.free_symbols or t in coeff.free_symbols or not ratio.is_Rational or ratio == 0:
+            ratio = sp.expand(sp.simplify(coeff / w))
+            if t in rest.free_symbols or t in coeff.free_symbols or not _is_frequency(ratio, ratios):
                 raise ModelError(
                     f"{what}: {expr} is not periodic in w*t; time may appear only as cos(k*w*t) or sin(k*w*t) with rational k"
                 )
@@ -255,7 +271,19 @@ def check_periodic(expr, t, w, what):
         # tanh(cos(w t)) etc. stay periodic; exp(t) does not: recurse into the argument.
         pass
     for a in expr.args:
-        check_periodic(a, t, w, what)
+        check_periodic(a, t, w, what, ratios)
+
+
+def _is_frequency(ratio, ratios):
+    """True if ``ratio`` (a frequency over w) is a + b r with rational a, b, not zero."""
+    if ratio == 0:
+        return False
+    if ratio.is_Rational:
+        return True
+    if not ratios or not ratio.free_symbols <= set(ratios):
+        return False
+    poly = sp.Poly(ratio, *ratios) if ratio.is_polynomial(*ratios) else None
+    return poly is not None and poly.total_degree() <= 1 and all(c.is_Rational for c in poly.coeffs())
 
 
 def forcing_harmonics(expr, t, w):

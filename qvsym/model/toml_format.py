@@ -17,7 +17,7 @@ from qvsym.model.core import Model
 __all__ = ["model_from_toml", "model_to_toml"]
 
 
-_MODEL_KEYS = {"name", "coordinates", "description"}
+_MODEL_KEYS = {"name", "coordinates", "description", "frequency_ratios"}
 _ENERGY_KEYS = {"kinetic", "potential", "dissipation"}
 
 
@@ -46,7 +46,8 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
     mt = data["model"]
     for key in mt:
         if key not in _MODEL_KEYS:
-            raise ModelError(f"{source}: unknown key {key!r} in [model]; expected name, coordinates, description")
+            raise ModelError(f"{source}: unknown key {key!r} in [model]; expected name, coordinates, description, "
+                             "frequency_ratios")
     for key in ("name", "coordinates"):
         if key not in mt:
             raise ModelError(f"{source}: missing key {key!r} in [model]")
@@ -57,6 +58,11 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
         coords = [coords]
     if not isinstance(coords, list) or not all(isinstance(c, str) for c in coords):
         raise ModelError(f"{source}: [model] coordinates must be a list of names, for example [\"x\"]")
+    ratios = mt.get("frequency_ratios", [])
+    if isinstance(ratios, str):
+        ratios = [ratios]
+    if not isinstance(ratios, list) or not all(isinstance(r, str) for r in ratios):
+        raise ModelError(f"{source}: [model] frequency_ratios must be a list of parameter names, for example [\"r\"]")
     et = data["energy"]
     for key in et:
         if key not in _ENERGY_KEYS:
@@ -101,6 +107,7 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
         units=tuple(units.items()),
         inputs=named["inputs"],
         outputs=named["outputs"],
+        frequency_ratios=tuple(ratios),
     )
     if check:
         from qvsym.model.parse import check_model
@@ -119,6 +126,8 @@ def model_to_toml(model: Model) -> str:
              "coordinates = [" + ", ".join(q(c) for c in model.coordinates) + "]"]
     if model.description:
         lines.append(f"description = {q(model.description)}")
+    if model.frequency_ratios:
+        lines.append("frequency_ratios = [" + ", ".join(q(r) for r in model.frequency_ratios) + "]")
     lines += ["", "[parameters]"]
     lines += [f"{n} = {v!r}" for n, v in model.parameters]
     lines += ["", "[energy]", f"kinetic = {q(model.kinetic)}", f"potential = {q(model.potential)}",

@@ -1,7 +1,8 @@
 """Quasi-periodic forced responses to two incommensurate excitation frequencies w and r w.
 
-The model declares the second tone through a phase parameter (``F2*cos(phi)``, read as
-phi = r w t: the model language admits only functions periodic in w t); the response is
+The model writes the second tone as it is, ``F2*cos(r*w*t)``, with r declared a frequency
+ratio (``frequency_ratios = ["r"]`` in [model]), or through a phase parameter
+(``F2*cos(phi)``, read as phi = r w t); the response is
 sought on the 2-torus theta1 = w t, theta2 = r w t (both frequencies fixed by the forcing, no
 phase condition) and continued in w at fixed r by pseudo-arclength
 (:mod:`qvsym.quasiperiodic.continuation`).
@@ -40,20 +41,40 @@ def solve_two_tone(system, omega, ratio, guess=None, tol=1e-12):
     return Torus(system.model, system.truncation, system.truncation.blocks(x), float(omega), float(r * omega))
 
 
-def two_tone_response(model, phase, ratio, omega=(1.0, 2.0), harmonics=(3, 3), samples=None, step=0.02,
+def _system(model, phase, ratio, harmonics, samples):
+    """The two-frequency system of a two-tone model, "ratio" or "phase" (InputError if neither fits)."""
+    from qvsym.model.catalog import load_model
+
+    model = load_model(model)
+    if model.frequency_ratios:
+        if phase is not None:
+            raise InputError(f"model {model.name!r} declares the frequency ratio {model.frequency_ratios[0]}: "
+                             "drop phase= (the second tone is its cos(r*w*t))")
+        if ratio is not None:
+            model = model.with_params(**{model.frequency_ratios[0]: float(ratio)})
+        return two_frequency_system(model, harmonics, "ratio", None, samples)
+    if phase is None or ratio is None:
+        raise InputError(f"model {model.name!r} has no second tone declared: add frequency_ratios = [\"r\"] to "
+                         "[model] and write cos(r*w*t), or give phase=<parameter> and ratio=<r>")
+    return two_frequency_system(model, harmonics, "phase", phase, samples)
+
+
+def two_tone_response(model, phase=None, ratio=None, omega=(1.0, 2.0), harmonics=(3, 3), samples=None, step=0.02,
                       max_points=400, progress=None):
     """Quasi-periodic response of ``model`` to forcing at w and r w, continued over ``omega``.
 
     Parameters
     ----------
     model : Model or str
-        Forced at w (terms in w t) and through the phase parameter ``phase`` (any periodic
-        function of it, for example ``F2*cos(phi)``).
-    phase : str
-        Name of the phase parameter, set to r w t.
-    ratio : float
+        Forced at w (terms in w t) and at r w: either through its declared frequency ratio
+        (``frequency_ratios = ["r"]``, forces such as ``F2*cos(r*w*t)``) or through the phase
+        parameter ``phase`` (any periodic function of it, for example ``F2*cos(phi)``).
+    phase : str, optional
+        Name of the phase parameter, set to r w t (only for a model without frequency ratio).
+    ratio : float, optional
         r, the second frequency over the first (irrational for a quasi-periodic response;
-        a rational p/q gives a periodic response that the series represents too).
+        a rational p/q gives a periodic response that the series represents too). Default:
+        the value of the declared frequency-ratio parameter; required with ``phase``.
     omega : (lo, hi)
         Range of w (rad/s); the branch starts at lo.
     harmonics : (H1, H2)
@@ -72,8 +93,8 @@ def two_tone_response(model, phase, ratio, omega=(1.0, 2.0), harmonics=(3, 3), s
     lo, hi = (float(v) for v in omega)
     if not 0 < lo < hi:
         raise InputError(f"omega must be a range 0 < lo < hi (rad/s), got {omega!r}")
-    system = two_frequency_system(model, harmonics, "phase", phase, samples)
-    r = float(ratio)
+    system = _system(model, phase, ratio, harmonics, samples)
+    r = float(system.model.params[system.model.frequency_ratios[0]] if ratio is None else ratio)
     if not r > 0:
         raise InputError(f"ratio must be positive, got {ratio!r}")
     start = solve_two_tone(system, lo, r)

@@ -21,6 +21,12 @@ How the force sees the two hypertimes (``excitation``):
   language admits only functions periodic in w t, so an incommensurate tone r w t is
   declared through its phase). At every grid point the phase parameter is set to theta2;
   with w2 = r w the response is the one to ``F2*cos(r*w*t)``.
+- ``"ratio"``: the model declares the frequency ratio r (``frequency_ratios = ["r"]``) and
+  writes the second tone as it is, ``F2*cos(r*w*t)`` (any cos/sin(a w t + b r w t), a and b
+  integers for this basis). At every grid point the generated functions get
+  t = (theta1 + 2 pi) / w and r = theta2 / (theta1 + 2 pi), so that w t = theta1 (mod 2 pi)
+  and r w t = theta2 exactly (the shift keeps the divisor off zero; the model language lets
+  r appear nowhere else, so its substitute value changes nothing else).
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ from qvsym.quasiperiodic.basis import Truncation, grid_size
 
 __all__ = ["TwoFrequencySystem", "two_frequency_system", "EXCITATIONS"]
 
-EXCITATIONS = ("autonomous", "phase")
+EXCITATIONS = ("autonomous", "phase", "ratio")
 
 
 @dataclass(frozen=True)
@@ -51,9 +57,9 @@ class TwoFrequencySystem:
     params : ndarray (P,)
         Parameter values in ``model.parameter_names`` order.
     excitation : str
-        ``"autonomous"`` or ``"phase"`` (module docstring).
+        ``"autonomous"``, ``"phase"`` or ``"ratio"`` (module docstring).
     phase_index : int or None
-        Index of the phase parameter for ``"phase"``.
+        Index of the phase parameter for ``"phase"``, of the frequency ratio for ``"ratio"``.
     """
 
     model: object
@@ -72,6 +78,10 @@ class TwoFrequencySystem:
         p = self.params if params is None else np.asarray(params, dtype=float)
         t1, t2 = self.truncation.grid
         P = np.repeat(p[:, None], t1.size, axis=1)
+        if self.excitation == "ratio":
+            shifted = t1 + 2 * np.pi
+            P[self.phase_index] = t2 / shifted
+            return shifted / w, P
         if self.phase_index is not None:
             P[self.phase_index] = t2
         return t1 / w, P
@@ -135,7 +145,7 @@ class TwoFrequencySystem:
         return float(np.sqrt(0.5 * np.sum(C[self.truncation.quasi_mask()] ** 2)))
 
 
-def two_frequency_system(model, harmonics=(5, 3), excitation="autonomous", phase=None, samples=None):
+def two_frequency_system(model, harmonics=(5, 3), excitation=None, phase=None, samples=None):
     """The two-frequency harmonic-balance system of ``model``.
 
     Parameters
@@ -143,8 +153,9 @@ def two_frequency_system(model, harmonics=(5, 3), excitation="autonomous", phase
     model : Model or str
     harmonics : (H1, H2)
         Box truncation |k1| <= H1, |k2| <= H2 (half-plane), see :mod:`qvsym.quasiperiodic.basis`.
-    excitation : {"autonomous", "phase"}
-        How the force depends on the two hypertimes (module docstring).
+    excitation : {"autonomous", "phase", "ratio"}, optional
+        How the force depends on the two hypertimes (module docstring); default "ratio" for a
+        model that declares a frequency ratio, else "autonomous".
     phase : str, optional
         Name of the phase parameter of the second excitation for ``"phase"``.
     samples : (N1, N2), optional
@@ -154,18 +165,27 @@ def two_frequency_system(model, harmonics=(5, 3), excitation="autonomous", phase
     from qvsym.model.catalog import load_model
 
     model = load_model(model)
+    if excitation is None:
+        excitation = "ratio" if model.frequency_ratios else "autonomous"
     if excitation not in EXCITATIONS:
         raise InputError(f"unknown excitation {excitation!r}: use one of {', '.join(EXCITATIONS)}")
     try:
         H1, H2 = (int(h) for h in harmonics)
     except (TypeError, ValueError):
         raise InputError(f"harmonics must be a pair (H1, H2) of integers, got {harmonics!r}") from None
+    index = None
+    if excitation == "ratio":
+        if len(model.frequency_ratios) != 1:
+            raise InputError(f"excitation 'ratio' needs a model with one declared frequency ratio; {model.name} "
+                             f"declares {len(model.frequency_ratios)}: add frequency_ratios = [\"r\"] to [model]")
+        index = list(model.parameter_names).index(model.frequency_ratios[0])
+    elif model.frequency_ratios:
+        model.refuse_frequency_ratios(f"the {excitation!r} two-frequency system", "excitation='ratio'")
     time = time_domain(model)
     degree = getattr(time, "STATE_DEGREE", None)
     F = float(getattr(time, "FORCING_HARMONIC", 1.0))
     if samples is None:
-        samples = (grid_size(H1, degree, F), grid_size(H2, degree, 1.0 if excitation == "phase" else 0.0))
-    index = None
+        samples = (grid_size(H1, degree, F), grid_size(H2, degree, 0.0 if excitation == "autonomous" else 1.0))
     if excitation == "phase":
         if phase not in model.parameter_names:
             raise InputError(f"excitation 'phase' needs phase=<parameter name>; {model.name} has parameters "
