@@ -48,6 +48,7 @@ _EXPORTS = {
     "BifurcationDiagram": "qvsym.dynamics.diagram",
     "basins_of_attraction": "qvsym.dynamics.basins",
     "verify": "qvsym.studies.verify",
+    "verify_torus": "qvsym.studies.verify_torus",
     "frc_family": "qvsym.studies.family",
     "reproduce": "qvsym.studies.reproduce",
     "modes": "qvsym.modal.linear",

@@ -30,7 +30,7 @@ EXPORTS = {
     "verify": "function", "RoadProfile": "class", "RoadPSD": "class", "road_response": "function",
     "RoadResponse": "class", "road_spectral": "function", "RoadSpectrum": "class", "road_grid": "function",
     "RoadGrid": "class", "hump_train_model": "function", "full_car_7dof": "function",
-    "tori": "function", "two_tone_response": "function", "Torus": "class",
+    "tori": "function", "two_tone_response": "function", "Torus": "class", "verify_torus": "function",
 }
 
 

@@ -102,3 +102,32 @@ def test_newmark_on_cos_r_w_t_against_the_two_tone_balance():
     # limited by its 2048-point sampling (half a spacing, 1.5e-3 of the spread)
     assert keep.sum() >= 50 and err < 5e-4
     assert np.max(tor.distance(P[:, keep])) < 2e-3
+
+
+def test_verify_a_two_tone_torus_of_the_linear_pair():
+    model = two_tone_model(1.0, 0.5)
+    branch = qvsym.two_tone_response(model, omega=(1.3, 1.4), harmonics=(2, 2))
+    check = qvsym.verify_torus(branch, omega=[1.3, 1.35], periods=1300, skip=100, steps_per_period=256,
+                               lyapunov_periods=400)
+    assert check.success and check.forced and check.passed.all(), check.table()
+    # the simulated rotation number is sqrt(2) mod 1 (1.2e3 section points: the projection's
+    # angle distortion is bounded, so the mean step is within 0.5 / 600 turns of it per half)
+    assert np.all(check.rotation_error < 1e-3)
+    assert np.all(check.distance < 2e-3)        # the 2048-point sampling of the curve
+    # linear system: the Lyapunov exponents are the real parts of the state matrix's eigenvalues
+    M, K = np.diag([1.0, 0.5]), np.array([[6.0, -2.0], [-2.0, 2.0]])
+    C = np.array([[1.5, -0.5], [-0.5, 0.5]])
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    exact = np.sort(np.linalg.eigvals(A).real)[::-1]          # -0.25 twice, -1 twice
+    lam = check.exponents[0]
+    # QR separates the two exponents of a complex pair only slowly (measured -0.250, -0.269,
+    # -0.981, -1.000 over 400 periods): check the largest and the total, which is tr A by
+    # Liouville's formula
+    assert lam[0] == pytest.approx(exact[0], abs=5e-3)
+    assert lam.sum() == pytest.approx(np.trace(A), abs=1e-3)
+    assert np.all(check.attracting)
+    assert "2 of 2 tori agree" in check.table()
+    # a torus far off the true one fails the distance check
+    wrong = qvsym.Torus(model, branch.truncation, 1.5 * branch.torus(0).coefficients, 1.3, R2 * 1.3)
+    bad = qvsym.verify_torus(wrong, periods=300, skip=100)
+    assert not bad.passed[0] and bad.distance[0] > 0.1
