@@ -20,6 +20,8 @@ from .common import (
     write_csv,
     write_json,
 )
+from .two_tone import add_ratio_option
+from .two_tone import run_frc as run_two_tone
 
 HELP = "amplitude-frequency response curve (IHBM arclength continuation, stability, bifurcations)"
 DESCRIPTION = (HELP + ". Writes the whole curve to --json, points first: omega, harmonics (points x (H+1) "
@@ -28,7 +30,10 @@ DESCRIPTION = (HELP + ". Writes the whole curve to --json, points first: omega, 
                "'outputs' (--output), 'comfort' (--comfort) and 'backbones' with 'backbone_messages' (--backbone) when asked; "
                "qvsym.Curve.load reads it back. --csv writes one row per point. A bifurcation where the harmonics "
                "above H are estimated above 1 % of the response is marked unconverged. "
-               "Exit 1 with the computed part saved when Newton fails after step reduction.")
+               "Exit 1 with the computed part saved when Newton fails after step reduction. With --ratio [NAME=]R (a model "
+               "that declares frequency_ratios and forces in cos(r*w*t), or --phase PARAM), the quasi-periodic "
+               "response to the tones w and R w (qvsym.two_tone_response): a table, --json (branch, coefficients) "
+               "and --csv (omega, omega2, amplitude, spread of every coordinate on the section).")
 
 
 def add_arguments(p):
@@ -59,6 +64,7 @@ def add_arguments(p):
     add_outputs(p)
     p.add_argument("--csv", metavar="PATH", help="write one row per point (omega, stable, max |q|, harmonic "
                    "amplitudes and coefficients of every DOF) to PATH")
+    add_ratio_option(p, phase=True)
 
 
 def _dof(text):
@@ -71,6 +77,10 @@ def run(args):
 
     lo, hi = parse_frequency_range(args.omega, "--omega", hz=args.hz)
     solver = solver_options(args)
+    if args.ratio is not None or args.phase is not None:
+        if args.ratio is None:
+            raise InputError("--phase PARAM needs --ratio R (the second tone is at R w)")
+        return run_two_tone(args, model_from_args(args), lo, hi)
     if args.subharmonic < 1:
         raise InputError(f"--subharmonic {args.subharmonic}: v must be at least 1")
     if args.max_points < 2:

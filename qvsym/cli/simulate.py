@@ -19,12 +19,14 @@ from .common import (
     parse_value,
     write_json,
 )
+from .two_tone import add_ratio_option, parse_ratio
 
 HELP = "Newmark-beta time integration (Poincare samples, steady-state harmonics, motion type)"
 DESCRIPTION = (HELP + ". --omega takes one value, a comma list, or LO:HI:N (a batch). Writes poincare "
                "([q..., q'...] at t = k T after the transient), harmonics (steady-state amplitudes, "
                "k = 0 is |mean|), max_abs and motion (period-N from the Poincare samples, else "
-               "'not periodic' or 'unbounded') per frequency to --json.")
+               "'not periodic' or 'unbounded') per frequency to --json. --ratio [NAME=]R sets the second tone of a model "
+               "that declares frequency_ratios (forces in cos(r*w*t)); its motion is then quasi-periodic.")
 
 
 def add_arguments(p):
@@ -47,6 +49,7 @@ def add_arguments(p):
     p.add_argument("--bound", type=float, metavar="B", help="|q| above B is divergence (default 1e6)")
     p.add_argument("--backend", choices=["auto", "numba", "numpy"], default="auto",
                    help="compiled kernel (numba) or numpy (default auto)")
+    add_ratio_option(p)
     add_outputs(p)
 
 
@@ -91,6 +94,9 @@ def run(args):
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
     model = model_from_args(args)
+    ratio = None
+    if args.ratio is not None:
+        model, ratio = parse_ratio(args.ratio, model)
     omega = _omegas(args.omega, args.hz)
     n = model.n_dof
     x0 = _vector(args.x0, "--x0", n)
@@ -124,7 +130,7 @@ def run(args):
                 "periods": sim.periods, "transient": sim.transient, "steps_per_period": sim.steps_per_period,
                 "beta": sim.beta, "gamma": sim.gamma, "subharmonic": sim.subharmonic, "backend": sim.backend,
                 "motion_test": "period test on the Poincare samples (qvsym.dynamics.poincare.detect_period, rtol 1e-4)",
-                "messages": sim.messages}
+                "messages": sim.messages, "frequency_ratio": ratio}
         if sim.batch == 1:
             data.update(runs[0])
         else:
