@@ -131,3 +131,13 @@ def test_verify_a_two_tone_torus_of_the_linear_pair():
     wrong = qvsym.Torus(model, branch.truncation, 1.5 * branch.torus(0).coefficients, 1.3, R2 * 1.3)
     bad = qvsym.verify_torus(wrong, periods=300, skip=100)
     assert not bad.passed[0] and bad.distance[0] > 0.1
+
+
+def test_the_readme_example_file_is_the_two_tone_pair():
+    from pathlib import Path
+
+    model = qvsym.load_model(str(Path(__file__).parents[1] / "examples" / "two-tone-2dof.toml"))
+    assert model.frequency_ratios == ("r",) and model.params["r"] == 0.618034
+    tor = qvsym.two_tone_response(model, omega=(1.3, 1.31), harmonics=(2, 2)).torus(0)
+    ref = superposition(tor.truncation, 1.3, 0.618034)
+    assert np.max(np.abs(tor.coefficients - ref)) < 1e-10 * np.max(np.abs(ref))

@@ -30,7 +30,8 @@ from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
 
 __all__ = ["TorusVerification", "verify_torus"]
 
-#: defaults documented in docs/design.md section 17 (exciter car, S = 256: measured 2e-3 / 2e-6)
+#: defaults documented in docs/design.md section 17 (exciter car at 75.8 rad/s, S = 256: measured
+#: distance 3.0e-3, rotation number error 1.7e-5)
 DISTANCE_TOLERANCE = 1e-2
 ROTATION_TOLERANCE = 1e-3
 
