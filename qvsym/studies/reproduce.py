@@ -27,6 +27,7 @@ from qvsym.errors import QvsymError
 from qvsym.model.catalog import load_model
 from qvsym.studies.design_sections import section_design_chart, section_modes
 from qvsym.studies.paper_dynamics import section_basins, section_bifurcation, section_time_domain
+from qvsym.studies.paper_route import section_route
 from qvsym.studies.paper_frequency import (
     section_damping,
     section_exciter,
@@ -47,7 +48,7 @@ STUDY_BASE = {"me": 1.5}
 
 SECTIONS = [section_model, section_damping, section_exciter, section_hysteresis, section_superharmonic,
             section_verification, section_period_doubling, section_time_domain, section_bifurcation,
-            section_basins, section_design_chart, section_modes]
+            section_route, section_basins, section_design_chart, section_modes]
 
 
 def study_context(quick):
