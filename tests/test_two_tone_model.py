@@ -67,6 +67,13 @@ def test_periodic_harmonic_balance_refuses_with_the_fix():
         with pytest.raises(ModelError, match="two_tone_response") as info:
             call()
         assert "\n" not in str(info.value)
+    # so do classify and the period maps it, the bifurcation diagrams and the basins use
+    # (measured before this refusal: classify called the quasi-periodic response "period-1")
+    from qvsym.dynamics.shooting import NewmarkMap, RK4Map
+
+    for call in (lambda: qvsym.classify(m, 1.3), lambda: RK4Map(m, 1.3), lambda: NewmarkMap(m, 1.3)):
+        with pytest.raises(ModelError, match="frequency_ratios = \\[r\\]"):
+            call()
 
 
 def test_two_tone_response_on_cos_r_w_t_against_exact_superposition():

@@ -258,6 +258,8 @@ def classify(model, omega, x0=None, v0=None, params=None, *, settings=None, **op
     from qvsym.model.catalog import load_model
 
     model = load_model(model)
+    model.refuse_frequency_ratios("classify (its period test and shooting assume forcing periodic in w t)",
+                                  "qvsym.simulate with qvsym.verify_torus, or qvsym.two_tone_response")
     if params:
         model = model.with_params(**params)
     omega = float(omega)

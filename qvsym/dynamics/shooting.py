@@ -60,6 +60,8 @@ class RK4Map:
     def __init__(self, model, omega, steps_per_period=128, bound=None, backend="auto"):
         from qvsym.codegen.loader import time_domain
 
+        model.refuse_frequency_ratios("the period map (the state after one forcing period depends on where the "
+                                      "second tone is)", "qvsym.simulate, qvsym.verify_torus or qvsym.two_tone_response")
         self.model = model
         self.omega = float(omega)
         self.steps_per_period = int(steps_per_period)
@@ -102,6 +104,8 @@ class NewmarkMap:
     newton_tol = 1e-9
 
     def __init__(self, model, omega, steps_per_period=128, bound=None, backend="auto", step=1e-6):
+        model.refuse_frequency_ratios("the period map (the state after one forcing period depends on where the "
+                                      "second tone is)", "qvsym.simulate, qvsym.verify_torus or qvsym.two_tone_response")
         self.model = model
         self.omega = float(omega)
         self.steps_per_period = int(steps_per_period)
