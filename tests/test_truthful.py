@@ -221,6 +221,7 @@ def test_loci_leave_the_invalid_part_out_of_the_region_chart_and_name_the_failed
     assert r.regions() == []   # the region it bounds is left out
     assert "outside the validity of H = 5" in locus.message
     assert r.status == qvsym.results.PARTIAL and "the start curve at cs = 375 (up omega) failed" in r.message
+    assert not r.message.startswith("complete")   # a partial result does not open with "complete"
     # a user's amplitude limit marks the points above it
     limited = qvsym.loci(car, omega=(3.0, 30.0), param={"cs": (100.0, 1200.0)}, kinds="fold", harmonics=5,
                          start_values=[200.0], max_amplitude=1.0)
@@ -282,3 +283,17 @@ def test_the_monodromy_fallback_shows_progress(car, capsys):
     mu, methods = floquet_multipliers_batch(system, Q, omega, params, J, progress=True)
     assert "monodromy" in methods
     assert "stability: Liouville check failed, monodromy" in capsys.readouterr().err
+
+
+def test_frc_command_line_stops_at_max_amplitude_and_refuses_a_bad_one(car_file, tmp_path, capsys):
+    # the library's option on the command line: the partial curve written, every kept point within A
+    from qvsym.cli import main
+
+    out = tmp_path / "limited.json"
+    code = main(["frc", str(car_file), "--set", "cs=300", "-H", "3", "--omega", "3:30", "--no-stability",
+                 "--max-amplitude", "0.5", "--json", str(out)])
+    assert code != 0 and "past max_amplitude = 0.5" in capsys.readouterr().err
+    data = json.loads(out.read_text())
+    assert len(data["omega"]) > 10
+    with pytest.raises(qvsym.errors.InputError, match="max_amplitude = -1.0: give a positive number"):
+        qvsym.frc(qvsym.load_model("duffing"), omega=(0.5, 2.0), harmonics=1, max_amplitude=-1.0)

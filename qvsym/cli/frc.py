@@ -39,6 +39,9 @@ def add_arguments(p):
     p.add_argument("--dof", default="0", metavar="I", help="DOF (index or coordinate name) for amplitudes (default 0)")
     p.add_argument("--subharmonic", "-v", type=int, default=1, metavar="V", help="subharmonic order v (default 1)")
     p.add_argument("--max-points", type=int, default=5000, metavar="N", help="stop after N points (default 5000)")
+    p.add_argument("--max-amplitude", type=float, metavar="A",
+                   help="stop the branch (as failed, its points kept) where max |q| of any coordinate passes A "
+                        "(its units); without it only a runaway branch is stopped")
     p.add_argument("--no-stability", action="store_true", help="skip the Floquet multipliers")
     p.add_argument("--direction", choices=["up", "down"], default="up",
                    help="start from the linear solution at LO and go up (default), or at HI and go down "
@@ -86,7 +89,7 @@ def run(args):
     try:
         curve = frc(model, omega=(lo, hi), subharmonic=args.subharmonic, dof=dof, max_points=args.max_points,
                     stability=not args.no_stability, progress=progress_enabled(args),
-                    direction=1.0 if args.direction == "up" else -1.0, **solver)
+                    direction=1.0 if args.direction == "up" else -1.0, max_amplitude=args.max_amplitude, **solver)
     except ConvergenceError as exc:
         if exc.partial is not None:
             if args.json:

@@ -19,6 +19,7 @@ from qvsym.hb import detection
 from qvsym.hb.branch import BranchPoint, ContinuationSettings, Problem, correct, keeps_direction, scale_of, tangent
 from qvsym.hb.curve import Curve, Peak, max_abs
 from qvsym.hb.stability import STABILITY_TOLERANCE, UNCHECKED, floquet_multipliers
+from qvsym.errors import InputError
 from qvsym.results import COMPLETE, FAILED, STOPPED
 
 __all__ = ["TraceOptions", "Trace", "CHECKPOINT_EVERY", "RUNAWAY_GROWTH", "first_step", "stop_at_max_points", "advance",
@@ -80,6 +81,12 @@ class TraceOptions:
     locate: bool = True
     max_amplitude: float | None = None
     engine: str = "auto"
+
+    def __post_init__(self):
+        a = self.max_amplitude
+        if a is not None and not (isinstance(a, (int, float, np.floating)) and np.isfinite(a) and a > 0):
+            raise InputError(f"max_amplitude = {a!r}: give a positive number (the largest max |q| a branch may "
+                             "reach, in the coordinates' units), or None for the runaway check alone")
 
 
 #: the curve is saved to the checkpoint every this many points

@@ -535,7 +535,9 @@ def _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, 
         message = "complete" if loci_out else (f"complete: no {', '.join(kinds)} point on the start curves; "
                                                "try other start values or a wider range")
     if notes:   # failed start curves, starts without a locus: loci may be missing
-        status = PARTIAL if status == COMPLETE else status
+        if status == COMPLETE:
+            status = PARTIAL
+            message = "partial: loci may be missing" + ("" if loci_out else message.partition("complete")[2])
         message += "; " + "; ".join(notes)
     return LociResult(model, harmonics, space.names, (box.a, box.b), space.omega, kinds, loci_out, special,
                       curves, dof, status, message)
