@@ -57,12 +57,11 @@ def _load(path):
 
 def load_switched(model, generate=True):
     """The fresh switched-force module of ``model`` (generated into the user module folder
-    on first use).
+    on first use). Its ``SWITCHED`` is False (and ``REASON`` says why) for a model outside
+    the switched class.
 
     Raises
     ------
-    qvsym.codegen.switched.NotSwitched
-        (only when generating) the model's force is not in the switched class.
     GenerationError
         ``generate`` is False and no fresh module exists, or the folder is not writable.
     """

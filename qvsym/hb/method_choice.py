@@ -34,10 +34,9 @@ def choose_method(model):
     time = load_module(model)
     if getattr(time, "STATE_DEGREE", None) is not None:
         return "closed-form", "the force is polynomial in the state"
-    try:
-        load_switched(model)
-    except ValueError as exc:  # NotSwitched: outside the switched class
-        return "aft", f"not a switched polynomial ({exc})"
+    switched = load_switched(model)
+    if not switched.SWITCHED:
+        return "aft", f"the force is not a switched polynomial: {switched.REASON}"
     return "piecewise", "the force is a polynomial switched by polynomial switching functions"
 
 
@@ -53,7 +52,11 @@ def system_for(model, harmonics, subharmonic=1, method="auto", samples=None):
     if method != "piecewise":
         return harmonic_system(model, harmonics, subharmonic, method, samples)
     base = harmonic_system(model, harmonics, subharmonic, "aft", samples)   # checks H, v and the mass
-    module = PiecewiseModule(base.time, load_switched(model), harmonics, subharmonic)
+    switched = load_switched(model)
+    if not switched.SWITCHED:
+        raise InputError(f"model {model.name!r} has no exact piecewise projection ({switched.REASON}); "
+                         "use method='aft' (or 'auto')")
+    module = PiecewiseModule(base.time, switched, harmonics, subharmonic)
     return HarmonicSystem(model, int(harmonics), int(subharmonic), "piecewise", module, base.time,
                           Layout(tuple(model.coordinates), int(harmonics), int(subharmonic)),
                           np.array(model.parameter_vector(), dtype=float), None)
