@@ -66,6 +66,13 @@ def period_map(rhs, switches, w):
     return P
 
 
+def monodromy_at(rhs, switches, y, w, h=1e-6):
+    """Monodromy matrix of the period map at y (central differences, no Newton)."""
+    P = period_map(rhs, switches, w)
+    y = np.asarray(y, dtype=float)
+    return np.column_stack([(P(y + h * e) - P(y - h * e)) / (2 * h) for e in np.eye(y.size)])
+
+
 def periodic_orbit(rhs, switches, y0, w, tol=1e-11, max_iter=20, h=1e-6):
     """(y*, multipliers): y* = P(y*) by Newton from y0, the monodromy matrix by central
     differences of P (errors about h^2 and RTOL / h)."""

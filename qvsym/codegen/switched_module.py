@@ -16,12 +16,14 @@ from pathlib import Path
 from qvsym.codegen.naming import GENERATOR_VERSION, check_seal, committed_dirs, user_dir
 from qvsym.errors import GenerationError
 
-__all__ = ["load_switched", "switched_name", "switched_is_fresh", "PIECEWISE_KIND"]
+__all__ = ["load_switched", "switched_name", "switched_is_fresh", "PIECEWISE_KIND", "PIECEWISE_FORMAT"]
 
 log = logging.getLogger(__name__)
 
 #: ``KIND`` of the switched-force modules (equal to qvsym.codegen.switched.PIECEWISE_KIND)
 PIECEWISE_KIND = "piecewise"
+#: bumped whenever the text of the switched-force modules changes (older ones are rebuilt)
+PIECEWISE_FORMAT = 1
 _LOADED = {}
 
 
@@ -35,7 +37,8 @@ def switched_is_fresh(mod, model):
     for attr, want, what in (("FINGERPRINT", model.fingerprint, "model fingerprint"),
                              ("KIND", PIECEWISE_KIND, "module kind"),
                              ("GENERATOR_VERSION", GENERATOR_VERSION, "generator version"),
-                             ("PARAMETERS", tuple(model.parameter_names), "parameter order")):
+                             ("PARAMETERS", tuple(model.parameter_names), "parameter order"),
+                             ("PIECEWISE_FORMAT", PIECEWISE_FORMAT, "format")):
         have = getattr(mod, attr, None)
         if have != want:
             return f"{what} is {have!r}, expected {want!r}"
