@@ -239,6 +239,51 @@ def _function_text(name, doc, arrays, prologue):
     return "\n".join(lines) + "\n"
 
 
+def _mass_text(model, eom):
+    """The scalar ``mass_into(_p, _M, _Mp)``: the mass matrix (n, n) and dM/dp (n, n, P)."""
+    s = eom.symbols
+    n, P = model.n_dof, len(s.params)
+    lines = ["def mass_into(_p, _M, _Mp):",
+             '    """Scalar kernel: the mass matrix _M (n, n) and dM/dp _Mp (n, n, P) at _p (P,), in place."""']
+    lines += [f"    {c} = _p[{i}]" for i, c in enumerate(model.parameter_names)]
+    for i in range(n):
+        for j in range(n):
+            lines.append(f"    _M[{i}, {j}] = {_PRINTER.doprint(eom.mass[i, j])}")
+            for k, ps in enumerate(s.params):
+                lines.append(f"    _Mp[{i}, {j}, {k}] = {_PRINTER.doprint(sp.diff(eom.mass[i, j], ps))}")
+    return "\n".join(lines) + "\n"
+
+
+def _kernel_text(model, tables, sizes):
+    """The scalar kernel ``switched_into``: every entry of every table written in place
+    (zeros included), plain Python on floats (numba compiles it as it is)."""
+    m, n, T, P = sizes
+    shapes = {"s": (m,), "sq": (m, n), "sv": (m, n), "sw": (m,), "sp": (m, P), "g": (T, n), "gq": (T, n, n),
+              "gv": (T, n, n), "gw": (T, n), "gp": (T, n, P)}
+    import itertools
+
+    entries = []
+    for arr, table in tables:
+        for idx in itertools.product(*(range(d) for d in shapes[arr])):
+            key = ", ".join(str(i) for i in idx)
+            entries.append((arr, key, table.get(key, sp.S.Zero)))
+    nonzero = [(a, k, e) for a, k, e in entries if e != 0]
+    repl, reduced = sp.cse([e for _, _, e in nonzero], symbols=sp.numbered_symbols("_c", real=True), order="canonical")
+    lines = ["def switched_into(_q, _qd, t, w, _p, _s, _sq, _sv, _sw, _sp, _g, _gq, _gv, _gw, _gp):",
+             '    """Scalar kernel: _q, _qd (n,) and _p (P,) float arrays, t (s) and w (rad/s) floats;',
+             "    writes s (m,), ds/dq (m, n), ds/dq' (m, n), ds/dw at fixed w t (m,), ds/dp (m, P),",
+             "    g (T, n), dg/dq (T, n, n), dg/dq' (T, n, n), dg/dw at fixed w t (T, n) and dg/dp",
+             '    (T, n, P) in place, into _s, _sq, _sv, _sw, _sp, _g, _gq, _gv, _gw, _gp."""']
+    lines += [f"    {c} = _q[{i}]" for i, c in enumerate(model.coordinates)]
+    lines += [f"    {c} = _qd[{i}]" for i, c in enumerate(model.velocities)]
+    lines += [f"    {c} = _p[{i}]" for i, c in enumerate(model.parameter_names)]
+    lines += [f"    {sym.name} = {_PRINTER.doprint(rhs)}" for sym, rhs in repl]
+    red = iter(reduced)
+    value = {(a, k): _PRINTER.doprint(next(red)) for a, k, e in nonzero}
+    lines += [f"    _{a}[{k}] = {value.get((a, k), '0.0')}" for a, k, _ in entries]
+    return "\n".join(lines) + "\n"
+
+
 _INPUTS = '''
 def _inputs(q, qd, t, w, p):
     """Arrays of broadcast shape; p (P,) or (P, *B)."""
@@ -319,6 +364,9 @@ def piecewise_module_source(model, eom: EquationsOfMotion | None = None, regener
                        prologue),
         _function_text("term_params", "dg/dp, shape (T, n, P, *B).", [("_gp", f"({T}, {n}, {P}) + {sh}", nz(Gp))],
                        prologue),
+        _mass_text(model, eom),
+        _kernel_text(model, [("s", S_tab), ("sq", Sq), ("sv", Sv), ("sw", Sw), ("sp", Sp), ("g", G), ("gq", Gq),
+                              ("gv", Gv), ("gw", Gw), ("gp", Gp)], (m, n, T, P)),
     ]
     consts = {
         "MODEL": repr(model.name), "SWITCHED": "True", "REASON": repr("the force is a switched polynomial"), "FINGERPRINT": repr(model.fingerprint), "KIND": repr(PIECEWISE_KIND),
@@ -344,7 +392,8 @@ FORCING_RATIO (a, b): the forcing terms are cos/sin(r w t + phi) with r <= a/b.
 SWITCH_DEGREES, TERM_DEGREES: (degree in q and q', degree in the forcing terms).
 CONTINUOUS[T][a]: g_T vanishes on s_j = 0, j = TERMS[T][a] (no jump there).
 """'''
-    public = ["switches", "switch_gradients", "terms", "term_tangents", "term_dw", "term_params"]
+    public = ["switches", "switch_gradients", "terms", "term_tangents", "term_dw", "term_params", "mass_into",
+              "switched_into"]
     parts = [doc, "", "\n".join(f"{k} = {v}" for k, v in consts.items()), "",
              "__all__ = [" + ", ".join(repr(x) for x in public) + "]", "", "import numpy", "",
              _INPUTS.strip("\n"), "", "", "\n\n".join(funcs)]

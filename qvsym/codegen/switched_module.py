@@ -23,7 +23,7 @@ log = logging.getLogger(__name__)
 #: ``KIND`` of the switched-force modules (equal to qvsym.codegen.switched.PIECEWISE_KIND)
 PIECEWISE_KIND = "piecewise"
 #: bumped whenever the text of the switched-force modules changes (older ones are rebuilt)
-PIECEWISE_FORMAT = 1
+PIECEWISE_FORMAT = 2
 _LOADED = {}
 
 

@@ -16,6 +16,7 @@ from qvsym.codegen.switched_module import load_switched
 from qvsym.errors import InputError
 from qvsym.hb.layout import Layout
 from qvsym.hb.piecewise import PiecewiseModule
+from qvsym.hb.piecewise_compiled import compiled_piecewise
 from qvsym.hb.system import HarmonicSystem, harmonic_system
 
 __all__ = ["choose_method", "system_for", "METHODS"]
@@ -59,4 +60,4 @@ def system_for(model, harmonics, subharmonic=1, method="auto", samples=None):
     module = PiecewiseModule(base.time, switched, harmonics, subharmonic)
     return HarmonicSystem(model, int(harmonics), int(subharmonic), "piecewise", module, base.time,
                           Layout(tuple(model.coordinates), int(harmonics), int(subharmonic)),
-                          np.array(model.parameter_vector(), dtype=float), None)
+                          np.array(model.parameter_vector(), dtype=float), compiled_piecewise(module))
