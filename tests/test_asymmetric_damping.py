@@ -17,8 +17,9 @@ import pytest
 
 import qvsym
 from qvsym.hb.branch import Problem
-from qvsym.hb.continuation import continue_branch, solve_at
-from qvsym.hb.method_choice import system_for
+from qvsym.hb.continuation import continue_branch
+from qvsym.hb.frc import solve_at
+from qvsym.hb.system import harmonic_system
 from qvsym.hb.stability import floquet_multipliers
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -41,10 +42,11 @@ def rhs(t, y, w):
     return np.array([v, F * math.cos(w * t) - c * v - x - K3 * x ** 3])
 
 
+@pytest.mark.slow
 def test_asymmetric_damping_against_event_located_integration():
-    system = system_for(damper_model(), H)
+    system = harmonic_system(damper_model(), H)
     assert system.method == "piecewise"
-    curve = continue_branch(Problem(system), (0.6, 1.6), engine="python")
+    curve = continue_branch(Problem(system), (0.6, 1.6))
     assert curve.success
     th = np.linspace(0, 2 * math.pi, 48, endpoint=False)
     for w in (0.8, 1.1, 1.4):

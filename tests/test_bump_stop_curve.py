@@ -17,9 +17,8 @@ import numpy as np
 import pytest
 
 import qvsym
-from qvsym.hb.branch import Problem
-from qvsym.hb.continuation import continue_branch, solve_at
-from qvsym.hb.method_choice import system_for
+from qvsym.hb.frc import solve_at
+from qvsym.hb.system import harmonic_system
 from qvsym.hb.stability import floquet_multipliers
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -41,8 +40,8 @@ def traced(_session_cache):
     with pytest.MonkeyPatch.context() as mp:   # the session's own cache (conftest)
         mp.setenv("QVSYM_CACHE_DIR", str(_session_cache))
         mp.delenv("QVSYM_GENERATED", raising=False)
-        system = system_for(bump_model(), H)
-        curve = continue_branch(Problem(system), (0.5, 2.0), engine="python")
+        curve = qvsym.frc(bump_model(), omega=(0.5, 2.0), harmonics=H)     # the call, no method named
+        system = harmonic_system(bump_model(), H)
     return system, curve
 
 
@@ -65,7 +64,7 @@ def _initial_state(layout, Q, w):
 
 def test_the_curve_is_complete_with_exactly_two_folds(traced):
     system, curve = traced
-    assert system.method == "piecewise"
+    assert system.method == curve.method == "piecewise"
     assert curve.success and curve.status == 0
     assert curve.omega[0] == 0.5 and curve.omega[-1] == 2.0
     folds = [b for b in curve.bifurcations if b.kind == "fold"]

@@ -171,8 +171,9 @@ def test_non_polynomial_term_refused_in_closed_form_and_handled_by_aft(rng):
     model = qvsym.Model("abs-damper", ("x",), (("m", 1.0), ("c", 0.1), ("k", 1.0), ("F", 0.5)),
                         kinetic="m*x_dot**2/2", potential="k*x**2/2",
                         forces=(("x", "F*cos(w*t) - c*x_dot*abs(x_dot)"),))
-    with pytest.raises(GenerationError, match=r"method='aft'"):
-        qvsym.harmonic_system(model, 3)
+    with pytest.raises(GenerationError, match=r"method='auto'.*method='aft'"):
+        qvsym.harmonic_system(model, 3, method="closed-form")
+    assert qvsym.harmonic_system(model, 3).method == "piecewise"     # the default chooses the exact projection
     af = qvsym.harmonic_system(model, 3, method="aft", samples=512)
     Q = rng.normal(size=7) * 0.3
     R = af.residual(Q, 1.3)

@@ -1,4 +1,4 @@
-"""The exact projection of switched polynomial forces (qvsym.hb.piecewise).
+"""The exact projection of switched polynomial forces (qvsym.piecewise).
 
 References: a piecewise-linear stop integrated by hand (below, in the test); plain AFT of
 tests/nonsmooth_reference.py (numpy FFT, force written by hand), which converges to the exact
@@ -16,8 +16,9 @@ from scipy.optimize import brentq
 
 import qvsym
 from qvsym.codegen.switched import NotSwitched, switched_force
-from qvsym.hb.method_choice import choose_method, system_for
-from qvsym.hb.trig_roots import trig_roots
+from qvsym.hb.method_choice import choose_method
+from qvsym.hb.system import harmonic_system
+from qvsym.piecewise.trig_roots import trig_roots
 
 sys.path.insert(0, str(Path(__file__).parent))
 from nonsmooth_reference import plain_aft_residual  # noqa: E402
@@ -103,7 +104,7 @@ def test_stop_force_equals_the_hand_integrated_piecewise_linear_case():
     # kb/(2pi) I_0, and kb/pi I_k (cos k phi, sin k phi) with I_k from _stop_integrals
     H, A, g, kb, phi = 5, 0.9, 0.5, 20.0, 0.7
     w = 1.3
-    system = system_for(bump_model(c=0.0, F=0.0), H, method="piecewise")
+    system = harmonic_system(bump_model(c=0.0, F=0.0), H, method="piecewise")
     lay = system.layout
     Q = np.zeros(system.size)
     Q[lay.index(0, 1, "c")], Q[lay.index(0, 1, "s")] = A * math.cos(phi), A * math.sin(phi)
@@ -133,7 +134,7 @@ def _bump_force(x, v, t, w, c=0.05, kb=20.0, g=0.5, F=0.1):
 def test_plain_aft_converges_to_the_exact_projection(rng):
     # the sampled residual differs by the kink between samples: O(M^-2) and falling
     H, w = 7, 1.3
-    system = system_for(bump_model(), H, method="piecewise")
+    system = harmonic_system(bump_model(), H, method="piecewise")
     Q = random_state(system, rng)
     R = system.residual(Q, w)
     errors = [np.max(np.abs(plain_aft_residual(Q, w, lambda x, v, t: _bump_force(x, v, t, w), H, M) - R))
@@ -147,7 +148,7 @@ def test_qvsym_aft_converges_to_the_exact_projection_on_two_dofs(rng):
     # clearance springs on both sides, asymmetric damper and a tyre that leaves the road
     H, w = 4, 2.0
     model = two_dof_model()
-    system = system_for(model, H, method="piecewise")
+    system = harmonic_system(model, H, method="piecewise")
     Q = random_state(system, rng, 0.2, 0.3)
     R = system.residual(Q, w)
     errors = [np.max(np.abs(qvsym.harmonic_system(model, H, method="aft", samples=M).residual(Q, w) - R))
@@ -161,7 +162,7 @@ def test_jacobians_equal_central_differences_of_the_exact_residual(which, rng):
     # of the Leibniz rule) are included for the step load and Coulomb friction
     model = {"bump": bump_model(), "jumps": jump_model(), "two-dof": two_dof_model()}[which]
     H, w = 5, 1.1
-    system = system_for(model, H, method="piecewise")
+    system = harmonic_system(model, H, method="piecewise")
     Q = random_state(system, rng, 0.6 if which != "two-dof" else 0.2, 0.2)
     R, J, Jw = system.residual_jacobian(Q, w)
     h = 1e-6
@@ -181,7 +182,7 @@ def test_jacobians_equal_central_differences_of_the_exact_residual(which, rng):
 
 
 def test_batched_calls_equal_single_ones(rng):
-    system = system_for(bump_model(), 3, method="piecewise")
+    system = harmonic_system(bump_model(), 3, method="piecewise")
     Q = np.stack([random_state(system, rng) for _ in range(3)], axis=1)
     w = np.array([0.9, 1.3, 1.7])
     R, J, Jw = system.residual_jacobian(Q, w)
@@ -216,6 +217,6 @@ def test_the_method_picks_itself():
     assert choose_method(nested)[0] == "aft"
     with pytest.raises(NotSwitched, match="nested"):
         switched_force(qvsym.derive_equations(nested))
-    assert system_for(bump_model(), 3).method == "piecewise"
-    assert system_for("duffing", 3).method == "closed-form"
-    assert system_for(tanh, 3).method == "aft"
+    assert harmonic_system(bump_model(), 3).method == "piecewise"
+    assert harmonic_system("duffing", 3).method == "closed-form"
+    assert harmonic_system(tanh, 3).method == "aft"

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 
 __all__ = ["Row", "GROUPS", "run_groups", "timeit"]
 
-GROUPS = ["codegen", "frc", "family", "newmark", "dynamics", "sweep", "loci", "torus"]
+GROUPS = ["codegen", "frc", "family", "piecewise", "newmark", "dynamics", "sweep", "loci", "torus"]
 GROUPS.append("road")
 
 

@@ -43,7 +43,7 @@ def run(quick: bool):
             gen = time.perf_counter() - t0
             rows.append(Row("codegen", f"{MODEL} generate H={H}", gen, "s",
                             extra={"lines": text.count("\n"), "bytes": len(text)}))
-        cf = harmonic_system(model, H, v)
+        cf = harmonic_system(model, H, v, method="closed-form")
         af = harmonic_system(model, H, v, method="aft")
         tag = f"H={H}" + (f" v={v}" if v != 1 else "")
         for B in (1, 1000):

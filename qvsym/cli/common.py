@@ -36,9 +36,10 @@ def add_solver_options(parser, harmonics=5):
     --method, --aft-samples (one spelling, one meaning, one check)."""
     parser.add_argument("--harmonics", "-H", type=int, default=harmonics, metavar="H",
                         help=f"number of harmonics (default {harmonics})")
-    parser.add_argument("--method", choices=["closed-form", "aft"],
-                        help="closed-form generated residuals or AFT (alternating frequency-time, for terms "
-                             "without a closed form: abs, sign, Max, ...); default: the library's default")
+    parser.add_argument("--method", choices=["auto", "closed-form", "piecewise", "aft"],
+                        help="default auto: closed-form generated residuals for polynomial models, the exact "
+                             "piecewise projection for forces switched by Max, Min, abs, sign, Heaviside (stops, "
+                             "lift-off), AFT (alternating frequency-time) for other terms")
     parser.add_argument("--aft-samples", type=int, metavar="N",
                         help="AFT phases per period (with --method aft; non-smooth terms need 1024 or more)")
 

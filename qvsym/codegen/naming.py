@@ -27,13 +27,23 @@ from qvsym.errors import GenerationError
 
 __all__ = ["GENERATOR_VERSION", "SEAL_PREFIX", "GENERATED_ENV", "module_name", "seal", "check_seal",
            "source_generated_dir", "is_checkout", "committed_dirs", "cache_dir", "user_dir", "user_module_path",
-           "model_file_path", "second_order_name"]
+           "model_file_path", "second_order_name", "PIECEWISE_KIND", "PIECEWISE_FORMAT", "switched_name"]
 
 #: Environment variable naming the folder of a user's generated modules (``--generated DIR``).
 GENERATED_ENV = "QVSYM_GENERATED"
 
 #: Bumped whenever the generator's output changes for the same model, H and v.
 GENERATOR_VERSION = 1
+
+#: ``KIND`` of the switched-force modules (:mod:`qvsym.codegen.switched`)
+PIECEWISE_KIND = "piecewise"
+#: bumped whenever the text of the switched-force modules changes (older ones are rebuilt)
+PIECEWISE_FORMAT = 2
+
+
+def switched_name(model) -> str:
+    """``bump_stop_piecewise``: the switched-force module of a model."""
+    return f"{model.module_stem}_piecewise"
 
 
 def module_name(model, harmonics=None, subharmonic=1) -> str:

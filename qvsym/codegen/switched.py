@@ -13,7 +13,7 @@ of the switches,
 
 with every coefficient g_S and every switching function s_j a polynomial in the state and in
 the periodic forcing terms cos/sin(r w t). Along a periodic state both are finite Fourier
-series, which :mod:`qvsym.hb.piecewise` projects exactly between the switching instants.
+series, which :mod:`qvsym.piecewise.projection` projects exactly between the switching instants.
 
 The generated ``<stem>_piecewise`` module holds s_j, g_S and their derivatives as numpy
 functions (no SymPy when it is loaded), the degrees that fix how many samples give their
@@ -28,8 +28,7 @@ from dataclasses import dataclass
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
-from qvsym.codegen.naming import GENERATOR_VERSION, seal
-from qvsym.codegen.switched_module import PIECEWISE_FORMAT, PIECEWISE_KIND
+from qvsym.codegen.naming import GENERATOR_VERSION, PIECEWISE_FORMAT, PIECEWISE_KIND, seal
 from qvsym.model.eom import EquationsOfMotion, derive_equations
 
 __all__ = ["SwitchedForce", "NotSwitched", "switched_force", "piecewise_module_source", "PIECEWISE_KIND"]
@@ -323,7 +322,7 @@ def piecewise_module_source(model, eom: EquationsOfMotion | None = None, regener
     eom = eom or derive_equations(model)
     try:
         sw = switched_force(eom)
-    except NotSwitched as exc:
+    except NotSwitched as exc:  # fallback: the reason is the module's REASON, the method choice reports it
         return _not_switched_source(model, str(exc), regenerate)
     s = eom.symbols
     n, P, m, T = model.n_dof, len(s.params), len(sw.switches), len(sw.terms)

@@ -13,23 +13,16 @@ import importlib.util
 import logging
 from pathlib import Path
 
-from qvsym.codegen.naming import GENERATOR_VERSION, check_seal, committed_dirs, user_dir
+from qvsym.codegen.naming import (
+    GENERATOR_VERSION, PIECEWISE_FORMAT, PIECEWISE_KIND, check_seal, committed_dirs, switched_name, user_dir,
+)
 from qvsym.errors import GenerationError
 
-__all__ = ["load_switched", "switched_name", "switched_is_fresh", "PIECEWISE_KIND", "PIECEWISE_FORMAT"]
+__all__ = ["load_switched", "switched_is_fresh"]
 
 log = logging.getLogger(__name__)
 
-#: ``KIND`` of the switched-force modules (equal to qvsym.codegen.switched.PIECEWISE_KIND)
-PIECEWISE_KIND = "piecewise"
-#: bumped whenever the text of the switched-force modules changes (older ones are rebuilt)
-PIECEWISE_FORMAT = 2
 _LOADED = {}
-
-
-def switched_name(model) -> str:
-    """``bump_stop_piecewise``."""
-    return f"{model.module_stem}_piecewise"
 
 
 def switched_is_fresh(mod, model):
@@ -74,7 +67,7 @@ def load_switched(model, generate=True):
         if path.is_file():
             try:
                 mod = _load(Path(path))
-            except Exception as exc:  # a broken file is reported, then rebuilt
+            except Exception as exc:  # fallback: a broken file is reported, then rebuilt
                 log.warning("qvsym: %s cannot be loaded (%s); rebuilding it", path.name, type(exc).__name__)
                 continue
             if switched_is_fresh(mod, model) is None:

@@ -160,7 +160,7 @@ class Curve(StatusMixin):
     message : str
         What happened, in one line (why the continuation stopped).
     method : str
-        ``"closed-form"`` or ``"aft"``.
+        ``"closed-form"``, ``"piecewise"`` (exact projection of a switched force) or ``"aft"``.
     dof : int
         The DOF used for amplitudes by default (plots, bifurcation amplitudes).
     newton_iterations : int

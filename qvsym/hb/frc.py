@@ -74,7 +74,7 @@ def solve_at(system, Q, omega, params=None, tol=1e-12, max_iterations=50):
     return out[0][:-1]
 
 
-def free_periodic(model, amplitude, omega, harmonics=5, dof=0, method="closed-form", tol=1e-13,
+def free_periodic(model, amplitude, omega, harmonics=5, dof=0, method="auto", tol=1e-13,
                   max_iterations=50):
     """A free (unforced, undamped) periodic orbit of given amplitude by harmonic balance.
 
@@ -143,7 +143,7 @@ def point_at(curve, omega, stable=None, which=0):
     return solve_at(system, guess, omega)
 
 
-def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
+def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="auto", dof=0, start=None,
         max_points=5000, stability=True, progress=False, checkpoint=None, max_step=None, direction=1.0,
         samples=None, *, engine="auto", max_amplitude=None):
     """Amplitude-frequency response curve by IHBM pseudo-arclength continuation in w.
@@ -159,7 +159,10 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
         H, number of harmonics (>= 1).
     subharmonic : int
         v, the ansatz period is v times the forcing period.
-    method : {"closed-form", "aft"}
+    method : {"auto", "closed-form", "piecewise", "aft"}
+        "auto" (default): the exact closed form for a polynomial force, the exact piecewise
+        projection for one switched by Max, Min, Heaviside, Abs, sign of polynomials (stops,
+        clearances, lift-off), AFT otherwise; the curve's ``method`` says which.
     dof : int or str
         DOF whose amplitude is reported for bifurcations and used for the peaks.
     start : ndarray (N,) or (ndarray, float), optional
@@ -176,9 +179,10 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form
     direction : float
         +1: start at the lower bound and go up; -1: start at the upper bound and go down.
     samples : int, optional
-        AFT phases per period (method "aft"). Non-smooth terms (Max, abs, Piecewise) need
-        many (1024 and more): with too few the residual is piecewise smooth and the branch
-        zigzags, which shows as a cluster of spurious folds.
+        AFT phases per period (method "aft"). With AFT, non-smooth terms (Max, abs,
+        Piecewise) need many (1024 and more): with too few the residual is piecewise smooth
+        and the branch zigzags, which shows as a cluster of spurious folds; "auto" projects
+        the switched ones exactly instead.
     engine : {"auto", "compiled", "python"}
         The continuation core (see :class:`TraceOptions`); "auto" runs the compiled one
         whenever the closed form compiled.
@@ -244,7 +248,7 @@ def warn_truncation(curve, ratio=None):
     return text
 
 
-def frc_many(models, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="closed-form", dof=0, start=None,
+def frc_many(models, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="auto", dof=0, start=None,
              max_points=5000, stability=True, progress=False, max_step=None, direction=1.0, samples=None, *,
              engine="auto", max_amplitude=None):
     """:func:`frc` for several models that differ only in parameter values (a family), traced
@@ -320,7 +324,7 @@ def _truncations(curves):
     return out
 
 
-def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, method="closed-form", dof=0,
+def continue_parameter(model, name, values, omega, harmonics=5, subharmonic=1, method="auto", dof=0,
                        start=None, max_points=5000, stability=True, progress=False, checkpoint=None,
                        max_step=None, direction=1.0, samples=None, *, engine="auto", max_amplitude=None):
     """Amplitude versus the model parameter ``name`` over ``values`` = (lo, hi), at fixed

@@ -3,61 +3,43 @@ the exact piecewise projection for switched-polynomial ones, AFT for the rest.
 
 :func:`choose_method` decides without SymPy when the generated modules exist (the time
 module records whether the force is polynomial; the switched-force module whether it is in
-the switched class); :func:`system_for` builds the :class:`~qvsym.hb.system.HarmonicSystem`
-of the chosen (or requested) method.
+the switched class). :func:`~qvsym.hb.system.harmonic_system` calls it for ``method="auto"``,
+the default of every front door, so a user never has to name a method.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from qvsym.codegen.loader import load_module
 from qvsym.codegen.switched_module import load_switched
 from qvsym.errors import InputError
-from qvsym.hb.layout import Layout
-from qvsym.hb.piecewise import PiecewiseModule
-from qvsym.hb.piecewise_compiled import compiled_piecewise
-from qvsym.hb.system import HarmonicSystem, harmonic_system
 
-__all__ = ["choose_method", "system_for", "METHODS"]
+__all__ = ["choose_method", "normal_method", "METHODS"]
 
 #: the methods a caller may ask for; "auto" chooses
 METHODS = ("auto", "closed-form", "piecewise", "aft")
+_ALIASES = {"closed_form": "closed-form", "closed": "closed-form", "exact": "closed-form"}
 
 
-def choose_method(model):
+def normal_method(method):
+    """``method`` spelled as in :data:`METHODS`; InputError for an unknown one."""
+    method = _ALIASES.get(method, method)
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}: use one of {', '.join(map(repr, METHODS))} ('auto' chooses)")
+    return method
+
+
+def choose_method(model, time=None):
     """(method, reason): "closed-form" when the force is polynomial, "piecewise" when it is a
     polynomial switched by Max/Min/Heaviside/Abs/sign of polynomial switching functions,
-    else "aft" (the reason names the term that needs it)."""
+    else "aft" (the reason names the term that needs it). ``time`` is the model's time
+    module when the caller has it already."""
     from qvsym.model.catalog import load_model
 
     model = load_model(model)
-    time = load_module(model)
+    time = time or load_module(model)
     if getattr(time, "STATE_DEGREE", None) is not None:
         return "closed-form", "the force is polynomial in the state"
     switched = load_switched(model)
     if not switched.SWITCHED:
-        return "aft", f"the force is not a switched polynomial: {switched.REASON}"
-    return "piecewise", "the force is a polynomial switched by polynomial switching functions"
-
-
-def system_for(model, harmonics, subharmonic=1, method="auto", samples=None):
-    """The HarmonicSystem of ``model`` by ``method`` (one of :data:`METHODS`)."""
-    from qvsym.model.catalog import load_model
-
-    model = load_model(model)
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}: use one of {', '.join(METHODS)}")
-    if method == "auto":
-        method = choose_method(model)[0]
-    if method != "piecewise":
-        return harmonic_system(model, harmonics, subharmonic, method, samples)
-    base = harmonic_system(model, harmonics, subharmonic, "aft", samples)   # checks H, v and the mass
-    switched = load_switched(model)
-    if not switched.SWITCHED:
-        raise InputError(f"model {model.name!r} has no exact piecewise projection ({switched.REASON}); "
-                         "use method='aft' (or 'auto')")
-    module = PiecewiseModule(base.time, switched, harmonics, subharmonic)
-    return HarmonicSystem(model, int(harmonics), int(subharmonic), "piecewise", module, base.time,
-                          Layout(tuple(model.coordinates), int(harmonics), int(subharmonic)),
-                          np.array(model.parameter_vector(), dtype=float), compiled_piecewise(module))
+        return "aft", f"AFT: the force is not a switched polynomial ({switched.REASON})"
+    return "piecewise", "exact piecewise projection: the force is a polynomial switched by polynomial switching functions"

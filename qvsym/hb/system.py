@@ -1,8 +1,10 @@
 """The harmonic-balance system R(Q, w; p) = 0 of a model, bound to its parameter values.
 
-``harmonic_system(model, harmonics, subharmonic=1, method="closed-form")`` loads the
-model's generated closed-form module (generating it on first use for a user model) or
-builds the AFT equivalent. No SymPy is imported when a fresh generated module exists.
+``harmonic_system(model, harmonics, subharmonic=1, method="auto")`` loads the model's
+generated closed-form module (generating it on first use for a user model), or the exact
+piecewise projection of a switched-polynomial force (:mod:`qvsym.piecewise`), or builds the
+AFT equivalent; "auto" picks the first that applies (:mod:`qvsym.hb.method_choice`). No
+SymPy is imported when fresh generated modules exist.
 """
 
 from __future__ import annotations
@@ -12,11 +14,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from qvsym.codegen.loader import load_module
+from qvsym.codegen.switched_module import load_switched
 from qvsym.errors import GenerationError, InputError
 from qvsym.hb.aft import AFTModule
 from qvsym.hb.compiled import compiled_module
 from qvsym.hb.layout import Layout
+from qvsym.hb.method_choice import choose_method, normal_method
 from qvsym.hb.outputs import AFTResponses, response_names
+from qvsym.piecewise.compiled import compiled_piecewise
+from qvsym.piecewise.projection import PiecewiseModule
 
 __all__ = ["HarmonicSystem", "harmonic_system"]
 
@@ -31,8 +37,10 @@ class HarmonicSystem:
     harmonics, subharmonic : int
         H and v of the ansatz q(theta), theta = w t / v.
     method : str
-        ``"closed-form"`` (generated exact module) or ``"aft"``.
-    module : module or AFTModule
+        ``"closed-form"`` (generated exact module), ``"piecewise"`` (exact projection of a
+        switched polynomial force, :class:`~qvsym.piecewise.projection.PiecewiseModule`)
+        or ``"aft"``.
+    module : module, PiecewiseModule or AFTModule
         Provides residual, jacobian, residual_jacobian, jacobian_params, velocity_jacobian.
     time : module
         The model's generated time-domain functions (mass, force, tangents).
@@ -40,9 +48,12 @@ class HarmonicSystem:
         Maps (DOF, harmonic, cos/sin) to the index of Q.
     params : ndarray, shape (P,)
         Parameter values in the order ``model.parameter_names``.
-    compiled : CompiledHarmonic or None
-        Machine code of the closed form (:mod:`qvsym.hb.compiled`), used by every method
-        when it compiled; None for AFT or where it does not (the numpy module is used).
+    compiled : CompiledHarmonic, CompiledPiecewise or None
+        Machine code of the closed form (:mod:`qvsym.hb.compiled`) or of the piecewise
+        projection (:mod:`qvsym.piecewise.compiled`), used by every method when it
+        compiled; None for AFT or where it does not (the numpy module is used).
+    method_reason : str
+        Why this method (for ``method="auto"``: what the choice saw in the force).
 
     All methods take Q of shape (N, *B) and omega (rad/s) scalar or of shape (*B); an
     optional ``params`` of shape (P,) or (P, *B) overrides the bound values.
@@ -57,6 +68,7 @@ class HarmonicSystem:
     layout: Layout = field(repr=False)
     params: np.ndarray = field(repr=False)
     compiled: object = field(default=None, repr=False, compare=False)
+    method_reason: str = field(default="requested", repr=False, compare=False)
 
     @property
     def size(self) -> int:
@@ -150,33 +162,46 @@ def _check_harmonics(harmonics, subharmonic):
         raise InputError(f"harmonics = {harmonics} is above the supported 64; use fewer harmonics")
 
 
-def harmonic_system(model, harmonics, subharmonic=1, method="closed-form", samples=None) -> HarmonicSystem:
+def harmonic_system(model, harmonics, subharmonic=1, method="auto", samples=None) -> HarmonicSystem:
     """The harmonic-balance system of ``model`` with H = ``harmonics``, v = ``subharmonic``.
 
-    ``method`` is ``"closed-form"`` (exact generated module; refuses non-polynomial terms
-    with a message that points to AFT) or ``"aft"`` (FFT-based, any term; ``samples``
-    phases per period, exact for polynomials by default).
+    ``method`` is ``"auto"`` (the default: the first of the next three that applies),
+    ``"closed-form"`` (exact generated module; refuses non-polynomial terms with a message
+    that points to the other methods), ``"piecewise"`` (exact projection of forces switched
+    by Max, Min, Heaviside, Abs, sign of polynomials: stops, clearances, lift-off) or
+    ``"aft"`` (FFT-based, any term; ``samples`` phases per period, exact for polynomials by
+    default). The system's ``method`` and ``method_reason`` say what was used and why.
     """
     from qvsym.model.catalog import load_model
 
     model = load_model(model)
     _check_harmonics(harmonics, subharmonic)
     time = load_module(model)
-    if method in ("closed-form", "closed_form", "closed"):
-        method = "closed-form"
-        if getattr(time, "STATE_DEGREE", 0) is None:
-            raise GenerationError(
-                f"model {model.name!r} has non-polynomial terms with no closed-form projection; use method='aft'"
-            )
-        module = load_module(model, harmonics, subharmonic)
-    elif method == "aft":
-        module = AFTModule(time, harmonics, subharmonic, samples)
-    else:
-        raise InputError(f"unknown method {method!r}: use 'closed-form' or 'aft'")
     params = np.array(model.parameter_vector(), dtype=float)
     M = np.atleast_2d(time.mass(params))
     if not np.all(np.isfinite(M)) or np.linalg.eigvalsh((M + M.T) / 2).min() <= 0:
         raise InputError(f"the mass matrix {M.tolist()} is not positive definite: masses must be positive")
-    compiled = compiled_module(module) if method == "closed-form" else None
-    return HarmonicSystem(model, int(harmonics), int(subharmonic), method, module, time,
-                          Layout(tuple(model.coordinates), int(harmonics), int(subharmonic)), params, compiled)
+    method, reason = normal_method(method), "requested"
+    if method == "auto":
+        method, reason = choose_method(model, time)
+    layout = Layout(tuple(model.coordinates), int(harmonics), int(subharmonic))
+    compiled = None
+    if method == "closed-form":
+        if getattr(time, "STATE_DEGREE", 0) is None:
+            raise GenerationError(
+                f"model {model.name!r} has non-polynomial terms with no closed-form projection; use method='auto' "
+                "(the exact piecewise projection where it applies) or method='aft'"
+            )
+        module = load_module(model, harmonics, subharmonic)
+        compiled = compiled_module(module)
+    elif method == "piecewise":
+        switched = load_switched(model)
+        if not switched.SWITCHED:
+            raise InputError(f"model {model.name!r} has no exact piecewise projection ({switched.REASON}); "
+                             "use method='auto' or 'aft'")
+        module = PiecewiseModule(time, switched, layout)
+        compiled = compiled_piecewise(module)
+    else:
+        module = AFTModule(time, harmonics, subharmonic, samples)
+    return HarmonicSystem(model, int(harmonics), int(subharmonic), method, module, time, layout, params, compiled,
+                          reason)

@@ -270,7 +270,7 @@ class PeriodDoubling:
     @classmethod
     def of(cls, system):
         H = system.harmonics
-        s2 = harmonic_system(system.model, 2 * H, 2)
+        s2 = harmonic_system(system.model, 2 * H, 2, method="closed-form")
         E = np.column_stack([embed_subharmonic(e, system.layout, 2)[0] for e in np.eye(system.size)])
         lay = Layout(system.layout.coordinates, 2 * H, 2)
         odd = np.array(sorted(lay.index(i, k, t) for i in range(lay.n_dof) for k in range(1, 2 * H, 2) for t in "cs"))

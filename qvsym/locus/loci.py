@@ -390,7 +390,7 @@ def loci(model, omega, param, *, kinds=("fold",), harmonics=5, start=None, start
     kinds = tuple(dict.fromkeys(_kind(k) for k in ((kinds,) if isinstance(kinds, str) else kinds)))
     if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
         raise InputError(f"max_points must be an integer of at least 2, got {max_points!r}")
-    system = harmonic_system(model, harmonics)
+    system = harmonic_system(model, harmonics, method="closed-form")
     dof = system.layout.dof(dof)
     space = LocusParameters(system, (a_name, b_name), w_fixed)
     box = Box(ra, rb)
@@ -604,7 +604,7 @@ def point_on_locus(result, locus, value, near=None):
     where the locus crosses b = ``value`` several times, the crossing with a nearest ``near``.
     Returns (a, Q (N,))."""
     c = result.loci[locus]
-    system = harmonic_system(result.model, result.harmonics)
+    system = harmonic_system(result.model, result.harmonics, method="closed-form")
     space = LocusParameters(system, result.parameters, result.omega)
     box = Box(*result.ranges)
     doubling = PeriodDoubling.of(system) if c.kind == "period-doubling" else None

@@ -357,7 +357,7 @@ def _run(curve, Q, omega, steps_per_period, periods, transient, backend="auto"):
 def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per_branch=3,
            steps_per_period=512, periods=None, transient=None, tolerance=TOLERANCE, refine=True,
            refine_steps=(64, 128, 256, 512, 1024, 2048, 4096), floor_harmonics=(1, 3),
-           backend="auto", method="closed-form", samples=None, peaks=True,
+           backend="auto", method="auto", samples=None, peaks=True,
            max_steps_per_period=None) -> Verification:
     """Check an IHBM frequency-response curve against Newmark integration.
 
@@ -399,7 +399,7 @@ def verify(model, omega=None, harmonics=7, subharmonic=1, curve=None, dof=0, per
         for a subharmonic curve, so that the forcing harmonic stays in the ansatz).
     backend : {"auto", "numba", "numpy"}
         Newmark engine.
-    method : {"closed-form", "aft"}
+    method : {"auto", "closed-form", "piecewise", "aft"}
         Residual of the IHBM curve traced here (a given ``curve`` keeps its own).
     samples : int, optional
         AFT phases per period (method "aft"; pass it with an AFT ``curve`` too).

@@ -10,7 +10,7 @@ piecewise model is traced by the same compiled loop as a polynomial one. numba c
 machine code next to that module: the compile cost (about 10 s) is paid once per cache.
 
 :func:`compiled_piecewise` returns None when numba is missing or ``QVSYM_NO_NUMBA`` is set
-(the numpy :class:`~qvsym.hb.piecewise.PiecewiseModule` is then used), with the reason logged.
+(the numpy :class:`~qvsym.piecewise.projection.PiecewiseModule` is then used), with the reason logged.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ _CACHE = {}
 FUNCTIONS = ("residual", "jacobian", "residual_jacobian", "jacobian_params", "velocity_jacobian")
 
 _TEMPLATE = '''"""Compiled piecewise projection of model {model!r} (fingerprint {fingerprint}), H = {H}, v = {v};
-written by qvsym.hb.piecewise_compiled, do not edit (rewritten whenever its text would change)."""
+written by qvsym.piecewise.compiled, do not edit (rewritten whenever its text would change)."""
 import math  # noqa: F401
 
 import numba
@@ -42,7 +42,7 @@ import numpy
 import numpy as np
 from numba import carray, types
 
-from qvsym.hb.piecewise_kernel import add_jump, project_point
+from qvsym.piecewise.kernel import add_jump, project_point
 
 N_DOF, HARMONICS, SUBHARMONIC, M, P, NSW, NT = {n}, {H}, {v}, {M}, {P}, {m}, {T}
 K = 2 * HARMONICS + 1
@@ -184,7 +184,7 @@ def c_jacobian_params(Qp, w, pp, o0, o1, o2):
 
 
 class CompiledPiecewise:
-    """Compiled entry points of one :class:`~qvsym.hb.piecewise.PiecewiseModule`, with the
+    """Compiled entry points of one :class:`~qvsym.piecewise.projection.PiecewiseModule`, with the
     interface of :class:`~qvsym.hb.compiled.CompiledHarmonic`: ``usable(name)``,
     ``address(name)`` (C entry points of ``residual_jacobian`` and ``jacobian_params``) and
     ``residual`` ... ``velocity_jacobian`` with the shapes of the numpy module."""
@@ -288,7 +288,7 @@ def compiled_piecewise(module):
             mod.c_jacobian_params.address  # noqa: B018
             _CACHE[key] = mod
         return CompiledPiecewise(module, _CACHE[key])
-    except Exception as exc:  # numba missing or a construct it cannot compile: the numpy path
+    except Exception as exc:  # fallback: numba missing or a construct it cannot compile; the numpy path, logged
         log.debug("qvsym: the piecewise projection of %s runs in numpy (%s: %s)", module.MODEL,
                   type(exc).__name__, exc)
         return None

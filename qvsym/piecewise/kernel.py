@@ -1,6 +1,6 @@
 """Compiled core of the exact piecewise projection (numba; the same method as
-:mod:`qvsym.hb.piecewise`, model-independent; each model's samples come from its own kernel,
-:mod:`qvsym.hb.piecewise_compiled`).
+:mod:`qvsym.piecewise.projection`, model-independent; each model's samples come from its own kernel,
+:mod:`qvsym.piecewise.compiled`).
 
 Steps for one state: exact DFTs of the sampled switching functions and term coefficients
 (M > 2 x degree samples); the switching instants; the closed-form Fourier coefficients of
@@ -188,6 +188,7 @@ def _galerkin(a, H, Om, n, i, j, GK, out, deriv_scale):
                 out[(2 * k) * n + i, col * n + j] -= 2.0 * c.imag
 
 
+# long: one numba frame for instants, intervals and convolution, which share their work arrays
 @numba.njit(cache=True)
 def project_point(C, Om, v, S, G, GQ, GV, GW, GP, Mm, Mp, member, term_degree, switch_degree, etab, want,
                   R, J, Jw, Dv, Jp, roots, slopes, nroots):

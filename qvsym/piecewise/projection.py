@@ -8,7 +8,7 @@ polynomial switching functions s_j (:mod:`qvsym.codegen.switched`, generated mod
    state degree d and forcing degree r v); their coefficients are computed exactly by the FFT
    of M > 2 x degree samples (no aliasing: the same numbers as the symbolic convolutions of
    the closed form);
-2. the switching instants are the real roots of s_j(theta) (:func:`qvsym.hb.trig_roots.trig_roots`,
+2. the switching instants are the real roots of s_j(theta) (:func:`qvsym.piecewise.trig_roots.trig_roots`,
    companion matrix and Newton);
 3. prod H(s_j) is 0 or 1 on each interval between instants: its Fourier coefficients are
    closed form, chi_k = (1 / 2 pi) sum over active intervals of (e^{-ik a} - e^{-ik b}) / (i k);
@@ -32,8 +32,7 @@ import math
 
 import numpy as np
 
-from qvsym.hb.layout import Layout
-from qvsym.hb.trig_roots import evaluate_series, trig_roots
+from qvsym.piecewise.trig_roots import evaluate_series, trig_roots
 
 __all__ = ["PiecewiseModule", "piecewise_samples"]
 
@@ -60,18 +59,19 @@ class PiecewiseModule:
         The model's ``<stem>_time`` module (mass matrix).
     switched_module : module
         The model's generated ``<stem>_piecewise`` module.
-    harmonics, subharmonic : int
-        H and v of the ansatz.
+    layout : qvsym.hb.layout.Layout
+        The harmonic layout of the ansatz (H, v and the order of the unknowns; its
+        ``basis(theta)`` gives the basis functions and their derivatives).
     """
 
-    def __init__(self, time_module, switched_module, harmonics, subharmonic=1):
+    def __init__(self, time_module, switched_module, layout):
         self.time, self.switched = time_module, switched_module
-        self.HARMONICS, self.SUBHARMONIC = int(harmonics), int(subharmonic)
+        self.HARMONICS, self.SUBHARMONIC = int(layout.harmonics), int(layout.subharmonic)
         self.COORDINATES, self.PARAMETERS = time_module.COORDINATES, time_module.PARAMETERS
         self.N_DOF = time_module.N_DOF
         self.N_UNKNOWNS = self.N_DOF * (2 * self.HARMONICS + 1)
         self.MODEL, self.FINGERPRINT = time_module.MODEL, time_module.FINGERPRINT
-        self.layout = Layout(tuple(self.COORDINATES), self.HARMONICS, self.SUBHARMONIC)
+        self.layout = layout
         self.UNKNOWNS = tuple(self.layout.names)
         self.samples = piecewise_samples(switched_module, self.HARMONICS, self.SUBHARMONIC)
         M, H = self.samples, self.HARMONICS
