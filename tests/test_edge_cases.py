@@ -82,7 +82,7 @@ def test_sign_and_heaviside_terms_generate_time_functions_and_run_by_aft():
     f, K, C = td.force_and_tangents(np.array([0.1]), np.array([0.2]), 0.0, 1.2, np.array(m.parameter_vector()))
     assert f[0] == pytest.approx(0.1 * 0.2 + 0.1 - 0.5 + 0.05 + 0.01) and K[0, 0] == 1.0 and C[0, 0] == 0.1
     with pytest.raises(qvsym.GenerationError, match="aft"):
-        qvsym.harmonic_system(m, 3)
+        qvsym.harmonic_system(m, 3, method="closed-form")
     af = qvsym.harmonic_system(m, 3, method="aft", samples=1024)
     assert np.all(np.isfinite(af.residual(np.full(7, 0.1), 1.2)))
 

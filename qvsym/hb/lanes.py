@@ -68,6 +68,8 @@ def compiled_lane(problem, engine):
         return None
     why = None
     compiled = getattr(problem.system, "compiled", None)
+    if hasattr(compiled, "prepare"):   # machine code built on first use (the piecewise projection)
+        compiled.prepare()
     if type(problem) not in (Problem, FixedParamsProblem):
         why = f"{type(problem).__name__} is not a standard problem"
     elif compiled is None or not compiled.usable("residual_jacobian") or (

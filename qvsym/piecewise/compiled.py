@@ -7,10 +7,9 @@ and ``mass_into`` of its switched-force module, the sampling loop, and C entry p
 (:mod:`qvsym.hb.compiled`): ``void f(double *Q, double w, double *p, double *out0, *out1,
 *out2)``. The continuation core (:mod:`qvsym.hb.kernel`) calls them by address, so a
 piecewise model is traced by the same compiled loop as a polynomial one. numba caches the
-machine code next to that module: the compile cost (about 10 s) is paid once per cache.
-
-:func:`compiled_piecewise` returns None when numba is missing or ``QVSYM_NO_NUMBA`` is set
-(the numpy :class:`~qvsym.piecewise.projection.PiecewiseModule` is then used), with the reason logged.
+machine code next to that module: the compile cost (about 10 s) is paid once per cache, on
+the first compiled trace (:meth:`CompiledPiecewise.prepare`); until then, and where numba
+cannot build it, the numpy :class:`~qvsym.piecewise.projection.PiecewiseModule` serves.
 """
 
 from __future__ import annotations
@@ -35,6 +34,8 @@ FUNCTIONS = ("residual", "jacobian", "residual_jacobian", "jacobian_params", "ve
 
 _TEMPLATE = '''"""Compiled piecewise projection of model {model!r} (fingerprint {fingerprint}), H = {H}, v = {v};
 written by qvsym.piecewise.compiled, do not edit (rewritten whenever its text would change)."""
+# kernel source {kernel_digest}: numba's cache does not see changes of the functions this file
+# calls, so their digest is part of this text (and of its file name)
 import math  # noqa: F401
 
 import numba
@@ -184,24 +185,43 @@ def c_jacobian_params(Qp, w, pp, o0, o1, o2):
 
 
 class CompiledPiecewise:
-    """Compiled entry points of one :class:`~qvsym.piecewise.projection.PiecewiseModule`, with the
-    interface of :class:`~qvsym.hb.compiled.CompiledHarmonic`: ``usable(name)``,
+    """Compiled entry points of one :class:`~qvsym.piecewise.projection.PiecewiseModule`,
+    with the interface of :class:`~qvsym.hb.compiled.CompiledHarmonic`: ``usable(name)``,
     ``address(name)`` (C entry points of ``residual_jacobian`` and ``jacobian_params``) and
-    ``residual`` ... ``velocity_jacobian`` with the shapes of the numpy module."""
+    ``residual`` ... ``velocity_jacobian`` with the shapes of the numpy module.
 
-    def __init__(self, module, compiled):
-        self.module, self._mod = module, compiled
+    The machine code is built by :meth:`prepare` (the compiled continuation core calls it):
+    numba needs about 10 s for a model the first time (later processes load its cache), which
+    a single residual evaluation or a hostile-input check should not pay. Until then
+    ``usable`` is False and the numpy projection serves every call."""
+
+    def __init__(self, module):
+        self.module, self._mod, self.failure = module, None, None
         self.N, self.P = module.N_UNKNOWNS, len(module.PARAMETERS)
 
     def __repr__(self):
         return f"CompiledPiecewise({self.module.MODEL!r}, H={self.module.HARMONICS}, v={self.module.SUBHARMONIC})"
 
+    def prepare(self):
+        """Build (or load from numba's cache) the machine code; True when it is usable. A
+        failure (numba missing, a construct it cannot compile) is kept in ``failure`` and
+        logged, and the numpy projection stays in use."""
+        if self._mod is None and self.failure is None:
+            try:
+                self._mod = _compiled(self.module)
+            except Exception as exc:  # fallback: numba cannot build it; the numpy path, reason kept in .failure
+                self.failure = f"{type(exc).__name__}: {exc}"
+                log.debug("qvsym: the piecewise projection of %s runs in numpy (%s)", self.module.MODEL, self.failure)
+        return self._mod is not None
+
     def usable(self, name):
-        return name in FUNCTIONS
+        return self._mod is not None and name in FUNCTIONS
 
     def address(self, name, batch=False):
         if batch:
             raise KeyError("the piecewise projection has no compiled batch entry point")
+        if not self.prepare():
+            raise KeyError(f"the piecewise projection is not compiled ({self.failure})")
         return {"residual_jacobian": self._mod.c_residual_jacobian,
                 "jacobian_params": self._mod.c_jacobian_params}[name].address
 
@@ -252,7 +272,12 @@ def _source(module):
                             jumps=bool(module.jumps), dmax=dmax, member=member, jump=jump,
                             term_degree=[int(d) for d in module.term_degree],
                             switch_degree=[int(d) for d in module.switch_degree],
-                            switched_into=inspect.getsource(sw.switched_into), mass_into=inspect.getsource(sw.mass_into))
+                            switched_into=inspect.getsource(sw.switched_into), mass_into=inspect.getsource(sw.mass_into),
+                            kernel_digest=_KERNEL_DIGEST)
+
+
+#: digest of the model-independent kernel the generated modules call (see the template)
+_KERNEL_DIGEST = hashlib.sha256(Path(__file__).with_name("kernel.py").read_bytes()).hexdigest()[:16]
 
 
 def _build(module):
@@ -274,21 +299,21 @@ def _build(module):
     return mod, digest
 
 
+def _compiled(module):
+    mod, digest = _build(module)
+    key = (digest, os.environ.get("QVSYM_CACHE_DIR", ""))
+    if key not in _CACHE:
+        # compile (or load) the entry points now, so a failure falls back here, not mid-trace
+        mod.c_residual_jacobian.address  # noqa: B018
+        mod.c_jacobian_params.address  # noqa: B018
+        _CACHE[key] = mod
+    return _CACHE[key]
+
+
 def compiled_piecewise(module):
-    """The CompiledPiecewise of ``module`` (a PiecewiseModule), or None where numba is not
-    usable (the reason is logged at debug level)."""
+    """The CompiledPiecewise of ``module`` (a PiecewiseModule), built lazily (see
+    :meth:`CompiledPiecewise.prepare`), or None where numba is switched off
+    (``QVSYM_NO_NUMBA``, ``QVSYM_NO_JIT``)."""
     if os.environ.get("QVSYM_NO_NUMBA") or os.environ.get("QVSYM_NO_JIT"):
         return None
-    try:
-        mod, digest = _build(module)
-        key = (digest, os.environ.get("QVSYM_CACHE_DIR", ""))
-        if key not in _CACHE:
-            # compile (or load) the entry points now, so a failure falls back here, not mid-trace
-            mod.c_residual_jacobian.address  # noqa: B018
-            mod.c_jacobian_params.address  # noqa: B018
-            _CACHE[key] = mod
-        return CompiledPiecewise(module, _CACHE[key])
-    except Exception as exc:  # fallback: numba missing or a construct it cannot compile; the numpy path, logged
-        log.debug("qvsym: the piecewise projection of %s runs in numpy (%s: %s)", module.MODEL,
-                  type(exc).__name__, exc)
-        return None
+    return CompiledPiecewise(module)

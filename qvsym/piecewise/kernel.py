@@ -79,9 +79,20 @@ def switching_instants(c, D, samples, out_theta, out_slope):
     h = TWO_PI / M
     B1 = 0.0
     B2 = 0.0
+    top_c = abs(c[0].real)
     for k in range(1, D + 1):
         B1 += 2.0 * k * abs(c[k])
         B2 += 2.0 * k * k * abs(c[k])
+        top_c = max(top_c, abs(c[k]))
+    # a constant s (all harmonics below the trim of trig_roots, or s = 0, as a state at rest
+    # gives a velocity switch) changes sign nowhere; without this the exclusion test below
+    # could never discard an interval and would halve it down to MIN_WIDTH everywhere
+    big = False
+    for k in range(1, D + 1):
+        if abs(c[k]) > 1e-14 * top_c:
+            big = True
+    if not big:
+        return 0
     sa_ = np.empty(256)
     sb_ = np.empty(256)
     fa_ = np.empty(256)
