@@ -220,3 +220,17 @@ def test_the_method_picks_itself():
     assert harmonic_system(bump_model(), 3).method == "piecewise"
     assert harmonic_system("duffing", 3).method == "closed-form"
     assert harmonic_system(tanh, 3).method == "aft"
+
+
+def test_compiled_projection_equals_numpy_also_at_rest_and_with_jumps(rng):
+    # reference: the numpy projection (companion-matrix roots) for the compiled kernel (root
+    # exclusion); at Q = 0 a velocity switch is identically zero and has no instants
+    for model, H in ((bump_model(), 5), (jump_model(), 5), (two_dof_model(), 4)):
+        system = harmonic_system(model, H)
+        assert system.compiled.prepare(), system.compiled.failure
+        for Q in (np.zeros(system.size), random_state(system, rng, 0.6, 0.1)):
+            for a, b in zip(system.module.residual_jacobian(Q, 1.3, system.params),
+                            system.compiled.residual_jacobian(Q, 1.3, system.params)):
+                assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, np.max(np.abs(a)))
+            assert np.max(np.abs(system.module.jacobian_params(Q, 1.3, system.params)
+                                 - system.compiled.jacobian_params(Q, 1.3, system.params))) < 1e-12
