@@ -222,6 +222,7 @@ def test_the_method_picks_itself():
     assert harmonic_system(tanh, 3).method == "aft"
 
 
+@pytest.mark.slow   # compiles three models (about 5 min on a loaded 2-core machine)
 def test_compiled_projection_equals_numpy_also_at_rest_and_with_jumps(rng):
     # reference: the numpy projection (companion-matrix roots) for the compiled kernel (root
     # exclusion); at Q = 0 a velocity switch is identically zero and has no instants
