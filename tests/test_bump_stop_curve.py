@@ -124,3 +124,13 @@ def test_plain_aft_converges_to_the_exact_solutions(traced):
     for Q, _ in _solutions_at(system, curve, W)[:2]:   # the two solutions that touch the stop
         errors = [np.max(np.abs(plain_aft_solve(Q, W, force, H, N) - Q)) for N in (64, 512, 4096)]
         assert errors[-1] < 1e-5 and errors[-1] < errors[0] / 100
+
+
+@pytest.mark.slow   # about a minute of Newmark on a loaded machine
+def test_verify_agrees_with_newmark_on_the_piecewise_curve(traced):
+    # reference: Newmark integration (qvsym.verify re-solves the curve's points by the curve's
+    # own method, "piecewise", and integrates them; no contact location, 512 steps per period)
+    _, curve = traced
+    v = qvsym.verify(curve.model, curve=curve, per_branch=2, refine=False, peaks=False)
+    assert len(v.omega) >= 4 and not v.diverged.any()
+    assert np.all(v.harmonic_error < v.tolerance)

@@ -82,7 +82,8 @@ def test_random_expressions_never_escape_as_non_qvsym_errors(parts):
     model = qvsym.Model("r", ("x",), (("m", 1.0), ("k", 1.0)), kinetic="m*x_dot**2/2",
                         potential="k*x**2/2", forces=(("x", text),))
     try:
-        hs = qvsym.harmonic_system(model, 1)
+        # the closed form's refusals (the default, "auto", would run sqrt(x) by AFT: nan at x < 0)
+        hs = qvsym.harmonic_system(model, 1, method="closed-form")
     except (ModelError, GenerationError) as exc:
         assert str(exc) and "\n" not in str(exc)
         return

@@ -230,7 +230,8 @@ def _plot(curve, path, branches=(), backbones=(), hz=False):
 def _summary(curve, hz=False):
     out = sys.stdout
     name = curve.layout.coordinates[curve.dof]
-    print(f"{curve.model.name}: H = {curve.harmonics}, v = {curve.subharmonic}, method {curve.method}, {len(curve)} points, "
+    print(f"{curve.model.name}: H = {curve.harmonics}, v = {curve.subharmonic}, method {curve.method}, "
+          f"{len(curve)} points, "
           f"{curve.newton_iterations} Newton iterations, {int(curve.stable.sum())} stable; {curve.message}", file=out)
     for b in curve.bifurcations:
         flag = ""

@@ -368,7 +368,8 @@ def piecewise_module_source(model, eom: EquationsOfMotion | None = None, regener
                               ("gv", Gv), ("gw", Gw), ("gp", Gp)], (m, n, T, P)),
     ]
     consts = {
-        "MODEL": repr(model.name), "SWITCHED": "True", "REASON": repr("the force is a switched polynomial"), "FINGERPRINT": repr(model.fingerprint), "KIND": repr(PIECEWISE_KIND),
+        "MODEL": repr(model.name), "SWITCHED": "True", "REASON": repr("the force is a switched polynomial"),
+        "FINGERPRINT": repr(model.fingerprint), "KIND": repr(PIECEWISE_KIND),
         "COORDINATES": _tuple(model.coordinates), "PARAMETERS": _tuple(model.parameter_names),
         "N_DOF": str(n), "SYMPY_VERSION": repr(sp.__version__), "GENERATOR_VERSION": str(GENERATOR_VERSION),
         "PIECEWISE_FORMAT": str(PIECEWISE_FORMAT), "SWITCHES": _tuple(str(e) for e in sw.switches), "TERMS": _tuple(tuple(S) for S in sw.terms),

@@ -42,4 +42,5 @@ def choose_method(model, time=None):
     switched = load_switched(model)
     if not switched.SWITCHED:
         return "aft", f"AFT: the force is not a switched polynomial ({switched.REASON})"
-    return "piecewise", "exact piecewise projection: the force is a polynomial switched by polynomial switching functions"
+    return "piecewise", ("exact piecewise projection: the force is a polynomial switched by polynomial "
+                         "switching functions")
