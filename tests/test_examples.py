@@ -61,7 +61,8 @@ def test_bump_stop_needs_aft_and_is_linear_below_the_gap():
     closed-form linear FRF, written here independently of qvsym)."""
     model = qvsym.load_model(str(EXAMPLES / "bump-stop-1dof.toml"))
     with pytest.raises(GenerationError, match="aft"):
-        qvsym.frc(model, omega=(3.0, 4.0), harmonics=3)
+        qvsym.frc(model, omega=(3.0, 4.0), harmonics=3, method="closed-form")
+    assert qvsym.harmonic_system(model, 3).method == "piecewise"   # the default projects the stop exactly
     curve = qvsym.frc(model, omega=(3.0, 4.0), harmonics=3, method="aft", stability=False)
     p = dict(model.params)
     w = curve.omega
