@@ -34,6 +34,8 @@ _EXPORTS = {
     "Bifurcation": "qvsym.hb.curve",
     "switch_to_period_doubled": "qvsym.hb.switching",
     "loci": "qvsym.locus.loci",
+    "solutions": "qvsym.steady_states.states",
+    "SteadyStates": "qvsym.steady_states.states",
     "simulate": "qvsym.time.newmark",
     "integrate": "qvsym.time.newmark",
     "Simulation": "qvsym.time.newmark",

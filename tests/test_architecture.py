@@ -30,9 +30,10 @@ MAY_IMPORT = {
     "sweep": {"dynamics"},
     "locus": {"hb"},
     "modal": {"hb"},
+    "steady_states": {"hb"},
     "vehicle": {"sweep", "modal"},
     "studies": {"sweep", "locus", "modal", "vehicle"},
-    "front": {"studies"},
+    "front": {"studies", "steady_states"},
 }
 
 #: The floor of each top-level name under qvsym/ (a package is its own floor unless named here).

@@ -28,6 +28,8 @@ EXPORTS = {
     "modes": "function", "nondimensionalize": "function", "nonlinear_mode": "function", "reproduce": "function",
     "simulate": "function", "switch_to_period_doubled": "function", "time_domain": "function",
     "verify": "function",
+    # added with issue 25 (every coexisting steady state)
+    "solutions": "function", "SteadyStates": "class",
 }
 
 

@@ -1,0 +1,254 @@
+"""All isolated complex solutions of a polynomial system by a total-degree homotopy.
+
+Start system G_i(x) = x_i^(d_i) - 1 (d_i the degree of equation i), with the prod d_i known
+solutions (roots of unity); homotopy H(x, t) = (1 - t) gamma G(x) + t F(x) with a random
+complex gamma: for all but finitely many gamma on the unit circle no path meets a singular
+point for t in [0, 1) (the "gamma trick", Sommese and Wampler, *The Numerical Solution of
+Systems of Polynomials*, 2005, section 8.4), so every isolated solution of F is the end of a
+path. The paths are tracked in projective space (X = (x0, x) with a random affine patch
+a . X = 1, the homogenized F^h and G^h), where paths that go to infinity in C^n converge to a
+point with x0 = 0; the endgame of :mod:`~qvsym.steady_states.tracker` gives every endpoint.
+
+Every path is accounted for: finite nonsingular, finite singular (a multiple root), at
+infinity, or failed. Two paths ending at one nonsingular solution have jumped (path
+crossing); they and the failed paths are tracked again with smaller steps, and what stays
+wrong is counted as failed.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from qvsym.steady_states.tracker import TrackerSettings, real_segment, track
+
+__all__ = ["TotalDegreeHomotopy", "HomotopySolve", "solve_polynomial", "INFINITY_TOLERANCE", "REAL_TOLERANCE"]
+
+#: an endpoint with |x0| below this share of |X| is at infinity
+INFINITY_TOLERANCE = 1e-7
+#: a finite solution whose imaginary part is below this share of its size is real
+REAL_TOLERANCE = 1e-8
+#: a finite endpoint with a Jacobian condition number above this is singular
+SINGULAR_CONDITION = 1e10
+#: an undecided path whose affine point moves less than this (relative) between two endgame
+#: levels has converged to a singular endpoint
+SINGULAR_AGREEMENT = 1e-5
+#: Newton's solution ends a path only when the path's point at the level is this close to it
+#: (relative; Newton from far would land in any basin)
+ENDPOINT_DISTANCE = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class TotalDegreeHomotopy:
+    """H(X, t) = [(1 - t) gamma G^h(X) + t F^h(X); a . X - 1] for X = (x0, x) in C^(n + 1)."""
+
+    poly: object
+    gamma: complex
+    patch: np.ndarray
+
+    def evaluate(self, X, t):
+        """(H (n + 1, B), dH/dX (n + 1, n + 1, B), dH/dt (n + 1, B)) at X (n + 1, B), t (B,)."""
+        d = self.poly.degrees[:, None]
+        x0, x = X[0], X[1:]
+        G = x ** d - x0[None, :] ** d
+        n = x.shape[0]
+        dG = np.zeros((n, n + 1) + X.shape[1:], dtype=complex)
+        dG[:, 0] = -d * x0[None, :] ** (d - 1)
+        dG[np.arange(n), np.arange(1, n + 1)] = d * x ** (d - 1)
+        F, JF = self.poly.homogeneous(X)
+        a, b = (1.0 - t) * self.gamma, t
+        H = np.concatenate([a * G + b * F, (self.patch @ X - 1.0)[None, :]])
+        J = np.concatenate([a * dG + b * JF, np.broadcast_to(self.patch[:, None], X.shape)[None]], axis=0)
+        Ht = np.concatenate([F - self.gamma * G, np.zeros((1,) + X.shape[1:])])
+        return H, J, Ht
+
+    def start_points(self):
+        """The prod d_i solutions of the start system on the patch, shape (n + 1, paths)."""
+        roots = [np.exp(2j * np.pi * np.arange(d) / d) for d in self.poly.degrees]
+        x = np.array(list(itertools.product(*roots)), dtype=complex).T
+        X = np.concatenate([np.ones((1, x.shape[1]), dtype=complex), x])
+        return X / (self.patch @ X)[None, :]
+
+
+@dataclass(frozen=True, eq=False)
+class HomotopySolve:
+    """Every path of a total-degree homotopy, accounted for.
+
+    Attributes
+    ----------
+    paths : int
+        Paths tracked (the Bezout number prod d_i).
+    solutions : ndarray, shape (n, S), complex
+        The finite nonsingular solutions in the scaled unknowns x (Q = scale x).
+    singular : ndarray, shape (n, K), complex
+        Finite singular endpoints (multiple roots), distinct.
+    at_infinity, failed : int
+        Paths that ended at infinity, paths that failed (after the second tracking).
+    crossings : int
+        Paths that had jumped onto another's endpoint in the first tracking (tracked again).
+    steps : int
+        Accepted tracker steps, summed over all paths.
+    gamma : complex
+    """
+
+    paths: int
+    solutions: np.ndarray = field(repr=False)
+    singular: np.ndarray = field(repr=False)
+    at_infinity: int
+    failed: int
+    crossings: int
+    steps: int
+    gamma: complex
+
+    @property
+    def finite(self) -> int:
+        """Finite endpoints (nonsingular solutions and singular points)."""
+        return int(self.solutions.shape[1] + self.singular.shape[1])
+
+    def real_solutions(self, tolerance=REAL_TOLERANCE):
+        """The real ones among ``solutions``: shape (n, R), float."""
+        x = self.solutions
+        size = np.maximum(np.max(np.abs(x), axis=0), 1.0)
+        real = np.max(np.abs(x.imag), axis=0) <= tolerance * size
+        return x[:, real].real
+
+
+def solve_polynomial(poly, seed=0, settings=TrackerSettings()) -> HomotopySolve:
+    """Every isolated solution of the :class:`~qvsym.steady_states.polynomial.PolynomialSystem` ``poly``.
+
+    ``seed`` fixes gamma and the patch (a result is reproducible); ``settings`` the tracker.
+    """
+    rng = np.random.default_rng(seed)
+    n = poly.size
+    gamma = complex(np.exp(2j * np.pi * rng.uniform()))
+    patch = rng.normal(size=n + 1) + 1j * rng.normal(size=n + 1)
+    patch /= np.linalg.norm(patch)
+    hom = TotalDegreeHomotopy(poly, gamma, patch)
+    starts = hom.start_points()
+    kind, x, steps = _endpoints(hom, starts, settings)
+    crossed = _crossings(kind, x)
+    again = np.flatnonzero((kind == "failed") | crossed)
+    if again.size:
+        fine = replace(settings, max_step=settings.max_step / 8, tol=settings.tol / 100,
+                       first_step=settings.first_step / 8)
+        k2, x2, more = _endpoints(hom, starts[:, again], fine)
+        steps += more
+        kind[again], x[:, again] = k2, x2
+        still = _crossings(kind, x)
+        kind[still & (kind == "regular")] = "failed"
+    regular = _distinct(x[:, kind == "regular"])
+    singular = _distinct(x[:, kind == "singular"])
+    return HomotopySolve(paths=int(starts.shape[1]), solutions=regular, singular=singular,
+                         at_infinity=int(np.sum(kind == "infinity")), failed=int(np.sum(kind == "failed")),
+                         crossings=int(np.sum(crossed)), steps=int(steps), gamma=gamma)
+
+
+def _endpoints(hom, starts, settings):
+    """Track from t = 0 to 1 - r, then the geometric endgame: on to t = 1 - r 10^-k, k = 1, 2,
+    ..., and at every level Newton on F(x) = 0 from the affine point. A path is "regular" when
+    Newton converges to a well-conditioned solution within ENDPOINT_DISTANCE of the point,
+    "infinity" when |x0| / |X| falls below INFINITY_TOLERANCE or the residual |F(x(t))| stops
+    falling with 1 - t (:func:`_diverging`), "singular" when the affine point converges to a solution Newton cannot make
+    well-conditioned (a multiple root), "failed" otherwise: (kind (B,), x (n, B), steps)."""
+    poly = hom.poly
+    r = settings.endgame_radius
+    X, ok, steps = track(hom, starts, real_segment(0.0, 1.0 - r), settings)
+    B = X.shape[1]
+    kind = np.full(B, "failed", dtype=object)
+    x = np.full((poly.size, B), np.nan + 0j)
+    residual = np.full((settings.endgame_levels + 1, B), np.nan)
+    prev = np.full((poly.size, B), np.nan + 0j)
+    active = ok.copy()
+    for level in range(settings.endgame_levels + 1):
+        if level:
+            idx = np.flatnonzero(active)
+            t0, t1 = 1.0 - r * 10.0 ** (1 - level), 1.0 - r * 10.0 ** -level
+            X[:, idx], moved, more = track(hom, X[:, idx], real_segment(t0, t1), settings)
+            steps += more
+            # a path lost this close to t = 1 is judged on the levels it reached
+            active[idx[~moved]] = False
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        size = np.max(np.abs(X[:, idx]), axis=0)
+        with np.errstate(all="ignore"):
+            guess = X[1:, idx] / X[0, idx][None, :]
+        fin = np.isfinite(guess).all(axis=0) & (np.abs(X[0, idx]) > INFINITY_TOLERANCE * size)
+        with np.errstate(all="ignore"):
+            residual[level, idx[fin]] = np.max(np.abs(poly.evaluate(guess[:, fin])[0]), axis=0)
+        xf, conv, cond = _refine(poly, np.where(fin[None, :], guess, 0.0))
+        near_end = np.max(np.abs(xf - guess), axis=0) <= ENDPOINT_DISTANCE * np.maximum(np.max(np.abs(xf), axis=0), 1.0)
+        good = fin & conv & near_end & (cond < SINGULAR_CONDITION) & \
+            (np.max(np.abs(xf), axis=0) < 1.0 / INFINITY_TOLERANCE)
+        kind[idx[good]], x[:, idx[good]] = "regular", xf[:, good]
+        kind[idx[~fin]] = "infinity"
+        active[idx[good | ~fin]] = False
+        rest = ~(good | ~fin)
+        still = idx[rest]
+        if level >= 2:
+            g = guess[:, rest]
+            near = np.max(np.abs(g - prev[:, still]), axis=0) <= \
+                SINGULAR_AGREEMENT * np.maximum(np.max(np.abs(g), axis=0), 1.0)
+            kind[still[near]], x[:, still[near]] = "singular", g[:, near]
+            active[still[near]] = False
+        prev[:, idx] = guess
+    undecided = np.flatnonzero(kind == "failed")
+    kind[undecided[_diverging(residual[:, undecided])]] = "infinity"
+    return kind, x, steps
+
+
+def _diverging(residual):
+    """True for every column of |F(x(t))| at the endgame levels (rows; nan where not reached)
+    that did not fall over the last three levels: on a path to a finite endpoint x*,
+    F(x(t)) = -(1 - t) gamma G(x(t)) / t falls tenfold per level (G(x(t)) stays bounded);
+    where it does not, G(x(t)) grows as 1 / (1 - t) and so does x(t): the path goes to infinity."""
+    out = np.zeros(residual.shape[1], dtype=bool)
+    for j in range(residual.shape[1]):
+        r = residual[np.isfinite(residual[:, j]), j]
+        out[j] = r.size >= 3 and bool(np.all(r[-2:] >= 0.5 * r[-3:-1]))
+    return out
+
+
+def _refine(poly, x, iterations=12):
+    """Complex Newton on F(x) = 0 from x (n, B): (x, converged, condition number of dF/dx)."""
+    x = np.array(x, dtype=complex)
+    conv = np.zeros(x.shape[1], dtype=bool)
+    for _ in range(iterations):
+        F, J = poly.evaluate(x)
+        try:
+            dx = np.moveaxis(np.linalg.solve(np.moveaxis(J, -1, 0), np.moveaxis(F, -1, 0)[..., None])[..., 0], 0, -1)
+        except np.linalg.LinAlgError:
+            break
+        x = x - dx
+        conv = np.max(np.abs(dx), axis=0) <= 1e-13 * np.maximum(np.max(np.abs(x), axis=0), 1.0)
+        if np.all(conv):
+            break
+    F, J = poly.evaluate(x)
+    cond = np.linalg.cond(np.moveaxis(J, -1, 0))
+    size = np.maximum(np.max(np.abs(x), axis=0), 1.0) ** poly.degrees.max()
+    conv &= np.max(np.abs(F), axis=0) <= 1e-10 * size
+    return x, conv, np.where(np.isfinite(cond), cond, np.inf)
+
+
+def _crossings(kind, x):
+    """True for every regular endpoint that another path reached too."""
+    reg = np.flatnonzero(kind == "regular")
+    out = np.zeros(kind.shape, dtype=bool)
+    for a, b in itertools.combinations(reg, 2):
+        if _same(x[:, a], x[:, b]):
+            out[a] = out[b] = True
+    return out
+
+
+def _same(u, v, tol=1e-7):
+    return bool(np.max(np.abs(u - v)) <= tol * max(1.0, float(np.max(np.abs(u)))))
+
+
+def _distinct(x):
+    keep = []
+    for j in range(x.shape[1]):
+        if not any(_same(x[:, j], x[:, k]) for k in keep):
+            keep.append(j)
+    return x[:, keep]

@@ -1,0 +1,114 @@
+"""Every periodic solution at a frequency (qvsym.solutions) and complete response curves."""
+
+import numpy as np
+import pytest
+
+import qvsym
+from qvsym.hb.stability import monodromy
+from qvsym.model.core import Model
+from qvsym.steady_states.homotopy import solve_polynomial
+from qvsym.steady_states.polynomial import polynomial_system
+
+#: the isola model of issue 25: x'' + (0.12 - 0.4 x^2 + 0.2 x^4) x' + x + 0.1 x^3 = 0.04 cos(w t)
+ISOLA = Model(name="isola_damping", coordinates=("x",),
+              parameters=(("m", 1.0), ("c0", 0.12), ("c2", 0.4), ("c4", 0.2), ("k", 1.0), ("k3", 0.1),
+                          ("F", 0.04)),
+              kinetic="m*x_dot**2/2", potential="k*x**2/2 + k3*x**4/4",
+              dissipation="(c0 - c2*x**2 + c4*x**4)*x_dot**2/2", forces=(("x", "F*cos(w*t)"),))
+
+
+def duffing_amplitudes(m, c, k, k3, F, w):
+    """The real positive roots A of the classical one-harmonic frequency-amplitude relation of
+    m x'' + c x' + k x + k3 x^3 = F cos(w t): A^2 [(k - m w^2 + 3/4 k3 A^2)^2 + (c w)^2] = F^2,
+    a cubic in z = A^2 (Nayfeh and Mook, Nonlinear Oscillations, 1979, section 4.1)."""
+    D = k - m * w * w
+    z = np.roots([9 / 16 * k3 ** 2, 1.5 * k3 * D, D * D + (c * w) ** 2, -F * F])
+    z = z[(np.abs(z.imag) < 1e-10 * np.abs(z)) & (z.real > 0)].real
+    return np.sort(np.sqrt(z))
+
+
+@pytest.mark.parametrize("w, count", [(0.8, 1), (1.5, 3)])
+def test_duffing_one_harmonic_against_the_cubic_with_every_path_accounted_for(w, count):
+    params = dict(c=0.1, F=0.3)
+    exact = duffing_amplitudes(1.0, 0.1, 1.0, 1.0, 0.3, w)
+    assert len(exact) == count
+    s = qvsym.solutions("duffing", w, harmonics=1, params=params)
+    assert len(s) == count
+    assert s.amplitudes().shape == (count, 2)
+    np.testing.assert_allclose(s.amplitudes()[:, 1], exact, rtol=1e-10)
+    ev = s.evidence
+    # the Bezout number 3^3 of three cubic equations, each path ending somewhere
+    assert ev.paths == 27 and ev.failed == 0
+    assert ev.finite + ev.at_infinity == 27
+    assert ev.real == count and ev.proven and s.status == 0
+    assert ev.second_net_only == 0
+
+
+def test_the_homotopy_finds_the_complex_solutions_too():
+    # Q0 = 0 and the 2 x 2 cubic system in (a, b) has 9 = 3 x 3 solutions, of which the
+    # cubic in A^2 gives 3 amplitudes (each with one phase): the other 6 are complex pairs.
+    system = qvsym.harmonic_system(qvsym.load_model("duffing").with_params(c=0.1, F=0.3), 1)
+    poly = polynomial_system(system, 1.5)
+    hom = solve_polynomial(poly)
+    assert hom.finite == 9 and hom.at_infinity == 18 and hom.failed == 0
+    F, _ = poly.evaluate(hom.solutions)
+    assert np.max(np.abs(F)) < 1e-10
+
+
+def independent_multistart(system, omega, starts=400, seed=11):
+    """Plain Newton (no deflation) from a grid of amplitudes and phases of the first
+    harmonic, written here apart from the library's multistart: the distinct solutions."""
+    rng = np.random.default_rng(seed)
+    lay = system.layout
+    found = []
+    for A in np.geomspace(0.01, 3.0, 40):
+        for phase in np.linspace(0, 2 * np.pi, starts // 40, endpoint=False):
+            Q = np.zeros(system.size)
+            Q[lay.index(0, 1, "c")], Q[lay.index(0, 1, "s")] = A * np.cos(phase), A * np.sin(phase)
+            Q[2 * 1 + 1:] = 0.01 * A * rng.normal(size=system.size - 3)
+            for _ in range(60):
+                R, J, _ = system.residual_jacobian(Q, omega)
+                try:
+                    dQ = np.linalg.solve(np.asarray(J, dtype=float), -np.asarray(R, dtype=float))
+                except np.linalg.LinAlgError:
+                    break
+                Q = Q + dQ
+                if not np.all(np.isfinite(Q)) or np.max(np.abs(Q)) > 100:
+                    break
+                if np.max(np.abs(dQ)) < 1e-12:
+                    if not any(np.max(np.abs(Q - q)) < 1e-8 for q in found):
+                        found.append(Q)
+                    break
+    return np.array(sorted(found, key=lambda q: lay.amplitudes(q)[1]))
+
+
+@pytest.mark.slow
+def test_isola_model_at_five_harmonics_against_an_independent_multistart():
+    w = 1.05
+    s = qvsym.solutions(ISOLA, w, harmonics=5)
+    reference = independent_multistart(qvsym.harmonic_system(ISOLA, 5), w)
+    assert len(reference) == 3          # the main response and the two of the isola
+    assert len(s) == 3
+    np.testing.assert_allclose(s.points, reference, atol=1e-9)
+    # the stability of each against the monodromy matrix of the HB orbit (independent of Hill)
+    system = qvsym.harmonic_system(ISOLA, 5)
+    for q, stable in zip(s.points, s.stable):
+        mu = monodromy(system, q, w)[0]
+        assert bool(np.max(np.abs(mu)) < 1) == bool(stable)
+    # the homotopy at H0 = 1 found all three (lifted), the evidence says what was not proven
+    assert s.evidence.lifted == 3 and s.evidence.paths == 75
+    assert s.evidence.finite + s.evidence.at_infinity + s.evidence.failed == 75
+    assert (s.status == 0) == (s.evidence.failed == 0)
+
+
+def test_aft_is_labelled_not_proven_complete():
+    s = qvsym.solutions("duffing", 1.5, harmonics=3, params=dict(c=0.1, F=0.3), method="aft")
+    assert not s.evidence.proven and "not proven complete" in s.message and s.status == 2
+    closed = qvsym.solutions("duffing", 1.5, harmonics=3, params=dict(c=0.1, F=0.3))
+    assert len(s) == len(closed) == 3
+    np.testing.assert_allclose(s.points, closed.points, atol=1e-9)
+
+
+def test_bad_frequency_is_one_clear_error():
+    with pytest.raises(qvsym.InputError, match="positive frequency"):
+        qvsym.solutions("duffing", -1.0, harmonics=1)
