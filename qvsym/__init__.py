@@ -28,7 +28,7 @@ _EXPORTS = {
     "harmonic_system": "qvsym.hb.system",
     "HarmonicSystem": "qvsym.hb.system",
     "Layout": "qvsym.hb.layout",
-    "frc": "qvsym.hb.frc",
+    "frc": "qvsym.steady_states.complete",   # hb.frc.frc, and complete_frc with complete=True
     "continue_parameter": "qvsym.hb.frc",
     "Curve": "qvsym.hb.curve",
     "Bifurcation": "qvsym.hb.curve",
@@ -36,6 +36,8 @@ _EXPORTS = {
     "loci": "qvsym.locus.loci",
     "solutions": "qvsym.steady_states.states",
     "SteadyStates": "qvsym.steady_states.states",
+    "complete_frc": "qvsym.steady_states.complete",
+    "CompleteResponse": "qvsym.steady_states.complete",
     "simulate": "qvsym.time.newmark",
     "integrate": "qvsym.time.newmark",
     "Simulation": "qvsym.time.newmark",

@@ -29,7 +29,7 @@ EXPORTS = {
     "simulate": "function", "switch_to_period_doubled": "function", "time_domain": "function",
     "verify": "function",
     # added with issue 25 (every coexisting steady state)
-    "solutions": "function", "SteadyStates": "class",
+    "solutions": "function", "SteadyStates": "class", "complete_frc": "function", "CompleteResponse": "class",
 }
 
 

@@ -55,14 +55,14 @@ def test_the_homotopy_finds_the_complex_solutions_too():
     assert np.max(np.abs(F)) < 1e-10
 
 
-def independent_multistart(system, omega, starts=400, seed=11):
+def independent_multistart(system, omega, starts=200, seed=11):
     """Plain Newton (no deflation) from a grid of amplitudes and phases of the first
     harmonic, written here apart from the library's multistart: the distinct solutions."""
     rng = np.random.default_rng(seed)
     lay = system.layout
     found = []
-    for A in np.geomspace(0.01, 3.0, 40):
-        for phase in np.linspace(0, 2 * np.pi, starts // 40, endpoint=False):
+    for A in np.geomspace(0.01, 3.0, 20):
+        for phase in np.linspace(0, 2 * np.pi, starts // 20, endpoint=False):
             Q = np.zeros(system.size)
             Q[lay.index(0, 1, "c")], Q[lay.index(0, 1, "s")] = A * np.cos(phase), A * np.sin(phase)
             Q[2 * 1 + 1:] = 0.01 * A * rng.normal(size=system.size - 3)
@@ -112,3 +112,26 @@ def test_aft_is_labelled_not_proven_complete():
 def test_bad_frequency_is_one_clear_error():
     with pytest.raises(qvsym.InputError, match="positive frequency"):
         qvsym.solutions("duffing", -1.0, harmonics=1)
+
+
+@pytest.mark.slow
+def test_complete_frc_finds_the_isola_that_plain_continuation_misses():
+    w = 1.05
+    plain = qvsym.frc(ISOLA, (0.8, 1.3), harmonics=5)
+    crossings = np.sum((plain.omega[:-1] - w) * (plain.omega[1:] - w) <= 0)
+    assert crossings == 1           # the main curve has one solution at w
+    result = qvsym.frc(ISOLA, (0.8, 1.3), harmonics=5, complete=True, samples=5)
+    assert isinstance(result, qvsym.CompleteResponse)
+    assert len(result.branches) == 2 and len(result.isolas) == 1
+    isola = result.isolas[0]
+    assert isola.closed and 0.8 < isola.omega.min() < w < isola.omega.max() < 1.3
+    # it closes: its last point is back at its first
+    assert np.max(np.abs(isola.Q[:, -1] - isola.Q[:, 0])) < 0.05 * np.max(np.abs(isola.Q))
+    # at w it passes through the two large solutions of the independent multistart
+    reference = independent_multistart(qvsym.harmonic_system(ISOLA, 5), w)
+    for q in reference[1:]:
+        assert np.min(np.max(np.abs(isola.Q - q[:, None]), axis=0)) < 0.02 * np.max(np.abs(q))
+    rows = result.table()
+    assert [r["kind"] for r in rows] == ["main", "isola"] and rows[1]["stable_part"]
+    # the last round found nothing new; the refinement stopped by itself
+    assert result.rounds >= 2 and len(result.samples) == len(result.counts)

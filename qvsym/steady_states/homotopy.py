@@ -129,7 +129,9 @@ def solve_polynomial(poly, seed=0, settings=TrackerSettings()) -> HomotopySolve:
     starts = hom.start_points()
     kind, x, steps = _endpoints(hom, starts, settings)
     crossed = _crossings(kind, x)
-    again = np.flatnonzero((kind == "failed") | crossed)
+    # retracked with smaller steps: paths lost before the endgame and paths that jumped (a path
+    # the endgame could not decide is not retracked: smaller steps do not move t closer to 1)
+    again = np.flatnonzero((kind == "lost") | crossed)
     if again.size:
         fine = replace(settings, max_step=settings.max_step / 8, tol=settings.tol / 100,
                        first_step=settings.first_step / 8)
@@ -138,6 +140,7 @@ def solve_polynomial(poly, seed=0, settings=TrackerSettings()) -> HomotopySolve:
         kind[again], x[:, again] = k2, x2
         still = _crossings(kind, x)
         kind[still & (kind == "regular")] = "failed"
+    kind[kind == "lost"] = "failed"
     regular = _distinct(x[:, kind == "regular"])
     singular = _distinct(x[:, kind == "singular"])
     return HomotopySolve(paths=int(starts.shape[1]), solutions=regular, singular=singular,
@@ -151,12 +154,13 @@ def _endpoints(hom, starts, settings):
     Newton converges to a well-conditioned solution within ENDPOINT_DISTANCE of the point,
     "infinity" when |x0| / |X| falls below INFINITY_TOLERANCE or the residual |F(x(t))| stops
     falling with 1 - t (:func:`_diverging`), "singular" when the affine point converges to a solution Newton cannot make
-    well-conditioned (a multiple root), "failed" otherwise: (kind (B,), x (n, B), steps)."""
+    well-conditioned (a multiple root), "lost" when the tracker lost it before the endgame,
+    "failed" otherwise: (kind (B,), x (n, B), steps)."""
     poly = hom.poly
     r = settings.endgame_radius
     X, ok, steps = track(hom, starts, real_segment(0.0, 1.0 - r), settings)
     B = X.shape[1]
-    kind = np.full(B, "failed", dtype=object)
+    kind = np.where(ok, "failed", "lost").astype(object)
     x = np.full((poly.size, B), np.nan + 0j)
     residual = np.full((settings.endgame_levels + 1, B), np.nan)
     prev = np.full((poly.size, B), np.nan + 0j)

@@ -1,0 +1,292 @@
+"""Complete response curves: every branch in a frequency range, isolas included.
+
+Continuation from the low-frequency end finds the main curve and nothing detached from it.
+:func:`complete_frc` traces the main curve, then computes every solution (:func:`solutions`)
+on a frequency sample, seeds a continuation from each one that no traced branch passes
+through, and refines the sample (midpoints) until a round finds no new solution. A branch
+traced from a seed that comes back to the seed is a closed loop; inside the range and not
+meeting the main curve it is an isola.
+
+``frc(..., complete=True)`` is the front door ``qvsym.frc``: it calls :func:`complete_frc`
+and otherwise :func:`qvsym.hb.frc.frc` unchanged (the harmonic-balance floor cannot import
+this package, which sits above it).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from qvsym.errors import ConvergenceError, InputError
+from qvsym.hb import frc as hb_frc
+from qvsym.hb.curve import Curve
+from qvsym.model.catalog import load_model
+from qvsym.results import COMPLETE, PARTIAL, StatusMixin
+from qvsym.steady_states.states import solutions
+
+__all__ = ["complete_frc", "CompleteResponse", "Branch", "frc"]
+
+#: a sample solution within this (relative to the amplitude) of a traced branch is on it
+ON_BRANCH = 1e-6
+
+
+@dataclass(frozen=True, repr=False)
+class Branch(Curve):
+    """A :class:`~qvsym.hb.curve.Curve` of a complete response, with what kind of branch it is.
+
+    Attributes
+    ----------
+    closed : bool
+        The branch came back to its seed: a closed loop.
+    isola : bool
+        A closed loop inside the range that does not meet the main curve.
+    """
+
+    closed: bool = False
+    isola: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class CompleteResponse(StatusMixin):
+    """Every branch found in a frequency range.
+
+    Attributes
+    ----------
+    branches : list of Branch
+        The main curve first, then one branch per seed no earlier branch passed through.
+    samples : ndarray
+        The frequencies (rad/s) where every solution was computed, in the order computed.
+    counts : ndarray of int
+        Solutions found at each of ``samples``.
+    rounds : int
+        Sampling rounds (the last found no solution off the traced branches, unless
+        ``status`` says otherwise).
+    status, message
+        COMPLETE, or PARTIAL when a round limit stopped the refinement, a sample was not
+        proven complete or a branch failed (``message`` says which).
+    """
+
+    branches: list
+    samples: np.ndarray = field(repr=False)
+    counts: np.ndarray = field(repr=False)
+    rounds: int
+    status: int = COMPLETE
+    message: str = "complete"
+
+    @property
+    def main(self) -> Branch:
+        return self.branches[0]
+
+    @property
+    def isolas(self) -> list:
+        return [b for b in self.branches if b.isola]
+
+    def table(self, dof=None):
+        """One row per branch: kind, frequency range (rad/s), amplitude range of harmonic 1,
+        whether a stable part exists."""
+        rows = []
+        for i, b in enumerate(self.branches):
+            a = b.amplitudes(dof)[:, 1]
+            kind = "main" if i == 0 else ("isola" if b.isola else ("closed" if b.closed else "branch"))
+            rows.append({"branch": i, "kind": kind, "omega_min": float(np.min(b.omega)),
+                         "omega_max": float(np.max(b.omega)), "amplitude_min": float(np.min(a)),
+                         "amplitude_max": float(np.max(a)), "stable_part": bool(np.any(b.stable)),
+                         "points": len(b)})
+        return rows
+
+
+def _as_branch(curve, closed=False, isola=False):
+    return Branch(**{f.name: getattr(curve, f.name) for f in fields(Curve)}, closed=closed, isola=isola)
+
+
+def _cut(curve, stop):
+    """The first ``stop`` points of ``curve``."""
+    keep = {"omega": curve.omega[:stop], "values": curve.values[:stop], "Q": curve.Q[:, :stop],
+            "stable": curve.stable[:stop], "multipliers": curve.multipliers[:stop],
+            "bifurcations": [b for b in curve.bifurcations if b.index < stop],
+            "peaks": [p for p in curve.peaks if p.index < stop]}
+    return Curve(**{**{f.name: getattr(curve, f.name) for f in fields(Curve)}, **keep})
+
+
+def _joined(down, up):
+    """One curve from the part traced downwards (reversed) and the part traced upwards."""
+    rev = slice(None, None, -1)
+    keep = {"omega": np.concatenate([down.omega[rev], up.omega[1:]]),
+            "values": np.concatenate([down.values[rev], up.values[1:]]),
+            "Q": np.concatenate([down.Q[:, rev], up.Q[:, 1:]], axis=1),
+            "stable": np.concatenate([down.stable[rev], up.stable[1:]]),
+            "multipliers": np.concatenate([down.multipliers[rev], up.multipliers[1:]]),
+            "bifurcations": [], "peaks": [], "status": min(down.status, up.status, key=abs) if
+            down.status == up.status else PARTIAL, "message": f"down: {down.message}; up: {up.message}"}
+    return Curve(**{**{f.name: getattr(up, f.name) for f in fields(Curve)}, **keep})
+
+
+def _return_index(curve, scale):
+    """The first point after the branch has left its start where it comes back to it, or None."""
+    Q0 = curve.Q[:, 0]
+    d = np.max(np.abs(curve.Q - Q0[:, None]), axis=0) / scale
+    w = np.abs(np.asarray(curve.omega) - curve.omega[0]) / max(abs(curve.omega[0]), 1e-300)
+    gone = np.flatnonzero(d > 0.05)
+    if gone.size == 0:
+        return None
+    back = np.flatnonzero((np.arange(len(d)) > gone[0]) & (d < 0.02) & (w < 1e-3))
+    return int(back[0]) + 1 if back.size else None
+
+
+def _on_branch(branch, q, omega, scale):
+    """True when ``branch`` crosses ``omega`` at the solution ``q``."""
+    w = np.asarray(branch.omega)
+    for i in np.flatnonzero((w[:-1] - omega) * (w[1:] - omega) <= 0):
+        if w[i] == w[i + 1]:
+            continue
+        f = (omega - w[i]) / (w[i + 1] - w[i])
+        guess = branch.Q[:, i] + f * (branch.Q[:, i + 1] - branch.Q[:, i])
+        if np.max(np.abs(guess - q)) > 0.05 * scale:
+            continue
+        system = _system(branch)
+        try:
+            exact = hb_frc.solve_at(system, guess, omega)
+        except ConvergenceError:  # fallback: the interpolated guess is not in Newton's basin; the next crossing is tried
+            continue
+        if np.max(np.abs(exact - q)) <= ON_BRANCH * scale:
+            return True
+    return False
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_system(model, harmonics, subharmonic, method):
+    from qvsym.hb.system import harmonic_system
+
+    return harmonic_system(model, harmonics, subharmonic, method)
+
+
+def _system(curve):
+    return _cached_system(curve.model, curve.harmonics, curve.subharmonic, curve.method)
+
+
+def _trace_seed(model, omega, q, w, options, scale, messages):
+    """The branch through the seed (q, w): traced upwards; if it does not come back to the
+    seed, downwards too and joined. Returns a Branch or None (both directions failed)."""
+    parts = []
+    for direction in (1.0, -1.0):
+        try:
+            curve = hb_frc.frc(model, omega, start=(q, w), direction=direction, **options)
+        except ConvergenceError as err:
+            messages.append(f"the branch from w = {w:.6g} rad/s failed going {'up' if direction > 0 else 'down'}: "
+                            f"{err}")
+            curve = err.partial
+        if curve is None or len(curve) < 2:
+            parts.append(None)
+            continue
+        back = _return_index(curve, scale)
+        if back is not None and direction > 0:
+            return _as_branch(_cut(curve, back), closed=True)
+        parts.append(curve)
+    up, down = parts
+    if up is None and down is None:
+        return None
+    if up is None or down is None:
+        return _as_branch(up if down is None else down)
+    return _as_branch(_joined(down, up))
+
+
+def _meets(branch, main, scale):
+    """True when ``branch`` comes within 1e-3 scale of a point of ``main``."""
+    for j in range(0, len(branch), max(1, len(branch) // 200)):
+        if np.min(np.max(np.abs(main.Q - branch.Q[:, j:j + 1]), axis=0)) < 1e-3 * scale:
+            return True
+    return False
+
+
+# long: the sampling rounds, the seeding and the bookkeeping of what was skipped read best as one loop
+def complete_frc(model, omega=(0.2, 6.0), harmonics=5, *, samples=9, max_rounds=4, dof=0, starts=32,
+                 progress=False, **options) -> CompleteResponse:
+    """Every branch of periodic solutions of ``model`` over ``omega`` = (lo, hi) rad/s.
+
+    Parameters
+    ----------
+    model : Model or str
+    omega : (float, float)
+        Frequency range, rad/s.
+    harmonics : int
+    samples : int
+        Frequencies of the first sampling round (the bounds excluded); each later round adds
+        the midpoints.
+    max_rounds : int
+        Rounds at most; the refinement stops earlier at a round that finds no new solution.
+    starts : int
+        Multistart starts of each :func:`solutions` call.
+    options
+        Passed on to :func:`qvsym.hb.frc.frc` (``max_points``, ``method``, ``stability`` ...).
+
+    Returns
+    -------
+    CompleteResponse
+    """
+    model = load_model(model)
+    lo, hi = (float(v) for v in omega)
+    if not (0 < lo < hi):
+        raise InputError(f"omega range ({lo:g}, {hi:g}) must be increasing and positive (rad/s)")
+    if isinstance(samples, bool) or int(samples) < 1:
+        raise InputError(f"samples must be an integer of at least 1, got {samples!r}")
+    options = {"harmonics": harmonics, "dof": dof, **options}
+    method = options.get("method", "closed-form")
+    main = hb_frc.frc(model, (lo, hi), **options)
+    branches = [_as_branch(main)]
+    scale = max(float(np.max(np.abs(main.Q))), 1e-300)
+    messages, grid, counts, evaluated = [], np.zeros(0), [], []
+    points = np.linspace(lo, hi, int(samples) + 2)[1:-1]
+    unproven = 0
+    rounds = 0
+    for rounds in range(1, int(max_rounds) + 1):
+        new_found = 0
+        for w in points:
+            states = solutions(model, w, harmonics=harmonics, method=method, dof=dof, starts=starts,
+                               stability=False)
+            unproven += not states.evidence.proven
+            counts.append(len(states))
+            evaluated.append(w)
+            for q in states.points:
+                if any(_on_branch(b, q, w, scale) for b in branches):
+                    continue
+                new_found += 1
+                branch = _trace_seed(model, (lo, hi), q, w, options, scale, messages)
+                if branch is None:
+                    messages.append(f"no branch could be traced from the solution at w = {w:.6g} rad/s")
+                    continue
+                if branch.closed:
+                    inside = np.min(branch.omega) > lo and np.max(branch.omega) < hi
+                    branch = _as_branch(branch, closed=True, isola=inside and not _meets(branch, main, scale))
+                branches.append(branch)
+            if progress:
+                print(f"complete_frc: round {rounds}, w = {w:.4g} rad/s: {len(states)} solutions, "
+                      f"{len(branches)} branches", flush=True)
+        grid = np.sort(np.concatenate([grid, points]))
+        if new_found == 0:
+            break
+        edges = np.concatenate([[lo], grid, [hi]])
+        points = 0.5 * (edges[:-1] + edges[1:])
+    else:
+        messages.append(f"the refinement stopped at max_rounds = {max_rounds} with new solutions in the last round")
+    if unproven:
+        messages.append(f"{unproven} sample(s) not proven complete (see SteadyStates.evidence)")
+    status = PARTIAL if messages else COMPLETE
+    message = "; ".join(messages) if messages else (f"complete: {len(branches)} branch(es), no new solution at "
+                                                    f"the last of {rounds} sampling round(s)")
+    return CompleteResponse(branches, np.array(evaluated), np.array(counts, dtype=int), rounds, status, message)
+
+
+@functools.wraps(hb_frc.frc)
+def frc(*args, complete=False, **kwargs):
+    if complete:
+        return complete_frc(*args, **kwargs)
+    return hb_frc.frc(*args, **kwargs)
+
+
+frc.__doc__ = (hb_frc.frc.__doc__ or "") + """
+    With ``complete=True`` (keyword): :func:`qvsym.steady_states.complete.complete_frc`, every
+    branch in the range, isolas included (a :class:`CompleteResponse`; ``samples``,
+    ``max_rounds`` and ``starts`` are its own keywords).
+"""
