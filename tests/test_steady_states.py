@@ -135,3 +135,21 @@ def test_complete_frc_finds_the_isola_that_plain_continuation_misses():
     assert [r["kind"] for r in rows] == ["main", "isola"] and rows[1]["stable_part"]
     # the last round found nothing new; the refinement stopped by itself
     assert result.rounds >= 2 and len(result.samples) == len(result.counts)
+
+
+def test_command_line_table_and_json(tmp_path, capsys):
+    from qvsym.cli import main
+
+    out = tmp_path / "s.json"
+    code = main(["solutions", "duffing", "-w", "1.5", "-H", "1", "--set", "c=0.1", "--set", "F=0.3",
+                 "--json", str(out)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "3 periodic solution(s)" in text and "27 paths" in text and "18 at infinity" in text
+    import json
+
+    data = json.loads(out.read_text())
+    np.testing.assert_allclose(np.array(data["amplitudes"])[:, 1], duffing_amplitudes(1.0, 0.1, 1.0, 1.0, 0.3, 1.5),
+                               rtol=1e-10)
+    assert data["evidence"]["paths"] == 27 and data["success"]
+    assert main(["solutions", "duffing", "-w", "0"]) == 2

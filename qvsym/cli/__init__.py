@@ -20,6 +20,7 @@ from qvsym.errors import QvsymError
 COMMANDS = ["generate", "frc", "simulate", "classify", "bifurcation", "study", "verify",
             "map", "reproduce", "bench", "loci"]
 COMMANDS.append("modes")
+COMMANDS.append("solutions")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -19,7 +19,7 @@ from qvsym.errors import InputError
 from qvsym.hb.stability import floquet_multipliers, is_stable
 from qvsym.hb.system import harmonic_system
 from qvsym.model.catalog import load_model
-from qvsym.results import COMPLETE, PARTIAL, StatusMixin, dumps, status_fields, to_jsonable
+from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields, to_jsonable
 from qvsym.steady_states.deflation import deflated_multistart, distinct_columns, polish
 from qvsym.steady_states.homotopy import solve_polynomial
 from qvsym.steady_states.polynomial import polynomial_system
@@ -138,12 +138,35 @@ class SteadyStates(StatusMixin):
         return self.layout.amplitudes(self.Q, self.dof if dof is None else dof).T
 
     def to_json(self, dof=None):
-        """A JSON text of the solutions, amplitudes, stability and the evidence."""
-        return dumps({"model": self.model.name, "omega": self.omega, "harmonics": self.harmonics,
+        """The solutions, amplitudes, stability and the evidence as plain JSON values (a dict)."""
+        return to_jsonable({"model": self.model.name, "omega": self.omega, "harmonics": self.harmonics,
                       "subharmonic": self.subharmonic, "method": self.method, "points": self.points,
                       "amplitudes": self.amplitudes(dof), "stable": self.stable,
                       "multipliers": self.multipliers, "evidence": to_jsonable(self.evidence.as_dict()),
                       **status_fields(self)})
+
+    def summary(self, dof=None) -> str:
+        """A table of the solutions (amplitude of harmonic 1, max |multiplier|, stable) and
+        the evidence of completeness, as text."""
+        name = self.layout.coordinates[self.dof if dof is None else self.layout.dof(dof)]
+        lines = [f"{self.model.name}: {len(self)} periodic solution(s) at w = {self.omega:g} rad/s "
+                 f"({self.omega / (2 * np.pi):.4g} Hz), H = {self.harmonics}",
+                 f"  {'#':>3}  {'A1 of ' + name:>14}  {'A0':>11}  {'max|mu|':>9}  stable"]
+        amps = self.amplitudes(dof)
+        for j in range(len(self)):
+            mu = float(np.max(np.abs(self.multipliers[j]))) if np.all(np.isfinite(self.multipliers[j])) else np.nan
+            lines.append(f"  {j:>3}  {amps[j, 1]:>14.6g}  {amps[j, 0]:>11.4g}  {mu:>9.4f}  "
+                         f"{'yes' if self.stable[j] else 'no'}")
+        ev = self.evidence
+        lines.append(f"method: {ev.method}")
+        if ev.homotopy_harmonics is not None:
+            lines.append(f"homotopy at H0 = {ev.homotopy_harmonics}: {ev.paths} paths, {ev.finite} finite "
+                         f"({ev.real} real, {ev.singular} singular), {ev.at_infinity} at infinity, {ev.failed} failed; "
+                         f"{ev.lifted} lifted to H = {self.harmonics}, {ev.lift_failed} lost")
+        lines.append(f"second net: {ev.starts} starts, {ev.second_net_only} solution(s) only it found, "
+                     f"{ev.multistart_diverged} diverged, {ev.multistart_stalled} stalled (deflated)")
+        lines.append(self.message)
+        return "\n".join(lines)
 
 
 def _lift(system_at, Q0, H0, H, omega, scale):
