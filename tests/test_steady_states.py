@@ -1,20 +1,24 @@
 """Every periodic solution at a frequency (qvsym.solutions) and complete response curves."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import qvsym
 from qvsym.hb.stability import monodromy
-from qvsym.model.core import Model
+from qvsym.model.catalog import load_model
+from qvsym.steady_states.example import isola_model
 from qvsym.steady_states.homotopy import solve_polynomial
 from qvsym.steady_states.polynomial import polynomial_system
 
 #: the isola model of issue 25: x'' + (0.12 - 0.4 x^2 + 0.2 x^4) x' + x + 0.1 x^3 = 0.04 cos(w t)
-ISOLA = Model(name="isola_damping", coordinates=("x",),
-              parameters=(("m", 1.0), ("c0", 0.12), ("c2", 0.4), ("c4", 0.2), ("k", 1.0), ("k3", 0.1),
-                          ("F", 0.04)),
-              kinetic="m*x_dot**2/2", potential="k*x**2/2 + k3*x**4/4",
-              dissipation="(c0 - c2*x**2 + c4*x**4)*x_dot**2/2", forces=(("x", "F*cos(w*t)"),))
+ISOLA = isola_model()
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_command_line_model_file_is_the_example():
+    assert load_model(str(ROOT / "docs" / "models" / "isola-damping.toml")).fingerprint == ISOLA.fingerprint
 
 
 def duffing_amplitudes(m, c, k, k3, F, w):

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 __all__ = ["Row", "GROUPS", "run_groups", "timeit"]
 
 GROUPS = ["codegen", "frc", "family", "newmark", "dynamics", "sweep", "loci"]
+GROUPS.append("steady_states")
 
 
 @dataclass
