@@ -223,7 +223,7 @@ def _refine(poly, x, iterations=12):
         F, J = poly.evaluate(x)
         try:
             dx = np.moveaxis(np.linalg.solve(np.moveaxis(J, -1, 0), np.moveaxis(F, -1, 0)[..., None])[..., 0], 0, -1)
-        except np.linalg.LinAlgError:
+        except np.linalg.LinAlgError:  # fallback: a singular Jacobian in the batch; the points stay unconverged (not regular)
             break
         x = x - dx
         conv = np.max(np.abs(dx), axis=0) <= 1e-13 * np.maximum(np.max(np.abs(x), axis=0), 1.0)

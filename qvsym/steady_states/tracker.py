@@ -67,12 +67,12 @@ def _solve(A, b):
     bm = np.moveaxis(b, -1, 0)[..., None]
     try:
         return np.moveaxis(np.linalg.solve(Am, bm)[..., 0], 0, -1)
-    except np.linalg.LinAlgError:
+    except np.linalg.LinAlgError:  # fallback: one singular matrix in the batch; the others solved one by one
         out = np.full(bm.shape[:-1], np.nan + 0j)
         for k in range(Am.shape[0]):
             try:
                 out[k] = np.linalg.solve(Am[k], bm[k])[:, 0]
-            except np.linalg.LinAlgError:
+            except np.linalg.LinAlgError:  # fallback: nan, so the step is rejected and the path counted if lost
                 pass
         return np.moveaxis(out, 0, -1)
 
