@@ -35,6 +35,8 @@ SINGULAR_CONDITION = 1e10
 #: an undecided path whose affine point moves less than this (relative) between two endgame
 #: levels has converged to a singular endpoint
 SINGULAR_AGREEMENT = 1e-5
+#: a path whose residual falls by less than this per endgame level (tenfold is a finite end) diverges
+FINITE_FALL = 0.2
 #: Newton's solution ends a path only when the path's point at the level is this close to it
 #: (relative; Newton from far would land in any basin)
 ENDPOINT_DISTANCE = 1e-3
@@ -90,6 +92,10 @@ class HomotopySolve:
         Paths that had jumped onto another's endpoint in the first tracking (tracked again).
     steps : int
         Accepted tracker steps, summed over all paths.
+    infinity_reach : float
+        The smallest max |x| at which a path judged at infinity was left (at 1 - t = 5e-12 or
+        where it was lost): a finite solution beyond it could be among those paths, one below
+        it would have been reached (inf when no path went to infinity).
     gamma : complex
     """
 
@@ -101,6 +107,7 @@ class HomotopySolve:
     crossings: int
     steps: int
     gamma: complex
+    infinity_reach: float = np.inf
 
     @property
     def finite(self) -> int:
@@ -127,7 +134,7 @@ def solve_polynomial(poly, seed=0, settings=TrackerSettings()) -> HomotopySolve:
     patch /= np.linalg.norm(patch)
     hom = TotalDegreeHomotopy(poly, gamma, patch)
     starts = hom.start_points()
-    kind, x, steps = _endpoints(hom, starts, settings)
+    kind, x, steps, reach = _endpoints(hom, starts, settings)
     crossed = _crossings(kind, x)
     # retracked with smaller steps: paths lost before the endgame and paths that jumped (a path
     # the endgame could not decide is not retracked: smaller steps do not move t closer to 1)
@@ -135,9 +142,9 @@ def solve_polynomial(poly, seed=0, settings=TrackerSettings()) -> HomotopySolve:
     if again.size:
         fine = replace(settings, max_step=settings.max_step / 8, tol=settings.tol / 100,
                        first_step=settings.first_step / 8)
-        k2, x2, more = _endpoints(hom, starts[:, again], fine)
+        k2, x2, more, r2 = _endpoints(hom, starts[:, again], fine)
         steps += more
-        kind[again], x[:, again] = k2, x2
+        kind[again], x[:, again], reach[again] = k2, x2, r2
         still = _crossings(kind, x)
         kind[still & (kind == "regular")] = "failed"
     kind[kind == "lost"] = "failed"
@@ -145,7 +152,8 @@ def solve_polynomial(poly, seed=0, settings=TrackerSettings()) -> HomotopySolve:
     singular = _distinct(x[:, kind == "singular"])
     return HomotopySolve(paths=int(starts.shape[1]), solutions=regular, singular=singular,
                          at_infinity=int(np.sum(kind == "infinity")), failed=int(np.sum(kind == "failed")),
-                         crossings=int(np.sum(crossed)), steps=int(steps), gamma=gamma)
+                         crossings=int(np.sum(crossed)), steps=int(steps), gamma=gamma,
+                         infinity_reach=float(np.min(reach[kind == "infinity"], initial=np.inf)))
 
 
 def _endpoints(hom, starts, settings):
@@ -155,7 +163,8 @@ def _endpoints(hom, starts, settings):
     "infinity" when |x0| / |X| falls below INFINITY_TOLERANCE or the residual |F(x(t))| stops
     falling with 1 - t (:func:`_diverging`), "singular" when the affine point converges to a solution Newton cannot make
     well-conditioned (a multiple root), "lost" when the tracker lost it before the endgame,
-    "failed" otherwise: (kind (B,), x (n, B), steps)."""
+    "failed" otherwise: (kind (B,), x (n, B), steps, reach (B,): max |x| where a path at
+    infinity was left, nan for the others)."""
     poly = hom.poly
     r = settings.endgame_radius
     X, ok, steps = track(hom, starts, real_segment(0.0, 1.0 - r), settings)
@@ -200,23 +209,28 @@ def _endpoints(hom, starts, settings):
         prev[:, idx] = guess
     undecided = np.flatnonzero(kind == "failed")
     kind[undecided[_diverging(residual[:, undecided])]] = "infinity"
-    return kind, x, steps
+    with np.errstate(all="ignore"):
+        reach = np.where(kind == "infinity", np.max(np.abs(X[1:]), axis=0) / np.abs(X[0]), np.nan)
+    return kind, x, steps, np.where(np.isfinite(reach) | (kind != "infinity"), reach, np.inf)
 
 
 def _diverging(residual):
     """True for every column of |F(x(t))| at the endgame levels (rows; nan where not reached)
-    that did not fall over the last three levels: on a path to a finite endpoint x*,
-    F(x(t)) = -(1 - t) gamma G(x(t)) / t falls tenfold per level (G(x(t)) stays bounded);
-    where it does not, G(x(t)) grows as 1 / (1 - t) and so does x(t): the path goes to infinity."""
+    that fell by less than FINITE_FALL at each of the last two levels. On a path to a finite
+    endpoint x*, F(x(t)) = -(1 - t) gamma G(x(t)) / t with G(x(t)) -> G(x*): it falls tenfold
+    per level (faster when G(x*) = 0). A slower fall means G(x(t)) grows, and with it x(t):
+    the path goes to infinity."""
     out = np.zeros(residual.shape[1], dtype=bool)
     for j in range(residual.shape[1]):
         r = residual[np.isfinite(residual[:, j]), j]
-        out[j] = r.size >= 3 and bool(np.all(r[-2:] >= 0.5 * r[-3:-1]))
+        out[j] = r.size >= 3 and bool(np.all(r[-2:] >= FINITE_FALL * r[-3:-1]))
     return out
 
 
 def _refine(poly, x, iterations=12):
-    """Complex Newton on F(x) = 0 from x (n, B): (x, converged, condition number of dF/dx)."""
+    """Complex Newton on F(x) = 0 from x (n, B): (x, converged, condition number of dF/dx
+    with its rows and columns scaled: rows to a largest entry of one, columns by max(1, |x_j|),
+    so that a large solution is not called singular for its size alone)."""
     x = np.array(x, dtype=complex)
     conv = np.zeros(x.shape[1], dtype=bool)
     for _ in range(iterations):
@@ -226,11 +240,14 @@ def _refine(poly, x, iterations=12):
         except np.linalg.LinAlgError:  # fallback: a singular Jacobian in the batch; the points stay unconverged (not regular)
             break
         x = x - dx
-        conv = np.max(np.abs(dx), axis=0) <= 1e-13 * np.maximum(np.max(np.abs(x), axis=0), 1.0)
+        conv = np.max(np.abs(dx), axis=0) <= 1e-11 * np.maximum(np.max(np.abs(x), axis=0), 1.0)
         if np.all(conv):
             break
     F, J = poly.evaluate(x)
-    cond = np.linalg.cond(np.moveaxis(J, -1, 0))
+    Js = np.moveaxis(J * np.maximum(np.abs(x), 1.0)[None, :, :], -1, 0)
+    with np.errstate(all="ignore"):
+        Js = Js / np.maximum(np.max(np.abs(Js), axis=2, keepdims=True), 1e-300)
+        cond = np.linalg.cond(Js)
     size = np.maximum(np.max(np.abs(x), axis=0), 1.0) ** poly.degrees.max()
     conv &= np.max(np.abs(F), axis=0) <= 1e-10 * size
     return x, conv, np.where(np.isfinite(cond), cond, np.inf)

@@ -48,6 +48,9 @@ class Completeness:
     paths, finite, real, singular, at_infinity, failed : int
         The homotopy's paths (the Bezout number) and where they ended; ``real`` counts the
         real finite solutions.
+    infinity_reach : float
+        The smallest max |Q| (units of the coordinates) at which a path judged at infinity was
+        left: the homotopy's claim covers the finite solutions below it.
     lifted, lift_failed : int
         Real homotopy solutions lifted to H, and those Newton lost on the way.
     starts, second_net_only : int
@@ -67,6 +70,7 @@ class Completeness:
     singular: int = 0
     at_infinity: int = 0
     failed: int = 0
+    infinity_reach: float = float("inf")
     lifted: int = 0
     lift_failed: int = 0
     starts: int = 0
@@ -162,7 +166,8 @@ class SteadyStates(StatusMixin):
         if ev.homotopy_harmonics is not None:
             lines.append(f"homotopy at H0 = {ev.homotopy_harmonics}: {ev.paths} paths, {ev.finite} finite "
                          f"({ev.real} real, {ev.singular} singular), {ev.at_infinity} at infinity, {ev.failed} failed; "
-                         f"{ev.lifted} lifted to H = {self.harmonics}, {ev.lift_failed} lost")
+                         f"{ev.lifted} lifted to H = {self.harmonics}, {ev.lift_failed} lost; paths at infinity "
+                         f"left at |Q| >= {ev.infinity_reach:.3g}")
         lines.append(f"second net: {ev.starts} starts, {ev.second_net_only} solution(s) only it found, "
                      f"{ev.multistart_diverged} diverged, {ev.multistart_stalled} stalled (deflated)")
         lines.append(self.message)
@@ -265,6 +270,7 @@ def solutions(model, omega, harmonics=5, params=None, *, subharmonic=1, method="
         found, lost = _lift(system_at, real, H0, harmonics, omega, scale)
         ev = dict(homotopy_harmonics=H0, paths=hom.paths, finite=hom.finite, real=int(real.shape[1]),
                   singular=int(hom.singular.shape[1]), at_infinity=hom.at_infinity, failed=hom.failed,
+                  infinity_reach=float(poly.scale * hom.infinity_reach),
                   lifted=int(found.shape[1]), lift_failed=lost)
     more, info = deflated_multistart(system, omega, scale, known=found, starts=starts, seed=seed)
     Q = np.concatenate([found, more], axis=1)

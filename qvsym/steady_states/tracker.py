@@ -51,7 +51,7 @@ class TrackerSettings:
     max_step: float = 0.05
     max_steps: int = 20_000
     endgame_radius: float = 0.05
-    endgame_levels: int = 8
+    endgame_levels: int = 11
 
 
 def real_segment(t0, t1):
