@@ -35,6 +35,9 @@ SINGULAR_CONDITION = 1e10
 #: an undecided path whose affine point moves less than this (relative) between two endgame
 #: levels has converged to a singular endpoint
 SINGULAR_AGREEMENT = 1e-5
+#: ... and whose |x| grows by increments that do not shrink below this ratio diverges (a path to
+#: a finite end approaches it by increments shrinking as 10^(-1/c) per level, c its winding number)
+GROWTH_RATIO = 0.95
 #: a path whose residual falls by less than this per endgame level (tenfold is a finite end) diverges
 FINITE_FALL = 0.2
 #: Newton's solution ends a path only when the path's point at the level is this close to it
@@ -172,6 +175,7 @@ def _endpoints(hom, starts, settings):
     kind = np.where(ok, "failed", "lost").astype(object)
     x = np.full((poly.size, B), np.nan + 0j)
     residual = np.full((settings.endgame_levels + 1, B), np.nan)
+    sizes = np.full((settings.endgame_levels + 1, B), np.nan)
     prev = np.full((poly.size, B), np.nan + 0j)
     active = ok.copy()
     for level in range(settings.endgame_levels + 1):
@@ -191,6 +195,7 @@ def _endpoints(hom, starts, settings):
         fin = np.isfinite(guess).all(axis=0) & (np.abs(X[0, idx]) > INFINITY_TOLERANCE * size)
         with np.errstate(all="ignore"):
             residual[level, idx[fin]] = np.max(np.abs(poly.evaluate(guess[:, fin])[0]), axis=0)
+            sizes[level, idx[fin]] = np.max(np.abs(guess[:, fin]), axis=0)
         xf, conv, cond = _refine(poly, np.where(fin[None, :], guess, 0.0))
         near_end = np.max(np.abs(xf - guess), axis=0) <= ENDPOINT_DISTANCE * np.maximum(np.max(np.abs(xf), axis=0), 1.0)
         good = fin & conv & near_end & (cond < SINGULAR_CONDITION) & \
@@ -208,22 +213,30 @@ def _endpoints(hom, starts, settings):
             active[still[near]] = False
         prev[:, idx] = guess
     undecided = np.flatnonzero(kind == "failed")
-    kind[undecided[_diverging(residual[:, undecided])]] = "infinity"
     with np.errstate(all="ignore"):
-        reach = np.where(kind == "infinity", np.max(np.abs(X[1:]), axis=0) / np.abs(X[0]), np.nan)
+        size = np.max(np.abs(X[1:]), axis=0) / np.abs(X[0])
+    kind[undecided[_diverging(residual[:, undecided], sizes[:, undecided])]] = "infinity"
+    reach = np.where(kind == "infinity", size, np.nan)
     return kind, x, steps, np.where(np.isfinite(reach) | (kind != "infinity"), reach, np.inf)
 
 
-def _diverging(residual):
-    """True for every column of |F(x(t))| at the endgame levels (rows; nan where not reached)
-    that fell by less than FINITE_FALL at each of the last two levels. On a path to a finite
-    endpoint x*, F(x(t)) = -(1 - t) gamma G(x(t)) / t with G(x(t)) -> G(x*): it falls tenfold
-    per level (faster when G(x*) = 0). A slower fall means G(x(t)) grows, and with it x(t):
-    the path goes to infinity."""
+def _diverging(residual, sizes):
+    """True for every column of |F(x(t))| and |x(t)| at the endgame levels (rows; nan where
+    not reached) that shows a path going to infinity. On a path to a finite endpoint x*,
+    F(x(t)) = -(1 - t) gamma G(x(t)) / t with G(x(t)) -> G(x*) falls tenfold per level, and
+    |x(t)| approaches |x*| by increments that shrink geometrically. A path whose residual fell
+    by less than FINITE_FALL at each of the last two levels while |x| grew by increments that
+    did not shrink (ratio at least GROWTH_RATIO) at the last two goes to infinity."""
     out = np.zeros(residual.shape[1], dtype=bool)
     for j in range(residual.shape[1]):
-        r = residual[np.isfinite(residual[:, j]), j]
-        out[j] = r.size >= 3 and bool(np.all(r[-2:] >= FINITE_FALL * r[-3:-1]))
+        ok = np.isfinite(residual[:, j]) & np.isfinite(sizes[:, j])
+        r, x = residual[ok, j], sizes[ok, j]
+        if r.size < 4:
+            continue
+        step = np.diff(x[-4:])
+        slow = bool(np.all(r[-2:] >= FINITE_FALL * r[-3:-1]))
+        growing = bool(np.all(step > 0) and np.all(step[1:] >= GROWTH_RATIO * step[:-1]))
+        out[j] = slow and growing
     return out
 
 

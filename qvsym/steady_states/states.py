@@ -301,7 +301,8 @@ def _status(ev):
     if ev.skipped:
         problems.append(ev.skipped)
     if ev.failed:
-        problems.append(f"{ev.failed} of {ev.paths} homotopy paths failed")
+        problems.append(f"{ev.failed} of {ev.paths} homotopy paths failed (lost, or not decided finite or at "
+                        "infinity by 1 - t = 5e-12)")
     if ev.lift_failed:
         problems.append(f"{ev.lift_failed} homotopy solution(s) could not be lifted to the requested H")
     if not problems:
