@@ -57,10 +57,10 @@ def run(quick=False):
     t0 = time.perf_counter()
     full = complete_frc(model, lo_hi, harmonics=H, samples=3 if quick else 5)
     t_full = time.perf_counter() - t0
-    at_w = sum(_crossings(b, w) for b in full.branches)
+    at_w = full.counts[np.isclose(full.samples, w)]
     rows.append(Row("steady", f"complete frc isola H={H} ({len(full.branches)} branches, {len(full.isolas)} isola)",
                     t_full, "s", t_plain, "plain frc same range", t_plain / t_full,
                     {"branches": len(full.branches), "isolas": len(full.isolas), "samples": len(full.samples),
-                     "rounds": full.rounds, "solutions_at_1.05": at_w, "plain_at_1.05": _crossings(plain, w),
+                     "rounds": full.rounds, "solutions_at_1.05": int(at_w[0]) if at_w.size else None, "plain_at_1.05": _crossings(plain, w),
                      "status": full.message}))
     return rows
