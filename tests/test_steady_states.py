@@ -168,3 +168,23 @@ def test_command_line_table_and_json(tmp_path, capsys):
                                rtol=1e-10)
     assert data["evidence"]["paths"] == 27 and data["success"]
     assert main(["solutions", "duffing", "-w", "0"]) == 2
+
+
+def test_complete_response_figure_marks_the_isola(tmp_path):
+    # a complete response assembled from the Duffing's curve (one branch, no isola) and a
+    # closed branch flagged isola: the figure draws both, labels the isola, solid and dashed
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from qvsym.steady_states.complete import Branch, CompleteResponse, _as_branch
+
+    curve = qvsym.frc(qvsym.load_model("duffing").with_params(c=0.1, F=0.3), (1.0, 2.0), harmonics=1)
+    loop = _as_branch(curve, closed=True, isola=True)
+    assert isinstance(loop, Branch) and loop.isola and len(loop) == len(curve)
+    result = CompleteResponse([_as_branch(curve), loop], np.array([1.5]), np.array([3]), 1)
+    ax = result.plot()
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert any(lab.startswith("isola 1-2 rad/s") for lab in labels)
+    assert {line.get_linestyle() for line in ax.get_lines()} == {"-", "--"}
+    assert "rad/s" in ax.get_xlabel() and "(m)" in ax.get_ylabel()
+    ax.figure.savefig(tmp_path / "complete.png")

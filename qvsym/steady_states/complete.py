@@ -83,6 +83,13 @@ class CompleteResponse(StatusMixin):
     def isolas(self) -> list:
         return [b for b in self.branches if b.isola]
 
+    def plot(self, ax=None, dof=None, harmonic=1):
+        """Every branch, stable solid, unstable dashed, isolas in red
+        (:func:`qvsym.plotting.steady_states.plot_complete`). Returns the Axes."""
+        from qvsym.plotting.steady_states import plot_complete
+
+        return plot_complete(self, ax=ax, dof=dof, harmonic=harmonic)
+
     def table(self, dof=None):
         """One row per branch: kind, frequency range (rad/s), amplitude range of harmonic 1,
         whether a stable part exists."""
