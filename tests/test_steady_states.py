@@ -188,3 +188,21 @@ def test_complete_response_figure_marks_the_isola(tmp_path):
     assert {line.get_linestyle() for line in ax.get_lines()} == {"-", "--"}
     assert "rad/s" in ax.get_xlabel() and "(m)" in ax.get_ylabel()
     ax.figure.savefig(tmp_path / "complete.png")
+
+
+def test_a_branch_traced_both_ways_is_joined_in_order():
+    from qvsym.steady_states.complete import _joined
+
+    model = qvsym.load_model("duffing").with_params(c=0.1, F=0.3)
+    whole = qvsym.frc(model, (0.5, 2.5), harmonics=1)
+    q = qvsym.solutions(model, 1.0, harmonics=1).points[0]
+    up = qvsym.frc(model, (0.5, 2.5), harmonics=1, start=(q, 1.0), direction=1.0)
+    down = qvsym.frc(model, (0.5, 2.5), harmonics=1, start=(q, 1.0), direction=-1.0)
+    joined = _joined(down, up)
+    assert len(joined) == len(up) + len(down) - 1
+    assert joined.omega[0] == pytest.approx(0.5) and joined.omega[-1] == pytest.approx(2.5)
+    # the same folds as the curve traced in one go, at the renumbered points
+    folds = sorted(b.value for b in joined.bifurcations if b.kind == "fold")
+    np.testing.assert_allclose(folds, sorted(b.value for b in whole.bifurcations if b.kind == "fold"), rtol=1e-8)
+    for b in joined.bifurcations:
+        assert abs(joined.omega[b.index] - b.value) < 0.1

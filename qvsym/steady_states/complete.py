@@ -15,7 +15,7 @@ this package, which sits above it).
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from qvsym.errors import ConvergenceError, InputError
 from qvsym.hb import frc as hb_frc
 from qvsym.hb.curve import Curve
 from qvsym.model.catalog import load_model
-from qvsym.results import COMPLETE, PARTIAL, StatusMixin
+from qvsym.results import COMPLETE, FAILED, PARTIAL, StatusMixin
 from qvsym.steady_states.states import solutions
 
 __all__ = ["complete_frc", "CompleteResponse", "Branch", "frc"]
@@ -118,16 +118,27 @@ def _cut(curve, stop):
 
 
 def _joined(down, up):
-    """One curve from the part traced downwards (reversed) and the part traced upwards."""
+    """One curve from the part traced downwards (reversed) and the part traced upwards, with
+    their bifurcations and peaks (indices renumbered)."""
     rev = slice(None, None, -1)
+    shift = len(down) - 1
     keep = {"omega": np.concatenate([down.omega[rev], up.omega[1:]]),
             "values": np.concatenate([down.values[rev], up.values[1:]]),
             "Q": np.concatenate([down.Q[:, rev], up.Q[:, 1:]], axis=1),
             "stable": np.concatenate([down.stable[rev], up.stable[1:]]),
             "multipliers": np.concatenate([down.multipliers[rev], up.multipliers[1:]]),
-            "bifurcations": [], "peaks": [], "status": min(down.status, up.status, key=abs) if
-            down.status == up.status else PARTIAL, "message": f"down: {down.message}; up: {up.message}"}
+            "bifurcations": [replace(b, index=shift - b.index) for b in down.bifurcations] +
+                            [replace(b, index=shift + b.index) for b in up.bifurcations if b.index > 0],
+            "peaks": [replace(p, index=shift - p.index) for p in down.peaks] +
+                     [replace(p, index=shift + p.index) for p in up.peaks if p.index > 0],
+            "status": _worse(down.status, up.status),
+            "message": f"down: {down.message}; up: {up.message}"}
     return Curve(**{**{f.name: getattr(up, f.name) for f in fields(Curve)}, **keep})
+
+
+def _worse(a, b):
+    """The worse of two Curve statuses: FAILED over STOPPED over COMPLETE."""
+    return FAILED if FAILED in (a, b) else max(a, b)
 
 
 def _return_index(curve, scale):
