@@ -206,3 +206,40 @@ def test_a_branch_traced_both_ways_is_joined_in_order():
     np.testing.assert_allclose(folds, sorted(b.value for b in whole.bifurcations if b.kind == "fold"), rtol=1e-8)
     for b in joined.bifurcations:
         assert abs(joined.omega[b.index] - b.value) < 0.1
+
+
+@pytest.mark.slow
+def test_two_dof_road_car_coexisting_solutions_against_a_long_multistart():
+    # about 4 minutes on a shared core: 729 homotopy paths at H0 = 1 (n = 2, degree 3)
+    model = qvsym.load_model("quarter-car-2dof")
+    w, H = 10.0, 3
+    s = qvsym.solutions(model, w, harmonics=H)
+    ev = s.evidence
+    assert ev.paths == 729 and ev.finite + ev.at_infinity + ev.failed == 729
+    system = qvsym.harmonic_system(model, H)
+    rng = np.random.default_rng(5)
+    lay = system.layout
+    found = []
+    for _ in range(600):   # plain Newton from random first harmonics of both coordinates
+        Q = np.zeros(system.size)
+        for i in range(2):
+            A, phase = np.exp(rng.uniform(np.log(1e-3), np.log(0.5))), rng.uniform(0, 2 * np.pi)
+            Q[lay.index(i, 1, "c")], Q[lay.index(i, 1, "s")] = A * np.cos(phase), A * np.sin(phase)
+        for _ in range(80):
+            R, J, _ = system.residual_jacobian(Q, w)
+            try:
+                dQ = np.linalg.solve(np.asarray(J, dtype=float), -np.asarray(R, dtype=float))
+            except np.linalg.LinAlgError:
+                break
+            Q = Q + dQ
+            if not np.all(np.isfinite(Q)) or np.max(np.abs(Q)) > 10:
+                break
+            if np.max(np.abs(dQ)) < 1e-13:
+                if not any(np.max(np.abs(Q - q)) < 1e-9 for q in found):
+                    found.append(Q)
+                break
+    reference = np.array(sorted(found, key=lambda q: lay.amplitudes(q)[1]))
+    assert len(reference) == len(s) == 3
+    np.testing.assert_allclose(s.points, reference, atol=1e-10)
+    # the middle one of three on a folded branch is the saddle between two stable nodes
+    assert list(s.stable) == [True, False, True]
