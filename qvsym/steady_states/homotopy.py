@@ -7,12 +7,12 @@ point for t in [0, 1) (the "gamma trick", Sommese and Wampler, *The Numerical So
 Systems of Polynomials*, 2005, section 8.4), so every isolated solution of F is the end of a
 path. The paths are tracked in projective space (X = (x0, x) with a random affine patch
 a . X = 1, the homogenized F^h and G^h), where paths that go to infinity in C^n converge to a
-point with x0 = 0; the endgame of :mod:`~qvsym.steady_states.tracker` gives every endpoint.
+point with x0 = 0; the geometric endgame of :func:`_endpoints` decides where each ends.
 
 Every path is accounted for: finite nonsingular, finite singular (a multiple root), at
-infinity, or failed. Two paths ending at one nonsingular solution have jumped (path
-crossing); they and the failed paths are tracked again with smaller steps, and what stays
-wrong is counted as failed.
+infinity, or failed (lost by the tracker, or not decided by 1 - t = 5e-12). Two paths ending
+at one nonsingular solution have jumped (path crossing); they and the lost paths are tracked
+again with smaller steps, and what stays wrong is counted as failed.
 """
 
 from __future__ import annotations

@@ -200,7 +200,7 @@ def linear_response(system, omega):
     return size if np.isfinite(size) and size > 0 else 1.0
 
 
-def _check(omega, harmonics):
+def _check(omega):
     try:
         omega = float(omega)
     except (TypeError, ValueError):
@@ -240,7 +240,7 @@ def solutions(model, omega, harmonics=5, params=None, *, subharmonic=1, method="
     model = load_model(model)
     if params:
         model = model.with_params(**params)
-    omega = _check(omega, harmonics)
+    omega = _check(omega)
     system = harmonic_system(model, harmonics, subharmonic, method)
     system.layout.dof(dof)
     cache = {harmonics: system}
