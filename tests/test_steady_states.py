@@ -210,7 +210,7 @@ def test_a_branch_traced_both_ways_is_joined_in_order():
 
 @pytest.mark.slow
 def test_two_dof_road_car_coexisting_solutions_against_a_long_multistart():
-    # about 4 minutes on a shared core: 729 homotopy paths at H0 = 1 (n = 2, degree 3)
+    # about 6 minutes on a shared core: 729 homotopy paths at H0 = 1 (n = 2, degree 3)
     model = qvsym.load_model("quarter-car-2dof")
     w, H = 10.0, 3
     s = qvsym.solutions(model, w, harmonics=H)
