@@ -38,7 +38,8 @@ def run(args):
         raise InputError("--starts must be at least 0 and --homotopy-harmonics at least 1")
     check_output(args.json, args.force)
     dof = int(args.dof) if str(args.dof).isdigit() else args.dof
-    result = solutions(model_from_args(args), omega, harmonics=options["harmonics"], method=options["method"],
+    result = solutions(model_from_args(args), omega, harmonics=options["harmonics"],
+                       method=options.get("method", "closed-form"),
                        dof=dof, homotopy_harmonics=args.homotopy_harmonics, starts=args.starts)
     if args.json:
         write_json(args.json, result.to_json())
