@@ -31,6 +31,8 @@ EXPORTS = {
     "RoadResponse": "class", "road_spectral": "function", "RoadSpectrum": "class", "road_grid": "function",
     "RoadGrid": "class", "hump_train_model": "function", "full_car_7dof": "function",
     "tori": "function", "two_tone_response": "function", "Torus": "class",
+    # added with issue 25 (every coexisting steady state)
+    "solutions": "function", "SteadyStates": "class", "complete_frc": "function", "CompleteResponse": "class",
 }
 
 
