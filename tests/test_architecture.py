@@ -24,7 +24,8 @@ MAY_IMPORT = {
     "base": set(),
     "model": {"base"},
     "codegen": {"model"},
-    "hb": {"codegen"},
+    "piecewise": {"codegen"},
+    "hb": {"codegen", "piecewise"},
     "time": {"hb"},
     "dynamics": {"time"},
     "sweep": {"dynamics"},
@@ -34,7 +35,8 @@ MAY_IMPORT = {
     "quasiperiodic": {"hb"},
     "vehicle": {"sweep", "modal", "road"},
     "studies": {"sweep", "locus", "modal", "vehicle", "quasiperiodic"},
-    "front": {"studies"},
+    "steady_states": {"hb"},
+    "front": {"studies", "steady_states"},
 }
 
 #: The floor of each top-level name under qvsym/ (a package is its own floor unless named here).

@@ -22,6 +22,7 @@ COMMANDS = ["generate", "frc", "simulate", "classify", "bifurcation", "study", "
 COMMANDS.append("modes")
 COMMANDS.append("road")
 COMMANDS.append("torus")
+COMMANDS.append("solutions")
 
 
 class _Parser(argparse.ArgumentParser):

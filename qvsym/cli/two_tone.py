@@ -53,7 +53,9 @@ def run_frc(args, model, lo, hi):
     for flag, given in (("--period-doubled", args.period_doubled), ("--backbone", args.backbone),
                         ("--comfort", args.comfort), ("--output", args.output), ("--plot", args.plot),
                         ("--subharmonic", args.subharmonic != 1), ("--method", args.method is not None),
-                        ("--direction down", args.direction != "up")):
+                        ("--direction down", args.direction != "up"), ("--dof", str(args.dof) != "0"),
+                        ("--aft-samples", args.aft_samples is not None), ("--no-stability", args.no_stability),
+                        ("--max-amplitude", getattr(args, "max_amplitude", None) is not None)):
         if given:
             raise InputError(f"{flag} is for the periodic response; with --ratio the two-tone response gives "
                              "--json and --csv (plot it with qvsym.plotting.tori.plot_torus_branch)")

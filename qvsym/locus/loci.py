@@ -390,7 +390,7 @@ def loci(model, omega, param, *, kinds=("fold",), harmonics=5, start=None, start
     kinds = tuple(dict.fromkeys(_kind(k) for k in ((kinds,) if isinstance(kinds, str) else kinds)))
     if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
         raise InputError(f"max_points must be an integer of at least 2, got {max_points!r}")
-    system = harmonic_system(model, harmonics)
+    system = harmonic_system(model, harmonics, method="closed-form")
     dof = system.layout.dof(dof)
     space = LocusParameters(system, (a_name, b_name), w_fixed)
     box = Box(ra, rb)
@@ -535,7 +535,9 @@ def _result(model, harmonics, space, box, kinds, traced, curves, dof, doubling, 
         message = "complete" if loci_out else (f"complete: no {', '.join(kinds)} point on the start curves; "
                                                "try other start values or a wider range")
     if notes:   # failed start curves, starts without a locus: loci may be missing
-        status = PARTIAL if status == COMPLETE else status
+        if status == COMPLETE:
+            status = PARTIAL
+            message = "partial: loci may be missing" + ("" if loci_out else message.partition("complete")[2])
         message += "; " + "; ".join(notes)
     return LociResult(model, harmonics, space.names, (box.a, box.b), space.omega, kinds, loci_out, special,
                       curves, dof, status, message)
@@ -604,7 +606,7 @@ def point_on_locus(result, locus, value, near=None):
     where the locus crosses b = ``value`` several times, the crossing with a nearest ``near``.
     Returns (a, Q (N,))."""
     c = result.loci[locus]
-    system = harmonic_system(result.model, result.harmonics)
+    system = harmonic_system(result.model, result.harmonics, method="closed-form")
     space = LocusParameters(system, result.parameters, result.omega)
     box = Box(*result.ranges)
     doubling = PeriodDoubling.of(system) if c.kind == "period-doubling" else None
