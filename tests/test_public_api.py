@@ -31,6 +31,9 @@ EXPORTS = {
     "RoadResponse": "class", "road_spectral": "function", "RoadSpectrum": "class", "road_grid": "function",
     "RoadGrid": "class", "hump_train_model": "function", "full_car_7dof": "function",
     "tori": "function", "two_tone_response": "function", "Torus": "class",
+    "Element": "class", "bump_stop": "function", "rebound_stop": "function", "assistant_spring": "function",
+    "asymmetric_damper": "function", "blow_off_damper": "function", "tyre": "function",
+    "with_elements": "function",
 }
 
 

@@ -13,6 +13,7 @@ import tomllib
 
 from qvsym.errors import ModelError
 from qvsym.model.core import Model
+from qvsym.model.elements import ELEMENT_KINDS, element_from_table, with_elements
 
 __all__ = ["model_from_toml", "model_to_toml"]
 
@@ -31,12 +32,12 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(f"{source}: not valid TOML ({exc}); see the model file format in README") from None
-    known_tables = {"model", "parameters", "energy", "forces", "inputs", "outputs", "units"}
+    known_tables = {"model", "parameters", "energy", "forces", "inputs", "outputs", "units", "elements"}
     for key in data:
         if key not in known_tables:
             raise ModelError(
                 f"{source}: unknown table or key [{key}]; expected [model], [parameters], [energy], [forces], "
-                "[inputs], [outputs], [units]"
+                "[inputs], [outputs], [units], [elements.<name>]"
             )
     for table in ("model", "energy"):
         if table not in data:
@@ -102,6 +103,19 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
         inputs=named["inputs"],
         outputs=named["outputs"],
     )
+    elements = data.get("elements", {})
+    if not isinstance(elements, dict) or not all(isinstance(t, dict) for t in elements.values()):
+        raise ModelError(f"{source}: elements are tables [elements.<name>] with a kind, for example "
+                         "[elements.bump] kind = \"bump_stop\"")
+    built = []
+    for name, table in elements.items():
+        settings = dict(table)
+        if "kind" not in settings:
+            raise ModelError(f"{source}: [elements.{name}] has no kind; give kind = one of {', '.join(ELEMENT_KINDS)}")
+        kind = settings.pop("kind")
+        built.append(element_from_table(kind, settings, where=f"{source}: [elements.{name}]"))
+    if built:
+        model = with_elements(model, *built)
     if check:
         from qvsym.model.parse import check_model
 
@@ -110,7 +124,11 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
 
 
 def model_to_toml(model: Model) -> str:
-    """Write a model as TOML text that :func:`model_from_toml` reads back to an equal model."""
+    """Write a model as TOML text that :func:`model_from_toml` reads back to an equal model.
+
+    Elements read from ``[elements.<name>]`` tables are written out as the energy terms they
+    added (the model holds only its energies), which read back to the same model.
+    """
 
     def q(s):
         return json.dumps(s)
