@@ -136,3 +136,31 @@ def test_model_from_elements_has_the_residual_of_the_hand_written_model():
         ra, rb = a.residual(Q, w), b.residual(Q, w)
         assert np.abs(ra - rb).max() < 1e-12 * (1 + np.abs(rb).max())
         assert np.abs(ra).max() > 1e-3            # a residual that could differ
+
+
+def test_the_other_elements_build_the_hand_written_model():
+    """Assistant spring, progressive rebound stop, blow-off damper and a lift-off tyre on a
+    1-DOF body (tyre compression -x, load W): the hand-written energies below are the
+    textbook ones (tyre: kt max(0, W/kt - x)^2/2 + W x, the contact spring plus the weight;
+    blow-off: slope c2 everywhere plus (c - c2) times the clipped velocity, integrated in v)."""
+    base = dict(name="more-elements", coordinates=("x",),
+                parameters=(("kt", 1.0), ("W", 0.3), ("ka", 2.0), ("a", 0.2), ("kr", 5.0), ("kr3", 40.0),
+                            ("gr", 0.25), ("c", 0.2), ("vb", 0.1), ("c2", 0.05), ("F", 0.2)),
+                kinetic="x_dot**2/2", forces=(("x", "F*cos(w*t)"),))
+    built = qvsym.with_elements(qvsym.Model(**base), qvsym.assistant_spring("x", "a", "ka"),
+                                qvsym.rebound_stop("x", "gr", "kr", progressive="kr3"),
+                                qvsym.blow_off_damper("x_dot", "c", "vb", "c2"), qvsym.tyre("-x", "kt", "W"))
+    hand = qvsym.Model(potential="kt*Max(0, W/kt - x)**2/2 + W*x + ka*Max(0, x - a)**2/2"
+                                 " + kr*Max(0, -x - gr)**2/2 + kr3*Max(0, -x - gr)**4/4",
+                       dissipation="c2*x_dot**2/2 + (c - c2)*(x_dot**2 - Max(0, x_dot - vb)**2"
+                                   " - Max(-x_dot - vb, 0)**2)/2",
+                       **{**base, "name": "more-elements-hand"})
+    a, b = harmonic_system(built, 7), harmonic_system(hand, 7)
+    assert a.method == b.method == "piecewise"
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        Q = 0.6 * rng.standard_normal(a.size) / (1 + np.arange(a.size))
+        w = rng.uniform(0.5, 2.0)
+        ra, rb = a.residual(Q, w), b.residual(Q, w)
+        assert np.abs(ra - rb).max() < 1e-11 * (1 + np.abs(rb).max())
+        assert np.abs(ra).max() > 1e-3
