@@ -63,7 +63,7 @@ def _settings(kind, **values):
     return tuple((k, _text(v, k, kind)) for k, v in values.items() if v is not None or k != "progressive")
 
 
-def _one_sided(kind, s, engage, stiffness, progressive):
+def _one_sided(s, engage, stiffness, progressive):
     """Spring on the overlap Max(0, s - engage): force k d + k3 d^3, energy k d^2/2 + k3 d^4/4."""
     d = f"Max(0, ({s}) - ({engage}))"
     potential = f"({stiffness})*{d}**2/2"
@@ -82,7 +82,7 @@ def bump_stop(compression, gap, stiffness, progressive=None) -> Element:
     """
     st = _settings("bump_stop", compression=compression, gap=gap, stiffness=stiffness, progressive=progressive)
     v = dict(st)
-    potential, force = _one_sided("bump_stop", v["compression"], v["gap"], v["stiffness"], v.get("progressive"))
+    potential, force = _one_sided(v["compression"], v["gap"], v["stiffness"], v.get("progressive"))
     return Element("bump_stop", st, potential=potential, force=force)
 
 
@@ -94,7 +94,7 @@ def rebound_stop(compression, gap, stiffness, progressive=None) -> Element:
     """
     st = _settings("rebound_stop", compression=compression, gap=gap, stiffness=stiffness, progressive=progressive)
     v = dict(st)
-    potential, force = _one_sided("rebound_stop", f"-({v['compression']})", v["gap"], v["stiffness"],
+    potential, force = _one_sided(f"-({v['compression']})", v["gap"], v["stiffness"],
                                   v.get("progressive"))
     return Element("rebound_stop", st, potential=potential, force=f"-({force})")
 
@@ -105,7 +105,7 @@ def assistant_spring(compression, engage, stiffness) -> Element:
     suspension (dominant spring below, dominant + assistant above)."""
     st = _settings("assistant_spring", compression=compression, engage=engage, stiffness=stiffness)
     v = dict(st)
-    potential, force = _one_sided("assistant_spring", v["compression"], v["engage"], v["stiffness"], None)
+    potential, force = _one_sided(v["compression"], v["engage"], v["stiffness"], None)
     return Element("assistant_spring", st, potential=potential, force=force)
 
 
