@@ -33,6 +33,10 @@ EXPORTS = {
     "tori": "function", "two_tone_response": "function", "Torus": "class", "verify_torus": "function",
     # added with issue 25 (every coexisting steady state)
     "solutions": "function", "SteadyStates": "class", "complete_frc": "function", "CompleteResponse": "class",
+    # added with issue 27 (suspension elements)
+    "Element": "class", "bump_stop": "function", "rebound_stop": "function", "assistant_spring": "function",
+    "asymmetric_damper": "function", "blow_off_damper": "function", "tyre": "function",
+    "with_elements": "function",
 }
 
 
