@@ -45,25 +45,7 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
         if not isinstance(data[table], dict):
             raise ModelError(f"{source}: {table} must be a table [{table}], not a value")
     mt = data["model"]
-    for key in mt:
-        if key not in _MODEL_KEYS:
-            raise ModelError(f"{source}: unknown key {key!r} in [model]; expected name, coordinates, description, "
-                             "frequency_ratios")
-    for key in ("name", "coordinates"):
-        if key not in mt:
-            raise ModelError(f"{source}: missing key {key!r} in [model]")
-    if not isinstance(mt["name"], str):
-        raise ModelError(f"{source}: [model] name must be a string")
-    coords = mt["coordinates"]
-    if isinstance(coords, str):
-        coords = [coords]
-    if not isinstance(coords, list) or not all(isinstance(c, str) for c in coords):
-        raise ModelError(f"{source}: [model] coordinates must be a list of names, for example [\"x\"]")
-    ratios = mt.get("frequency_ratios", [])
-    if isinstance(ratios, str):
-        ratios = [ratios]
-    if not isinstance(ratios, list) or not all(isinstance(r, str) for r in ratios):
-        raise ModelError(f"{source}: [model] frequency_ratios must be a list of parameter names, for example [\"r\"]")
+    coords, ratios = _model_table(mt, source)
     et = data["energy"]
     for key in et:
         if key not in _ENERGY_KEYS:
@@ -110,7 +92,42 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
         outputs=named["outputs"],
         frequency_ratios=tuple(ratios),
     )
-    elements = data.get("elements", {})
+    built = _elements(data.get("elements", {}), source)
+    if built:
+        model = with_elements(model, *built)
+    if check:
+        from qvsym.model.parse import check_model
+
+        check_model(model)
+    return model
+
+
+def _model_table(mt, source):
+    """The checked coordinates and frequency ratios of a [model] table, as lists of names."""
+    for key in mt:
+        if key not in _MODEL_KEYS:
+            raise ModelError(f"{source}: unknown key {key!r} in [model]; expected name, coordinates, description, "
+                             "frequency_ratios")
+    for key in ("name", "coordinates"):
+        if key not in mt:
+            raise ModelError(f"{source}: missing key {key!r} in [model]")
+    if not isinstance(mt["name"], str):
+        raise ModelError(f"{source}: [model] name must be a string")
+    coords = mt["coordinates"]
+    if isinstance(coords, str):
+        coords = [coords]
+    if not isinstance(coords, list) or not all(isinstance(c, str) for c in coords):
+        raise ModelError(f"{source}: [model] coordinates must be a list of names, for example [\"x\"]")
+    ratios = mt.get("frequency_ratios", [])
+    if isinstance(ratios, str):
+        ratios = [ratios]
+    if not isinstance(ratios, list) or not all(isinstance(r, str) for r in ratios):
+        raise ModelError(f"{source}: [model] frequency_ratios must be a list of parameter names, for example [\"r\"]")
+    return coords, ratios
+
+
+def _elements(elements, source):
+    """The suspension elements of the [elements.<name>] tables, in file order."""
     if not isinstance(elements, dict) or not all(isinstance(t, dict) for t in elements.values()):
         raise ModelError(f"{source}: elements are tables [elements.<name>] with a kind, for example "
                          "[elements.bump] kind = \"bump_stop\"")
@@ -121,13 +138,7 @@ def model_from_toml(text: str, source: str = "<string>", check: bool = True) -> 
             raise ModelError(f"{source}: [elements.{name}] has no kind; give kind = one of {', '.join(ELEMENT_KINDS)}")
         kind = settings.pop("kind")
         built.append(element_from_table(kind, settings, where=f"{source}: [elements.{name}]"))
-    if built:
-        model = with_elements(model, *built)
-    if check:
-        from qvsym.model.parse import check_model
-
-        check_model(model)
-    return model
+    return built
 
 
 def model_to_toml(model: Model) -> str:
