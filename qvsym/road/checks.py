@@ -20,12 +20,13 @@ def finite(value, what):
     return v
 
 
-def positive(value, what):
-    """``value`` as a finite float > 0, or InputError naming ``what``."""
+def positive(value, what, unit=None):
+    """``value`` as a finite float > 0, or InputError naming ``what`` (and its ``unit``, if given)."""
+    given = "" if unit is None else f" ({unit})"
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number, got {value!r}") from None
+        raise InputError(f"{what} must be a number{given}, got {value!r}") from None
     if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{what} must be a positive number, got {value!r}")
+        raise InputError(f"{what} must be a positive number{given}, got {value!r}")
     return v

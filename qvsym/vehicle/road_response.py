@@ -39,6 +39,7 @@ import numpy as np
 
 from qvsym.errors import InputError
 from qvsym.results import COMPLETE, FAILED, PARTIAL, StatusMixin, status_fields
+from qvsym.road.checks import positive
 from qvsym.road.profile import RoadProfile
 
 __all__ = ["road_response", "RoadResponse", "STEPS_PER_PERIOD", "MIN_STEPS", "RoadSetup", "prepare_road"]
@@ -51,16 +52,6 @@ STEPS_PER_PERIOD = 20
 MIN_STEPS = 10
 #: largest stored history (GB)
 MAX_STORE_GB = 2.0
-
-
-def _positive(value, what, unit):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number ({unit}), got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{what} must be a positive number ({unit}), got {value!r}")
-    return v
 
 
 def _speeds(speed):
@@ -130,12 +121,12 @@ def _member_tracks(profile, rm, speeds, seeds, duration, track_width, coherence,
 
 def _track_width(rm, track_width):
     if track_width is not None:
-        return _positive(track_width, "track_width", "m")
+        return positive(track_width, "track_width", "m")
     tw = rm.model.params.get("tw")
     if tw is None:
         raise InputError("correlated left and right tracks need the track width: pass track_width=... (m) or "
                          "declare the model parameter tw")
-    return _positive(tw, "the model's track width tw", "m")
+    return positive(tw, "the model's track width tw", "m")
 
 
 def _time_step(dt, lin, tracks, speeds, duration, messages):
@@ -149,7 +140,7 @@ def _time_step(dt, lin, tracks, speeds, duration, messages):
             raise InputError("neither the road nor the car sets a frequency scale: give dt (s)")
         dt = 1.0 / (STEPS_PER_PERIOD * f_top)
     else:
-        dt = _positive(dt, "dt", "s")
+        dt = positive(dt, "dt", "s")
         if f_road > 0 and dt >= 1.0 / (2 * f_road):
             raise InputError(f"dt = {dt:g} s cannot resolve the road band: its top {n_top:g} cycles/m at "
                              f"{np.max(speeds):g} m/s is {f_road:g} Hz, which needs dt < {1 / (2 * f_road):g} s "
@@ -173,7 +164,7 @@ def prepare_road(model, profile, speed, duration, *, seed=0, dt=None, settle=Non
     rm = road_model(model, wheels)
     p = rm.parameters(params)
     speeds, seeds = _speeds(speed), _seeds(seed)
-    duration = _positive(duration, "duration", "s")
+    duration = positive(duration, "duration", "s")
     omega = float(omega)
     lin = linearize(rm, p, omega=omega)
     messages = []
