@@ -46,7 +46,9 @@ log = logging.getLogger(__name__)
 def critical_mode(model, Q, omega):
     """The Neimark-Sacker exponent s = a + i w2 (w2 in (0, w/2]) of the periodic orbit Q at
     ``omega`` whose real part is nearest zero, and its Floquet vector p, complex (2H + 1, n) in
-    the one-frequency layout. Hill's method on the closed-form system of H = len(Q)/n/2 harmonics."""
+    the one-frequency layout. Hill's method on the harmonic system of H = len(Q)/n/2 harmonics
+    that ``harmonic_system`` builds by its default method choice ("auto": closed form for a
+    polynomial model, the exact switched projection or AFT otherwise)."""
     n = len(model.coordinates)
     H = (len(Q) // n - 1) // 2
     hs = harmonic_system(model, H)
