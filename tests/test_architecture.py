@@ -40,8 +40,8 @@ MAY_IMPORT = {
 }
 
 #: The floor of each top-level name under qvsym/ (a package is its own floor unless named here).
-FLOOR_OF = {"errors": "base", "atomic": "base", "results": "base", "": "base", "__main__": "front",
-            "cli": "front", "bench": "front", "plotting": "plotting", "generated": "codegen"}
+FLOOR_OF = {"errors": "base", "atomic": "base", "results": "base", "labelled": "base", "": "base",
+            "__main__": "front", "cli": "front", "bench": "front", "plotting": "plotting", "generated": "codegen"}
 
 
 def _below(floor, seen=None):

@@ -77,9 +77,9 @@ def test_process_pool_gives_the_serial_result_bit_for_bit():
 
 def test_store_reuses_finished_chunks(tmp_path):
     spec = linear_spec()
-    first = run_sweep(spec, store=tmp_path / "s", backend="serial")
+    first = run_sweep(spec, store=tmp_path / "s", backend="serial", store_format="npz")
     stamps = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "s" / "chunks").iterdir()}
-    again = run_sweep(spec, store=tmp_path / "s", backend="serial")
+    again = run_sweep(spec, store=tmp_path / "s", backend="serial", store_format="npz")
     assert again.computed == () and again.reused == tuple(range(6))
     assert stamps == {p.name: p.stat().st_mtime_ns for p in (tmp_path / "s" / "chunks").iterdir()}
     assert_same(first, again)
@@ -90,7 +90,7 @@ def test_store_reuses_finished_chunks(tmp_path):
 def test_corrupted_truncated_and_foreign_chunks_are_recomputed(tmp_path):
     spec = linear_spec()
     store = tmp_path / "s"
-    clean = run_sweep(spec, store=store, backend="serial")
+    clean = run_sweep(spec, store=store, backend="serial", store_format="npz")
     chunks = store / "chunks"
     # 1: truncated as by a crash; 2: one flipped byte; 3: the file of another sweep's chunk 3
     data = (chunks / "chunk-000001.npz").read_bytes()
@@ -98,7 +98,7 @@ def test_corrupted_truncated_and_foreign_chunks_are_recomputed(tmp_path):
     data = bytearray((chunks / "chunk-000002.npz").read_bytes())
     data[len(data) // 3] ^= 0xFF
     (chunks / "chunk-000002.npz").write_bytes(bytes(data))
-    other = run_sweep(linear_spec(periods=21), store=tmp_path / "other", backend="serial")
+    other = run_sweep(linear_spec(periods=21), store=tmp_path / "other", backend="serial", store_format="npz")
     assert not np.array_equal(other.fields["a1"], clean.fields["a1"])
     (chunks / "chunk-000003.npz").write_bytes((tmp_path / "other" / "chunks" / "chunk-000003.npz").read_bytes())
     # 4: listed in the manifest but deleted; 5: valid file whose manifest entry was lost
@@ -106,7 +106,7 @@ def test_corrupted_truncated_and_foreign_chunks_are_recomputed(tmp_path):
     manifest = json.loads((store / "manifest.json").read_text())
     del manifest["chunks"]["5"]
     (store / "manifest.json").write_text(json.dumps(manifest))
-    resumed = run_sweep(spec, store=store, backend="serial")
+    resumed = run_sweep(spec, store=store, backend="serial", store_format="npz")
     assert resumed.computed == (1, 2, 3, 4)
     assert resumed.reused == (0, 5)
     assert len(resumed.messages) == 4

@@ -1,5 +1,6 @@
 """Kill and resume: a sweep killed by SIGKILL mid-way resumes from its store, recomputes only
-the missing chunks and gives the uninterrupted result bit for bit."""
+the missing chunks and gives the uninterrupted result bit for bit (the npz store, format 1; the
+Zarr store's kill test is tests/test_store_zarr.py)."""
 
 import os
 import signal
@@ -10,7 +11,8 @@ import time
 import numpy as np
 
 import qvsym
-from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
+from qvsym.sweep.engine import Axis, SweepSpec, run_sweep, store_fields, store_layout
+from qvsym.sweep.store import open_store
 
 ARGS = ["duffing", "--set", "k3=0.5", "--x", "w=0.5:2:6", "--y", "F=0.5:2:4", "--quantity", "amplitude",
         "--periods", "16", "--steps-per-period", "32", "--chunk-size", "1", "--workers", "1",
@@ -26,6 +28,7 @@ def spec():
 def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path):
     store = tmp_path / "store"
     chunks = store / "chunks"
+    open_store(store, spec().to_json(), 24, store_fields(spec()), store_layout(spec()), store_format="npz")
     proc = subprocess.Popen([sys.executable, "-m", "qvsym", "map", *ARGS, "--store", str(store)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:

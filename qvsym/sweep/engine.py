@@ -36,7 +36,7 @@ from qvsym.model.core import Model
 from qvsym.results import COMPLETE, PARTIAL, StatusMixin
 
 __all__ = ["Axis", "SweepSpec", "SweepResult", "sweep", "run_sweep", "compute_chunk", "QUANTITIES",
-           "SPEC_FORMAT"]
+           "SPEC_FORMAT", "store_fields", "store_layout"]
 
 SPEC_FORMAT = 1
 QUANTITIES = ("motion", "lyapunov", "amplitude", "poincare")
@@ -353,7 +353,7 @@ class SweepResult(StatusMixin):
 
 
 def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler=None, progress=False,
-              executor=None):
+              executor=None, store_format=None):
     """Run (or resume) the sweep ``spec``; return a :class:`SweepResult`.
 
     Parameters
@@ -372,10 +372,13 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
         Show chunks done / total with rate and time left (tqdm, on stderr).
     executor : concurrent.futures.Executor, optional
         A running process pool to use (backend ``"processes"``), kept warm across sweeps.
+    store_format : {None, "zarr", "npz"}
+        Format of a new store (:func:`qvsym.sweep.store.open_store`): default Zarr when zarr is
+        installed, else npz (said in the result's messages). An existing store keeps its own.
     """
     from qvsym.sweep.backends import run_chunks
     from qvsym.sweep.quantities import quantity_fields
-    from qvsym.sweep.store import SweepStore
+    from qvsym.sweep.store import open_store
 
     if backend is None:
         backend = "dask" if scheduler is not None else "processes"
@@ -384,11 +387,12 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
     chunks, messages = {}, []
     db = None
     if store is not None:
-        db = SweepStore(store, spec.to_json(), n, {k: v["dtype"] for k, v in fields.items()})
+        db = open_store(store, spec.to_json(), n, store_fields(spec), store_layout(spec), store_format=store_format)
         for i in sorted(db.done):
             arrays = db.load(i)
             if arrays is not None:
                 chunks[i] = arrays
+        messages += list(db.notes)
         messages += [f"chunk {i} in the store was invalid ({why}); recomputed" for i, why in db.rejected]
     reused = tuple(sorted(chunks))
     missing = [i for i in range(n) if i not in chunks]
@@ -413,6 +417,41 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
         out[name] = flat.reshape(spec.shape + flat.shape[1:])
     return SweepResult(spec=spec, fields=out, computed=tuple(missing), reused=reused,
                        store=None if store is None else str(store), messages=tuple(messages))
+
+
+def store_fields(spec: SweepSpec) -> dict:
+    """The fields of a sweep's store: name -> {"dtype", "unit", "shape", "dims"} (per point)."""
+    from qvsym.sweep.quantities import quantity_fields
+
+    fields = quantity_fields(spec.quantity)
+    coordinate_unit = spec.model.coordinate_unit(spec.model.coordinates[spec.dof])
+    for info in fields.values():
+        if info["unit"] == "SI (m or rad)":
+            info["unit"] = coordinate_unit
+    if "poincare" in fields:
+        fields["poincare"].update(shape=(2 * spec.model.n_dof, spec.periods - spec.transient + 1),
+                                  dims=("state", "sample"))
+    return fields
+
+
+def store_layout(spec: SweepSpec):
+    """The :class:`~qvsym.sweep.store.StoreLayout` of a sweep: flat points, one chunk per sweep chunk,
+    the swept values (and the fixed omega) at every point."""
+    from qvsym.sweep.store import StoreLayout
+
+    points = np.arange(spec.n_points)
+    omega, params = spec.point_values(points)
+    names = list(spec.model.parameter_names)
+    coords = {}
+    for ax in spec.axes:
+        values = omega if ax.name == "omega" else params[names.index(ax.name)]
+        unit = "rad/s" if ax.name == "omega" else spec.model.unit_of(ax.name)
+        coords[ax.name] = (values, {"units": unit, "long_name": ax.name})
+    attrs = {"quantity": spec.quantity, "model": spec.model.name, "dims_of_point": [ax.name for ax in spec.axes[::-1]],
+             **{f"param_{k}": float(v) for k, v in spec.model.parameters}}
+    if spec.omega is not None:
+        attrs["omega"] = float(spec.omega)
+    return StoreLayout(n_points=spec.n_points, chunk_len=spec.chunk_size, coords=coords, attrs=attrs)
 
 
 def sweep(model, x, y=None, quantity="amplitude", *, store=None, backend=None, workers=None, scheduler=None,

@@ -1,6 +1,13 @@
-"""Durable storage of a sweep: a manifest and one checksummed file per finished chunk.
+"""Durable storage of a sweep: which store a folder is, and the npz store (format 1).
 
-A store is a folder::
+:func:`open_store` opens or makes the store of a sweep. A new store is a Zarr store
+(:mod:`qvsym.sweep.zarr_store`, format 2: one Zarr chunk per sweep chunk, readable by
+``xarray.open_zarr`` while the sweep runs) when zarr 3 is installed (the ``qvsym[xarray]``
+extra); without zarr, or when asked for with ``store_format="npz"``, it is the npz store below,
+and the result's messages say so. An existing store keeps its format: an npz store made by an
+earlier qvsym is read and resumed as it is.
+
+The npz store is a folder::
 
     DIR/manifest.json          the sweep's full specification, its digest, the chunks done
     DIR/chunks/chunk-000012.npz  the arrays of chunk 12 (written atomically)
@@ -26,64 +33,97 @@ import logging
 import os
 import time
 import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from qvsym.atomic import write_bytes_atomic, write_text_atomic
 from qvsym.errors import InputError
+from qvsym.sweep.checksums import canonical_json, first_difference, payload_checksum, spec_digest
 
-__all__ = ["SweepStore", "spec_digest", "first_difference", "payload_checksum"]
+__all__ = ["SweepStore", "NpzStore", "StoreLayout", "open_store", "spec_digest", "first_difference",
+           "payload_checksum", "STORE_FORMATS"]
 
 log = logging.getLogger(__name__)
 MANIFEST = "manifest.json"
 STORE_FORMAT = 1
+STORE_FORMATS = ("zarr", "npz")
 
 
-def canonical_json(obj) -> str:
-    """JSON with sorted keys and no whitespace: the same object always gives the same text."""
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+@dataclass(frozen=True)
+class StoreLayout:
+    """Where the chunks of a sweep lie among its points (what the Zarr store needs to know).
+
+    Attributes
+    ----------
+    n_points : int
+        Points of the sweep, in the order of the chunks.
+    chunk_len : int
+        Points per chunk; chunk k holds points ``k*chunk_len .. (k+1)*chunk_len - 1`` (the last
+        may be shorter).
+    coords : dict
+        name -> (values (n_points,), attrs): the swept values at every point, with their units.
+    attrs : dict
+        Attributes of the store (the model's parameters, what was swept).
+    """
+
+    n_points: int
+    chunk_len: int
+    coords: dict = field(default_factory=dict)
+    attrs: dict = field(default_factory=dict)
 
 
-def spec_digest(spec_json: dict) -> str:
-    """SHA-256 (hex) of the canonical JSON of a sweep specification."""
-    return hashlib.sha256(canonical_json(spec_json).encode()).hexdigest()
+def open_store(path, spec_json, n_chunks, fields, layout, store_format=None):
+    """The store of a sweep at ``path``: an existing one in its own format, else a new one.
+
+    Parameters
+    ----------
+    path : str or Path
+    spec_json : dict
+        The sweep's specification (a store of another one is refused).
+    n_chunks : int
+    fields : dict
+        name -> {"dtype", "unit", optional "shape" and "dims" of each point's value}.
+    layout : StoreLayout
+    store_format : {None, "zarr", "npz"}
+        Format of a new store; None: Zarr when zarr 3 is installed, else npz (noted in the
+        store's ``notes``). An existing store of the other format is refused.
+
+    Returns
+    -------
+    ZarrStore or NpzStore
+        Both have ``done``, ``rejected``, ``notes``, ``load``, ``write``, ``write_manifest``.
+    """
+    from qvsym.sweep.zarr_store import ZarrStore, is_zarr_store, zarr_missing
+
+    if store_format not in (None, *STORE_FORMATS):
+        raise InputError(f"unknown store format {store_format!r}: use 'zarr' or 'npz'")
+    path = Path(path)
+    existing = "zarr" if is_zarr_store(path) else "npz" if (path / MANIFEST).exists() else None
+    if existing and store_format and existing != store_format:
+        raise InputError(f"store {path} is a {existing} store, not {store_format}: use a new folder for a "
+                         f"{store_format} store")
+    chosen = existing or store_format
+    notes = []
+    if chosen is None:
+        missing = zarr_missing()
+        chosen = "npz" if missing else "zarr"
+        if missing:
+            notes.append(f"store {path} written as npz chunks (format 1) because {missing}; "
+                         "xarray cannot open it while it runs")
+    if chosen == "npz" and path.suffix == ".zarr" and existing is None:
+        raise InputError(f"store {path} is named .zarr but would be written as npz chunks: "
+                         f"{zarr_missing() or 'give a folder name without .zarr for an npz store'}")
+    if chosen == "zarr":
+        return ZarrStore(path, spec_json, n_chunks, fields, layout)
+    store = NpzStore(path, spec_json, n_chunks, {k: v["dtype"] for k, v in fields.items()})
+    store.notes += notes
+    return store
 
 
-def first_difference(a, b, path=""):
-    """Dotted path of the first place where two JSON-like objects differ, or None."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        for key in sorted(set(a) | set(b)):
-            where = f"{path}.{key}" if path else str(key)
-            if key not in a or key not in b:
-                return where
-            d = first_difference(a[key], b[key], where)
-            if d is not None:
-                return d
-        return None
-    if isinstance(a, list) and isinstance(b, list):
-        if len(a) != len(b):
-            return f"{path} (length {len(a)} != {len(b)})"
-        for i, (x, y) in enumerate(zip(a, b)):
-            d = first_difference(x, y, f"{path}[{i}]")
-            if d is not None:
-                return d
-        return None
-    return None if a == b else path
-
-
-def payload_checksum(arrays: dict) -> str:
-    """SHA-256 over the names, dtypes, shapes and bytes of ``arrays`` (sorted by name)."""
-    h = hashlib.sha256()
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
-
-class SweepStore:
-    """The folder of one sweep's results (see the module docstring).
+class NpzStore:
+    """The npz folder of one sweep's results (format 1, see the module docstring).
 
     Parameters
     ----------
@@ -104,6 +144,7 @@ class SweepStore:
         self.n_chunks = int(n_chunks)
         self.fields = dict(fields)
         self.done = {}  # index -> {"sha256", "bytes"}
+        self.notes = []
         self.rejected = []  # (index, reason) found while opening
         self._verified = {}  # index -> arrays decoded and verified while opening
         self._last_manifest = 0.0
@@ -251,8 +292,14 @@ class SweepStore:
         write_text_atomic(self.path / MANIFEST, json.dumps(manifest, sort_keys=True, indent=1) + "\n")
         self._last_manifest = now
 
+    format = "npz"
+
     def missing(self):
         return [i for i in range(self.n_chunks) if i not in self.done]
 
     def __repr__(self):
-        return f"SweepStore({os.fspath(self.path)!r}, {len(self.done)}/{self.n_chunks} chunks done)"
+        return f"NpzStore({os.fspath(self.path)!r}, {len(self.done)}/{self.n_chunks} chunks done)"
+
+
+#: The npz store's former name.
+SweepStore = NpzStore

@@ -8,7 +8,7 @@ batched :func:`~qvsym.vehicle.road_response.road_response` each, computed by the
 :func:`compute_road_chunk` of (spec, c). So a chunk's result depends on the spec and its index
 only: it is the same in this process, in a local process pool or on a Dask cluster
 (:func:`qvsym.sweep.backends.run_chunks`), and with a store folder
-(:class:`qvsym.sweep.store.SweepStore`) every finished chunk is saved with a checksum and a run
+(:func:`qvsym.sweep.store.open_store`) every finished chunk is saved with a checksum and a run
 of the same study resumes where it stopped; a store of a different study is refused.
 
 Fields per grid point (arrays (n_speed, n_class, n_seed)): ``aw`` (ISO 2631-1 weighted RMS of
@@ -29,6 +29,7 @@ from qvsym.model.catalog import load_model
 from qvsym.model.core import Model
 from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields
 from qvsym.road.iso8608 import CLASSES
+from qvsym.vehicle.road_fields import grid_fields
 
 __all__ = ["RoadGridSpec", "RoadGrid", "road_grid", "compute_road_chunk", "grid_fields"]
 
@@ -130,18 +131,6 @@ class RoadGridSpec:
                 "rattle_space": self.rattle_space, "dt": self.dt, "fields": grid_fields(self)}
 
 
-def grid_fields(spec) -> dict:
-    """name -> dtype of the arrays of every chunk."""
-    names = spec.model.output_names
-    out = {k: "float64" for k in ("aw", "vdv", "mtvv", "crest_factor")}
-    out.update({f"rms_{n}": "float64" for n in names})
-    out.update({f"lift_off_{n}": "float64" for n in names if n.startswith("tire_load_ratio")})
-    if spec.rattle_space is not None:
-        out.update({f"rattle_{n}": "float64" for n in names if n.startswith("travel")})
-    out["diverged"] = "bool"
-    return out
-
-
 def compute_road_chunk(spec: RoadGridSpec, index: int) -> dict:
     """The fields (arrays (n_seed,)) of chunk ``index`` of ``spec``: pure, no I/O."""
     from qvsym.vehicle.iso2631 import comfort_values
@@ -201,6 +190,19 @@ class RoadGrid(StatusMixin):
                 "computed": list(self.computed), "reused": list(self.reused), "store": self.store,
                 "messages": list(self.messages), **status_fields(self)}
 
+    def to_xarray(self):
+        """The study as an ``xarray.Dataset`` (dimensions speed, road_class, seed; units as
+        attributes; see :mod:`qvsym.vehicle.road_fields`). Needs ``qvsym[xarray]``."""
+        from qvsym.vehicle.road_fields import road_grid_dataset
+
+        return road_grid_dataset(self)
+
+    def save(self, path):
+        """Write :meth:`to_xarray` to ``path``: ``.nc`` netCDF or ``.zarr`` Zarr. Returns the path."""
+        from qvsym.labelled import save_dataset
+
+        return save_dataset(self.to_xarray(), path)
+
     def plot(self, name="aw", fig=None):
         """The seed mean of ``name`` against speed, one line per class. Returns the Figure."""
         from qvsym.plotting.road import plot_road_grid
@@ -210,11 +212,12 @@ class RoadGrid(StatusMixin):
 
 def road_grid(model, speeds, classes=CLASSES, seeds=(0, 1, 2), *, duration=100.0, acceleration="body_acc",
               weighting="Wk", rattle_space=None, dt=None, store=None, backend=None, workers=None, scheduler=None,
-              progress=False, executor=None) -> RoadGrid:
+              progress=False, executor=None, store_format=None) -> RoadGrid:
     """Run (or resume) a speed x class x seed study; ``backend``, ``workers``, ``scheduler``,
-    ``executor`` and ``store`` as for :func:`qvsym.sweep.engine.run_sweep`."""
+    ``executor``, ``store`` and ``store_format`` as for :func:`qvsym.sweep.engine.run_sweep`."""
     from qvsym.sweep.backends import run_chunks
-    from qvsym.sweep.store import SweepStore
+    from qvsym.sweep.store import open_store
+    from qvsym.vehicle.road_fields import road_store_fields, road_store_layout
 
     spec = RoadGridSpec(model=model, speeds=speeds, classes=tuple(classes), seeds=tuple(seeds), duration=duration,
                         acceleration=acceleration, weighting=weighting, rattle_space=rattle_space, dt=dt)
@@ -222,11 +225,13 @@ def road_grid(model, speeds, classes=CLASSES, seeds=(0, 1, 2), *, duration=100.0
     backend = backend or ("dask" if scheduler is not None else "processes")
     chunks, messages, db = {}, [], None
     if store is not None:
-        db = SweepStore(store, spec.to_json(), spec.n_chunks, fields)
+        db = open_store(store, spec.to_json(), spec.n_chunks, road_store_fields(spec), road_store_layout(spec),
+                        store_format=store_format)
         for i in sorted(db.done):
             arrays = db.load(i)
             if arrays is not None:
                 chunks[i] = arrays
+        messages += list(db.notes)
         messages += [f"chunk {i} in the store was invalid ({why}); recomputed" for i, why in db.rejected]
     reused = tuple(sorted(chunks))
     missing = [i for i in range(spec.n_chunks) if i not in chunks]
