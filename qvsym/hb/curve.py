@@ -398,13 +398,23 @@ class Curve(StatusMixin):
             cols[name] = column
         return cols
 
+    def to_xarray(self):
+        """The curve as an ``xarray.Dataset`` (:mod:`qvsym.hb.curve_labelled`); needs ``qvsym[xarray]``."""
+        from qvsym.hb.curve_labelled import curve_dataset
+
+        return curve_dataset(self)
+
     # -- persistence -------------------------------------------------------------------
     def save(self, path):
         """Write the curve to ``path`` (.json: :meth:`to_json`; .npz: arrays and that JSON
-        without them); :meth:`load` reads either back."""
+        without them; .nc / .zarr: :meth:`to_xarray`); :meth:`load` reads each back."""
         from qvsym.atomic import write_bytes_atomic, write_text_atomic
 
         path = str(path)
+        if path.endswith((".nc", ".zarr")):
+            from qvsym.labelled import save_dataset
+
+            return save_dataset(self.to_xarray(), path)
         data = self.to_json()
         if path.endswith(".json"):
             write_text_atomic(path, dumps(data, indent=None))
@@ -426,6 +436,11 @@ class Curve(StatusMixin):
     def load(cls, path):
         """Read a curve written by :meth:`save` or by ``qvsym frc --json``."""
         path = str(path)
+        if path.endswith((".nc", ".zarr")):
+            from qvsym.hb.curve_labelled import curve_from_dataset
+            from qvsym.labelled import load_dataset
+
+            return curve_from_dataset(load_dataset(path), source=path)
         if path.endswith(".json"):
             with open(path) as fh:
                 data = json.load(fh)

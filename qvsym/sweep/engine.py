@@ -344,6 +344,27 @@ class SweepResult(StatusMixin):
 
         return result_json(self)
 
+    def to_xarray(self):
+        """The map as an ``xarray.Dataset``: the axes as coordinates with units, every field a
+        variable (:mod:`qvsym.sweep.map_labelled`). Needs ``qvsym[xarray]``."""
+        from qvsym.sweep.map_labelled import map_dataset
+
+        return map_dataset(self)
+
+    def save(self, path):
+        """Write :meth:`to_xarray` to ``path`` (``.nc`` netCDF or ``.zarr``); :meth:`load` reads it back."""
+        from qvsym.labelled import save_dataset
+
+        return save_dataset(self.to_xarray(), path)
+
+    @classmethod
+    def load(cls, path):
+        """The SweepResult of a ``.nc`` or ``.zarr`` written by :meth:`save` (or ``qvsym map --out``)."""
+        from qvsym.labelled import load_dataset
+        from qvsym.sweep.map_labelled import map_from_dataset
+
+        return map_from_dataset(load_dataset(path), source=str(path))
+
     def plot(self, path=None, ax=None):
         """Draw the map (or the 1-D curve) on ``ax`` or a new figure; save to ``path`` if given.
         Returns the matplotlib Axes."""
