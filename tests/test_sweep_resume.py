@@ -11,7 +11,8 @@ import time
 import numpy as np
 
 import qvsym
-from qvsym.sweep.engine import Axis, SweepSpec, run_sweep, store_fields, store_layout
+from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
+from qvsym.sweep.map_labelled import store_fields, store_layout
 from qvsym.sweep.store import open_store
 
 ARGS = ["duffing", "--set", "k3=0.5", "--x", "w=0.5:2:6", "--y", "F=0.5:2:4", "--quantity", "amplitude",

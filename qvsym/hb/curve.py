@@ -440,7 +440,7 @@ class Curve(StatusMixin):
             from qvsym.hb.curve_labelled import curve_from_dataset
             from qvsym.labelled import load_dataset
 
-            return curve_from_dataset(load_dataset(path), source=path)
+            return curve_from_dataset(load_dataset(path), cls, source=path)
         if path.endswith(".json"):
             with open(path) as fh:
                 data = json.load(fh)

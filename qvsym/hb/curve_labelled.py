@@ -60,10 +60,10 @@ def curve_dataset(curve):
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def curve_from_dataset(ds, source="<dataset>"):
-    """The Curve of a Dataset made by :func:`curve_dataset` (read from .nc or .zarr)."""
+def curve_from_dataset(ds, cls, source="<dataset>"):
+    """The curve (of class ``cls``, :class:`~qvsym.hb.curve.Curve`) of a Dataset made by
+    :func:`curve_dataset` (read from .nc or .zarr)."""
     from qvsym.errors import InputError
-    from qvsym.hb.curve import Curve
 
     if ds.attrs.get("qvsym_kind") != "curve" or "qvsym_curve" not in ds.attrs:
         raise InputError(f"{source} holds no qvsym curve (kind {ds.attrs.get('qvsym_kind')!r}): "
@@ -73,5 +73,5 @@ def curve_from_dataset(ds, source="<dataset>"):
     values = omega if data["parameter"] is None else np.asarray(ds[data["parameter"]].values, dtype=float)
     data.update(coefficients=np.asarray(ds["coefficients"].values, dtype=float), values=values, omega=omega)
     multipliers = ds["multipliers_real"].values + 1j * ds["multipliers_imag"].values
-    return Curve.from_json(data, source=source, stable=np.asarray(ds["stable"].values, dtype=bool),
+    return cls.from_json(data, source=source, stable=np.asarray(ds["stable"].values, dtype=bool),
                            multipliers=multipliers)

@@ -36,7 +36,7 @@ from qvsym.model.core import Model
 from qvsym.results import COMPLETE, PARTIAL, StatusMixin
 
 __all__ = ["Axis", "SweepSpec", "SweepResult", "sweep", "run_sweep", "compute_chunk", "QUANTITIES",
-           "SPEC_FORMAT", "store_fields", "store_layout"]
+           "SPEC_FORMAT"]
 
 SPEC_FORMAT = 1
 QUANTITIES = ("motion", "lyapunov", "amplitude", "poincare")
@@ -361,9 +361,16 @@ class SweepResult(StatusMixin):
     def load(cls, path):
         """The SweepResult of a ``.nc`` or ``.zarr`` written by :meth:`save` (or ``qvsym map --out``)."""
         from qvsym.labelled import load_dataset
-        from qvsym.sweep.map_labelled import map_from_dataset
+        from qvsym.sweep.map_labelled import map_parts
 
-        return map_from_dataset(load_dataset(path), source=str(path))
+        model, js, fields = map_parts(load_dataset(path), source=str(path))
+        s = dict(js["settings"])
+        spec = SweepSpec(model=model, x=Axis(**js["x"]), y=None if js["y"] is None else Axis(**js["y"]),
+                         quantity=js["quantity"], omega=s["omega"], periods=s["periods"], transient=s["transient"],
+                         steps_per_period=s["steps_per_period"], x0=s["x0"], v0=s["v0"], dof=s["dof"],
+                         max_period=s["max_period"], chunk_size=js["chunk_size"], engine=s["engine"],
+                         qvsym_version=js["qvsym_version"])
+        return cls(spec=spec, fields=fields, messages=(f"read from {path}",))
 
     def plot(self, path=None, ax=None):
         """Draw the map (or the 1-D curve) on ``ax`` or a new figure; save to ``path`` if given.
@@ -399,6 +406,7 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
     """
     from qvsym.sweep.backends import run_chunks
     from qvsym.sweep.quantities import quantity_fields
+    from qvsym.sweep.map_labelled import store_fields, store_layout
     from qvsym.sweep.store import open_store
 
     if backend is None:
@@ -438,41 +446,6 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
         out[name] = flat.reshape(spec.shape + flat.shape[1:])
     return SweepResult(spec=spec, fields=out, computed=tuple(missing), reused=reused,
                        store=None if store is None else str(store), messages=tuple(messages))
-
-
-def store_fields(spec: SweepSpec) -> dict:
-    """The fields of a sweep's store: name -> {"dtype", "unit", "shape", "dims"} (per point)."""
-    from qvsym.sweep.quantities import quantity_fields
-
-    fields = quantity_fields(spec.quantity)
-    coordinate_unit = spec.model.coordinate_unit(spec.model.coordinates[spec.dof])
-    for info in fields.values():
-        if info["unit"] == "SI (m or rad)":
-            info["unit"] = coordinate_unit
-    if "poincare" in fields:
-        fields["poincare"].update(shape=(2 * spec.model.n_dof, spec.periods - spec.transient + 1),
-                                  dims=("state", "sample"))
-    return fields
-
-
-def store_layout(spec: SweepSpec):
-    """The :class:`~qvsym.sweep.store.StoreLayout` of a sweep: flat points, one chunk per sweep chunk,
-    the swept values (and the fixed omega) at every point."""
-    from qvsym.sweep.store import StoreLayout
-
-    points = np.arange(spec.n_points)
-    omega, params = spec.point_values(points)
-    names = list(spec.model.parameter_names)
-    coords = {}
-    for ax in spec.axes:
-        values = omega if ax.name == "omega" else params[names.index(ax.name)]
-        unit = "rad/s" if ax.name == "omega" else spec.model.unit_of(ax.name)
-        coords[ax.name] = (values, {"units": unit, "long_name": ax.name})
-    attrs = {"quantity": spec.quantity, "model": spec.model.name, "dims_of_point": [ax.name for ax in spec.axes[::-1]],
-             **{f"param_{k}": float(v) for k, v in spec.model.parameters}}
-    if spec.omega is not None:
-        attrs["omega"] = float(spec.omega)
-    return StoreLayout(n_points=spec.n_points, chunk_len=spec.chunk_size, coords=coords, attrs=attrs)
 
 
 def sweep(model, x, y=None, quantity="amplitude", *, store=None, backend=None, workers=None, scheduler=None,
