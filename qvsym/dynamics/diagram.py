@@ -108,6 +108,18 @@ class BifurcationDiagram(StatusMixin):
             "coordinates": list(self.coordinates),
         }
 
+    def to_xarray(self):
+        """The diagram as an ``xarray.Dataset`` (:mod:`qvsym.dynamics.diagram_labelled`); needs ``qvsym[xarray]``."""
+        from qvsym.dynamics.diagram_labelled import diagram_dataset
+
+        return diagram_dataset(self)
+
+    def save(self, path):
+        """Write :meth:`to_xarray` to ``path``: ``.nc`` netCDF or ``.zarr`` Zarr. Returns the path."""
+        from qvsym.labelled import save_dataset
+
+        return save_dataset(self.to_xarray(), path)
+
     def plot(self, ax=None, dof=0, velocity=False, scale=None, unit=None):
         """Draw q_dof (or q'_dof) at the Poincare section against the parameter.
 

@@ -7,5 +7,6 @@ optional extra ``qvsym[xarray]``; nothing here imports them before a result is e
 """
 
 from qvsym.labelled.files import load_dataset, netcdf_engine, require_xarray, save_dataset
+from qvsym.labelled.padding import pad_dataset, stack_datasets
 
-__all__ = ["require_xarray", "save_dataset", "load_dataset", "netcdf_engine"]
+__all__ = ["require_xarray", "save_dataset", "load_dataset", "netcdf_engine", "pad_dataset", "stack_datasets"]

@@ -232,6 +232,18 @@ class LociResult(StatusMixin):
                 "dof": self.model.coordinates[self.dof], "loci": [c.to_json() for c in self.loci],
                 "points": [p.as_dict(self.parameters) for p in self.points], **status_fields(self)}
 
+    def to_xarray(self):
+        """The loci as an ``xarray.Dataset`` (:mod:`qvsym.locus.loci_labelled`); needs ``qvsym[xarray]``."""
+        from qvsym.locus.loci_labelled import loci_dataset
+
+        return loci_dataset(self)
+
+    def save(self, path):
+        """Write :meth:`to_xarray` to ``path``: ``.nc`` netCDF or ``.zarr`` Zarr. Returns the path."""
+        from qvsym.labelled import save_dataset
+
+        return save_dataset(self.to_xarray(), path)
+
     def plot(self, ax=None, overlay=None, regions=True):
         """The stability chart: loci, special points and the regions they bound, with the
         parameters in the model's units; ``overlay`` a 2-D :class:`~qvsym.sweep.engine.SweepResult`

@@ -62,6 +62,19 @@ class Study(StatusMixin):
                 **status_fields(self),
                 "members": [it.to_json(dof) if self.kind == "frc" else it.to_json() for it in self.items]}
 
+    def to_xarray(self):
+        """The family as one ``xarray.Dataset`` along the varied parameter
+        (:mod:`qvsym.studies.family_labelled`); needs ``qvsym[xarray]``."""
+        from qvsym.studies.family_labelled import family_dataset
+
+        return family_dataset(self)
+
+    def save(self, path):
+        """Write :meth:`to_xarray` to ``path``: ``.nc`` netCDF or ``.zarr`` Zarr. Returns the path."""
+        from qvsym.labelled import save_dataset
+
+        return save_dataset(self.to_xarray(), path)
+
     def plot(self, ax=None, dof=None):
         """The curves on one Axes (stable solid, unstable dashed, bifurcations marked, one
         colour per value), returned; or stacked bifurcation diagrams, one panel per value, and
