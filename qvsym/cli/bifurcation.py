@@ -7,15 +7,18 @@ import numpy as np
 from qvsym.errors import InputError
 
 from .common import (
+    add_labelled_outputs,
     add_model,
     add_outputs,
     check_output,
+    labelled_paths,
     model_from_args,
     parse_range,
     parse_frequencies,
     parse_frequency_range,
     progress_enabled,
     write_json,
+    write_labelled,
 )
 
 HELP = "bifurcation diagram: stroboscopic Poincare points against omega or any model parameter"
@@ -47,6 +50,7 @@ def add_arguments(p):
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --fresh: run the chunks on this Dask cluster")
     p.add_argument("--workers", type=int, metavar="K", help="with --fresh: local worker processes of the sweep engine")
     add_outputs(p)
+    add_labelled_outputs(p)
 
 
 def run(args):
@@ -59,6 +63,7 @@ def run(args):
         parse_range(args.range, "--range", count=True)
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
+    labelled = labelled_paths(args)
     model = model_from_args(args)
     omega = None
     if args.param not in ("omega", "w"):
@@ -109,6 +114,7 @@ def run(args):
         bar.close()
     if args.json:
         write_json(args.json, d.to_json())
+    write_labelled(d, labelled)
     if args.plot:
         from qvsym.plotting.style import save_figure
 

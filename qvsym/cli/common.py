@@ -85,6 +85,40 @@ def add_outputs(parser, plot=True):
     parser.add_argument("--quiet", action="store_true", help="no progress bars or tables")
 
 
+def add_labelled_outputs(parser):
+    """``--out PATH`` (.nc or .zarr) and ``--nc PATH``: the result as labelled arrays (xarray)."""
+    parser.add_argument("--out", metavar="PATH", help="write the result as labelled arrays: PATH.zarr (Zarr folder) "
+                        "or PATH.nc (netCDF); needs qvsym[xarray]")
+    parser.add_argument("--nc", metavar="PATH", help="write the result as netCDF to PATH (.nc); needs qvsym[xarray]")
+
+
+def labelled_paths(args):
+    """The --out / --nc paths, checked before any work (suffix, folder, --force, xarray installed)."""
+    from qvsym.labelled import require_xarray
+
+    paths = [p for p in (getattr(args, "out", None), getattr(args, "nc", None)) if p]
+    if getattr(args, "nc", None) and not args.nc.endswith(".nc"):
+        raise InputError(f"--nc {args.nc}: the file name must end in .nc")
+    for path in paths:
+        if not path.endswith((".nc", ".zarr")):
+            raise InputError(f"--out {path}: the name must end in .zarr (Zarr folder) or .nc (netCDF)")
+        check_output(path, getattr(args, "force", False))
+    if paths:
+        require_xarray()
+        if any(p.endswith(".zarr") for p in paths):
+            from qvsym.sweep.zarr_store import zarr_missing
+
+            if zarr_missing():
+                raise InputError(f"--out: writing Zarr needs zarr 3, but {zarr_missing()}")
+    return paths
+
+
+def write_labelled(result, paths):
+    """Write ``result.save(path)`` for every path of :func:`labelled_paths`."""
+    for path in paths:
+        result.save(path)
+
+
 def parse_value(text, what):
     try:
         value = float(text)

@@ -7,9 +7,11 @@ import sys
 from qvsym.errors import InputError
 
 from .common import (
+    add_labelled_outputs,
     add_model,
     add_outputs,
     check_output,
+    labelled_paths,
     model_from_args,
     parse_frequencies,
     parse_frequency_range,
@@ -17,6 +19,7 @@ from .common import (
     parse_value,
     progress_enabled,
     write_json,
+    write_labelled,
 )
 
 HELP = "map motion type, Lyapunov exponent or amplitude over omega and/or parameters (chunked, resumable)"
@@ -51,6 +54,7 @@ def add_arguments(p):
     p.add_argument("--engine", choices=["auto", "numba", "numpy"], default="auto",
                    help="integration engine (auto: numba when installed)")
     add_outputs(p)
+    add_labelled_outputs(p)
 
 
 def parse_axis(text, what):
@@ -80,6 +84,7 @@ def run(args):
 
     check_output(args.json, args.force)
     check_output(args.plot, args.force)
+    labelled = labelled_paths(args)
     model = model_from_args(args)
     spec = SweepSpec(
         model=model, x=parse_axis(args.x, "--x"), y=parse_axis(args.y, "--y"), quantity=args.quantity,
@@ -108,6 +113,7 @@ def run(args):
             print(f"qvsym: {line}", file=sys.stderr)
     if args.json:
         write_json(args.json, result.to_json())
+    write_labelled(result, labelled)
     if args.plot:
         result.plot(args.plot)
     return 0

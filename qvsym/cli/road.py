@@ -7,7 +7,18 @@ import sys
 
 from qvsym.errors import InputError
 
-from .common import add_model, add_outputs, check_output, model_from_args, parse_value, write_csv, write_json
+from .common import (
+    add_labelled_outputs,
+    add_model,
+    add_outputs,
+    check_output,
+    labelled_paths,
+    model_from_args,
+    parse_value,
+    write_csv,
+    write_json,
+    write_labelled,
+)
 
 HELP = "ride on a road: ISO 8608 random roads, humps, measured profiles; statistics, ISO 2631 comfort"
 DESCRIPTION = (HELP + ". The model's [inputs] are driven by the road at --speed (a rear wheel sees the front road "
@@ -49,6 +60,7 @@ def add_arguments(p):
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --grid: run on this Dask cluster")
     p.add_argument("--csv", metavar="PATH", help="write the statistics table as CSV")
     add_outputs(p)
+    add_labelled_outputs(p)
 
 
 def _check_outputs(args):
@@ -105,8 +117,8 @@ def run(args):
 
     if args.grid:
         return _run_grid(args)
-    if args.workers or args.store or args.scheduler:
-        raise InputError("--workers, --store and --scheduler apply to --grid")
+    if args.workers or args.store or args.scheduler or args.out or args.nc:
+        raise InputError("--workers, --store, --scheduler, --out and --nc apply to --grid")
     from qvsym.vehicle.road_response import road_response
 
     _check_outputs(args)
@@ -255,6 +267,7 @@ def _run_grid(args):
     if args.scheduler and args.workers:
         raise InputError("--scheduler and --workers exclude each other: the cluster has its own workers")
     _check_outputs(args)
+    labelled = labelled_paths(args)
     model = model_from_args(args)
     speeds = _numbers(args.speed, "--speed")
     seeds = _numbers(args.seed, "--seed", whole=True)
@@ -266,6 +279,7 @@ def _run_grid(args):
                      progress=progress_enabled(args))
     if args.json:
         write_json(args.json, grid.to_json())
+    write_labelled(grid, labelled)
     aw = grid.seed_mean("aw")
     if args.csv:
         cols = {"speed": np.repeat(speeds, len(classes)), "class_index": np.tile(np.arange(len(classes)), len(speeds)),
