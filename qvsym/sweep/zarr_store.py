@@ -105,6 +105,7 @@ class ZarrStore:
         self.rejected = []   # (index, reason) found while opening
         self.notes = []
         self._verified = {}
+        self._arrays = None   # name -> zarr.Array, opened once
         if is_zarr_store(self.path):
             self._reopen()
         else:
@@ -218,13 +219,20 @@ class ZarrStore:
         self.done[index] = receipt
         self._verified[index] = arrays
 
-    def _read(self, index):
-        import zarr
+    def _field_arrays(self):
+        """The Zarr arrays of the fields, opened once (their metadata never changes)."""
+        if self._arrays is None:
+            import zarr
 
+            root = zarr.open_group(self.path, mode="r+")
+            self._arrays = {name: root[name] for name in self.fields}
+        return self._arrays
+
+    def _read(self, index):
         lo, hi = self._span(index)
         try:
-            root = zarr.open_group(self.path, mode="r")
-            return {name: np.asarray(root[name][lo:hi]).astype(info["dtype"]) for name, info in self.fields.items()}
+            arrays = self._field_arrays()
+            return {name: np.asarray(arrays[name][lo:hi]).astype(info["dtype"]) for name, info in self.fields.items()}
         except Exception as exc:  # noqa: BLE001 (a codec error of a damaged file has no common type)
             self.rejected.append((index, f"unreadable: {type(exc).__name__}"))
             return None
@@ -244,20 +252,18 @@ class ZarrStore:
 
     def write(self, index, arrays):
         """Write chunk ``index`` of every field, then its receipt (atomically)."""
-        import zarr
-
         from qvsym.sweep.checksums import payload_checksum
 
         index = int(index)
         arrays = {k: np.asarray(v, dtype=self.fields[k]["dtype"]) for k, v in arrays.items()}
         lo, hi = self._span(index)
-        root = zarr.open_group(self.path, mode="r+")
+        stores = self._field_arrays()
         receipt_path = self.receipt_path(index)
         if receipt_path.exists():
             receipt_path.unlink()   # a chunk being rewritten is not trusted until its new receipt
         for name, info in self.fields.items():
             stored = _stored(info["dtype"])[0]
-            root[name][lo:hi] = arrays[name].astype(stored)
+            stores[name][lo:hi] = arrays[name].astype(stored)
         receipt = {"index": index, "spec_digest": self.digest, "payload_sha256": payload_checksum(arrays),
                    "files": {rel: hashlib.sha256(p.read_bytes()).hexdigest()
                              for rel, p in self.chunk_files(index).items()}}
