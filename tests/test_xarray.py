@@ -209,3 +209,27 @@ def test_readme_snippet_opens_a_map_with_xarray_and_plots_it(tmp_path, monkeypat
     exec(compile(code, "README.md", "exec"), {})
     assert (tmp_path / "map.png").stat().st_size > 5000
     assert (tmp_path / "runs" / "duffing-map.zarr" / "zarr.json").is_file()
+
+
+def test_bifurcation_family_stacks_diagrams_of_different_lengths(tmp_path):
+    from qvsym.dynamics.diagram import BifurcationDiagram
+    from qvsym.studies.family import Study
+
+    model = qvsym.load_model("quarter-vehicle")
+
+    def diagram(me, K):
+        values = np.array([10.0, 15.0])
+        P = [np.full((K, 2), me + v) for v in values]   # a value that names its member and point
+        return BifurcationDiagram(model=model.with_params(me=me), parameter="omega", values=values, poincare=P,
+                                  direction="forward", sweep=np.array(["forward"] * 2), period=np.array([1, 2]),
+                                  settled=np.array([True, True]), diverged=np.array([False, False]))
+
+    study = Study(model=model, parameter="me", values=(5.0, 6.0), kind="bifurcation",
+                  items=[diagram(5.0, 3), diagram(6.0, 5)])
+    ds = load_dataset(study.save(tmp_path / "fam.zarr"))
+    assert ds["poincare"].dims == ("me", "point", "sample", "state") and ds["poincare"].shape == (2, 2, 5, 2)
+    assert ds["me"].attrs["units"] == "kg m" and ds.attrs["qvsym_kind"] == "bifurcation-family"
+    np.testing.assert_array_equal(ds["poincare"].values[0, 1, :3], np.full((3, 2), 20.0))
+    assert np.all(np.isnan(ds["poincare"].values[0, :, 3:]))   # the shorter member, padded
+    np.testing.assert_array_equal(ds["poincare"].values[1, 0], np.full((5, 2), 16.0))
+    np.testing.assert_array_equal(ds["period"].values, [[1, 2], [1, 2]])
