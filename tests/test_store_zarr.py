@@ -193,3 +193,15 @@ def test_sigkill_then_resume_gives_an_identical_zarr_store(tmp_path):
     assert_same_fields(resumed, uninterrupted)
     assert files(store) == files(tmp_path / "clean")   # the same store, byte for byte
     assert json.loads((store / "receipts" / "chunk-000000.json").read_text())["index"] == 0
+
+
+def test_bench_store_rows_read_back_what_they_wrote():
+    from qvsym.bench.store import run
+
+    rows = run(quick=True)
+    cases = [r.case for r in rows]
+    assert len(rows) == 7 and any(c.startswith("write, amplitude") for c in cases)
+    for r in rows:
+        assert np.isfinite(r.value) and r.value > 0
+        if r.baseline_name == "npz store":
+            assert r.extra["verified"] is True and r.ratio == pytest.approx(r.baseline / r.value)
