@@ -8,11 +8,7 @@ The reference values are the same sweep run without a store (bit for bit, as tes
 """
 
 import json
-import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +20,7 @@ from qvsym.sweep.engine import Axis, SweepSpec, compute_chunk, run_sweep
 from qvsym.sweep.map_labelled import store_fields, store_layout
 from qvsym.sweep.store import NpzStore, open_store
 from qvsym.sweep.zarr_store import ZarrStore
+from sigkill import kill_when
 
 xr = pytest.importorskip("xarray")
 pytest.importorskip("zarr")
@@ -161,21 +158,8 @@ def test_road_grid_store_is_a_labelled_zarr_store(tmp_path):
 def test_sigkill_then_resume_gives_an_identical_zarr_store(tmp_path):
     store = tmp_path / "store"
     receipts = store / "receipts"
-    proc = subprocess.Popen([sys.executable, "-m", "qvsym", "map", *ARGS, "--store", str(store)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if receipts.is_dir() and len(list(receipts.glob("chunk-*.json"))) >= 4:
-                break
-            time.sleep(0.01)
-        assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.stderr.read()[-500:]}"
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL
+    kill_when([sys.executable, "-m", "qvsym", "map", *ARGS, "--store", str(store)],
+              lambda: receipts.is_dir() and len(list(receipts.glob("chunk-*.json"))) >= 4)
     done = sorted(int(p.stem[6:]) for p in receipts.glob("chunk-*.json"))
     assert 4 <= len(done) < 24
     stamps = {p: (p.stat().st_ino, p.stat().st_mtime_ns) for i in done for p in

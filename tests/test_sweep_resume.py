@@ -2,11 +2,7 @@
 the missing chunks and gives the uninterrupted result bit for bit (the npz store, format 1; the
 Zarr store's kill test is tests/test_store_zarr.py)."""
 
-import os
-import signal
-import subprocess
 import sys
-import time
 
 import numpy as np
 
@@ -14,6 +10,7 @@ import qvsym
 from qvsym.sweep.engine import Axis, SweepSpec, run_sweep
 from qvsym.sweep.map_labelled import store_fields, store_layout
 from qvsym.sweep.store import open_store
+from sigkill import kill_when
 
 ARGS = ["duffing", "--set", "k3=0.5", "--x", "w=0.5:2:6", "--y", "F=0.5:2:4", "--quantity", "amplitude",
         "--periods", "16", "--steps-per-period", "32", "--chunk-size", "1", "--workers", "1",
@@ -30,21 +27,8 @@ def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path):
     store = tmp_path / "store"
     chunks = store / "chunks"
     open_store(store, spec().to_json(), 24, store_fields(spec()), store_layout(spec()), store_format="npz")
-    proc = subprocess.Popen([sys.executable, "-m", "qvsym", "map", *ARGS, "--store", str(store)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if chunks.is_dir() and len(list(chunks.glob("chunk-*.npz"))) >= 4:
-                break
-            time.sleep(0.01)
-        assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.stderr.read()[-500:]}"
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL
+    kill_when([sys.executable, "-m", "qvsym", "map", *ARGS, "--store", str(store)],
+              lambda: chunks.is_dir() and len(list(chunks.glob("chunk-*.npz"))) >= 4)
     finished = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in chunks.glob("chunk-*.npz")}
     done = sorted(int(name[6:12]) for name in finished)
     assert 4 <= len(done) < 24
