@@ -3,9 +3,9 @@
 :func:`open_store` opens or makes the store of a sweep. A new store is a Zarr store
 (:mod:`qvsym.sweep.zarr_store`, format 2: one Zarr chunk per sweep chunk, readable by
 ``xarray.open_zarr`` while the sweep runs) when zarr 3 is installed (the ``qvsym[xarray]``
-extra); without zarr, or when asked for with ``store_format="npz"``, it is the npz store below,
-and the result's messages say so. An existing store keeps its format: an npz store made by an
-earlier qvsym is read and resumed as it is.
+extra); without zarr (the result's messages then say so), or when asked for with
+``store_format="npz"``, it is the npz store below. An existing store keeps its format: an npz
+store made by an earlier qvsym is read and resumed as it is.
 
 The npz store is a folder::
 
@@ -100,7 +100,8 @@ def open_store(path, spec_json, n_chunks, fields, layout, store_format=None):
     if store_format not in (None, *STORE_FORMATS):
         raise InputError(f"unknown store format {store_format!r}: use 'zarr' or 'npz'")
     path = Path(path)
-    existing = "zarr" if is_zarr_store(path) else "npz" if (path / MANIFEST).exists() else None
+    npz = (path / MANIFEST).exists() or (path / "chunks").is_dir()
+    existing = "zarr" if is_zarr_store(path) else "npz" if npz else None
     if existing and store_format and existing != store_format:
         raise InputError(f"store {path} is a {existing} store, not {store_format}: use a new folder for a "
                          f"{store_format} store")
