@@ -189,3 +189,14 @@ def test_bench_store_rows_read_back_what_they_wrote():
         assert np.isfinite(r.value) and r.value > 0
         if r.baseline_name == "npz store":
             assert r.extra["verified"] is True and r.ratio == pytest.approx(r.baseline / r.value)
+
+
+def test_temporary_files_of_a_killed_write_are_removed_and_said(tmp_path):
+    first = run_sweep(spec(chunk_size=5), store=tmp_path / "s", backend="serial")
+    (tmp_path / "s" / "a1" / "c" / "2.0f3a.partial").write_bytes(b"half a chunk")
+    (tmp_path / "s" / "receipts" / ".chunk-000002.json.x1.tmp").write_text("{")
+    again = run_sweep(spec(chunk_size=5), store=tmp_path / "s", backend="serial")
+    assert again.computed == () and again.messages == (f"store {tmp_path / 's'}: removed 2 temporary file(s) of "
+                                                      "writes interrupted by a crash",)
+    assert not list((tmp_path / "s").rglob("*.partial")) and not list((tmp_path / "s").rglob("*.tmp"))
+    assert_same_fields(first, again)

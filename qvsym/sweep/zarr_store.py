@@ -14,8 +14,10 @@ reads a running or interrupted sweep: the finished chunks hold their values and 
 the fill value, which xarray reads as NaN (booleans and integers are stored as int8 / int16
 with a ``_FillValue`` for that reason; :meth:`ZarrStore.load` gives back the sweep's dtypes).
 
-Zarr writes a chunk file in place, so a crash can leave a chunk half written; the receipt is
-what makes it trusted. A receipt carries the digest of the specification, the chunk index, a
+zarr 3.1 writes a chunk file through a temporary file and a rename (3.0 wrote in place), so a
+reader never meets half a file, but a crash can leave a chunk's fields partly written, and
+its temporary files (removed on reopening, said in the notes); the receipt is what makes a
+chunk trusted. A receipt carries the digest of the specification, the chunk index, a
 SHA-256 of the chunk's arrays (:func:`~qvsym.sweep.checksums.payload_checksum`) and the SHA-256 of
 every chunk file; on reopening a chunk is trusted only if its receipt is there, is this sweep's
 and matches both the files and the decoded arrays. A chunk without a receipt, truncated,
@@ -165,6 +167,7 @@ class ZarrStore:
             raise InputError(f"store {self.path} lays its chunks out differently (made by another qvsym "
                              "version?): use a new --store folder")
         (self.path / RECEIPTS).mkdir(exist_ok=True)
+        self._remove_leftovers()
         for p in sorted((self.path / RECEIPTS).glob("chunk-*.json")):
             try:
                 index = int(p.stem.split("-")[1])
@@ -174,6 +177,17 @@ class ZarrStore:
                 self._check(index, p)
         for index, reason in self.rejected:
             log.warning("store %s: chunk %d is invalid (%s); it will be recomputed", self.path, index, reason)
+
+    def _remove_leftovers(self):
+        """Delete the temporary files of writes cut short by a kill (zarr's ``*.partial``, the
+        receipts' ``.*.tmp``); they are no data, but a store must hold only its own files."""
+        stray = [p for name in self.fields for p in (self.path / name).rglob("*.partial")]
+        stray += list((self.path / RECEIPTS).glob(".*.tmp"))
+        for p in stray:
+            p.unlink()
+        if stray:
+            self.notes.append(f"store {self.path}: removed {len(stray)} temporary file(s) of writes "
+                              "interrupted by a crash")
 
     # ------------------------------------------------------------------ chunks
     def receipt_path(self, index) -> Path:
