@@ -227,7 +227,9 @@ class ZarrStore:
                 self.rejected.append((index, f"file {rel} truncated or changed (checksum mismatch)"))
                 return
         arrays = self._read(index)
-        if arrays is None or payload_checksum(arrays) != payload:
+        if arrays is None:   # unreadable: _read has said why
+            return
+        if payload_checksum(arrays) != payload:
             self.rejected.append((index, "payload checksum mismatch"))
             return
         self.done[index] = receipt
