@@ -344,6 +344,34 @@ class SweepResult(StatusMixin):
 
         return result_json(self)
 
+    def to_xarray(self):
+        """The map as an ``xarray.Dataset``: the axes as coordinates with units, every field a
+        variable (:mod:`qvsym.sweep.map_labelled`). Needs ``qvsym[xarray]``."""
+        from qvsym.sweep.map_labelled import map_dataset
+
+        return map_dataset(self)
+
+    def save(self, path):
+        """Write :meth:`to_xarray` to ``path`` (``.nc`` netCDF or ``.zarr``); :meth:`load` reads it back."""
+        from qvsym.labelled import save_dataset
+
+        return save_dataset(self.to_xarray(), path)
+
+    @classmethod
+    def load(cls, path):
+        """The SweepResult of a ``.nc`` or ``.zarr`` written by :meth:`save` (or ``qvsym map --out``)."""
+        from qvsym.labelled import load_dataset
+        from qvsym.sweep.map_labelled import map_parts
+
+        model, js, fields = map_parts(load_dataset(path), source=str(path))
+        s = dict(js["settings"])
+        spec = SweepSpec(model=model, x=Axis(**js["x"]), y=None if js["y"] is None else Axis(**js["y"]),
+                         quantity=js["quantity"], omega=s["omega"], periods=s["periods"], transient=s["transient"],
+                         steps_per_period=s["steps_per_period"], x0=s["x0"], v0=s["v0"], dof=s["dof"],
+                         max_period=s["max_period"], chunk_size=js["chunk_size"], engine=s["engine"],
+                         qvsym_version=js["qvsym_version"])
+        return cls(spec=spec, fields=fields, messages=(f"read from {path}",))
+
     def plot(self, path=None, ax=None):
         """Draw the map (or the 1-D curve) on ``ax`` or a new figure; save to ``path`` if given.
         Returns the matplotlib Axes."""
@@ -353,7 +381,7 @@ class SweepResult(StatusMixin):
 
 
 def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler=None, progress=False,
-              executor=None):
+              executor=None, store_format=None):
     """Run (or resume) the sweep ``spec``; return a :class:`SweepResult`.
 
     Parameters
@@ -372,10 +400,14 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
         Show chunks done / total with rate and time left (tqdm, on stderr).
     executor : concurrent.futures.Executor, optional
         A running process pool to use (backend ``"processes"``), kept warm across sweeps.
+    store_format : {None, "zarr", "npz"}
+        Format of a new store (:func:`qvsym.sweep.store.open_store`): default Zarr when zarr is
+        installed, else npz (said in the result's messages). An existing store keeps its own.
     """
     from qvsym.sweep.backends import run_chunks
     from qvsym.sweep.quantities import quantity_fields
-    from qvsym.sweep.store import SweepStore
+    from qvsym.sweep.map_labelled import store_fields, store_layout
+    from qvsym.sweep.store import open_store
 
     if backend is None:
         backend = "dask" if scheduler is not None else "processes"
@@ -384,11 +416,12 @@ def run_sweep(spec: SweepSpec, store=None, backend=None, workers=None, scheduler
     chunks, messages = {}, []
     db = None
     if store is not None:
-        db = SweepStore(store, spec.to_json(), n, {k: v["dtype"] for k, v in fields.items()})
+        db = open_store(store, spec.to_json(), n, store_fields(spec), store_layout(spec), store_format=store_format)
         for i in sorted(db.done):
             arrays = db.load(i)
             if arrays is not None:
                 chunks[i] = arrays
+        messages += list(db.notes)
         messages += [f"chunk {i} in the store was invalid ({why}); recomputed" for i, why in db.rejected]
     reused = tuple(sorted(chunks))
     missing = [i for i in range(n) if i not in chunks]
