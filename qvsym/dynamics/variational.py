@@ -13,8 +13,9 @@ accumulated: the Lyapunov exponents of :mod:`qvsym.dynamics.lyapunov`) or carrie
 matrix that Newton shooting and the Floquet multipliers of :mod:`qvsym.dynamics.shooting` use.
 
 The numba engine writes a small module per model into the qvsym cache (the generated scalar
-kernel ``force_and_tangents_into`` and the loop below) and compiles it with
-``numba.njit(cache=True, nogil=True)``: the machine code is compiled once per cache, not
+kernel ``force_and_tangents_into`` and the right-hand side ``deriv`` of state and tangent, both
+shared with the compiled monodromy of :mod:`qvsym.hb.monodromy`, which writes the module, and
+the RK4 loop below) and compiles it with ``numba.njit(cache=True, nogil=True)``: the machine code is compiled once per cache, not
 once per process, and a compiled call releases the GIL (a sweep worker's watcher thread
 keeps running during it). Without numba, or for a model whose kernel does not compile, a
 batched numpy path with the same arithmetic runs instead.
@@ -22,15 +23,13 @@ batched numpy path with the same arithmetic runs instead.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from qvsym.errors import InputError
+from qvsym.hb.monodromy import variational_module
 from qvsym.time.kernel import available as numba_available
 
 __all__ = ["VariationalRun", "integrate_variational", "DEFAULT_BOUND", "initial_state", "perturbed_copies",
@@ -111,58 +110,9 @@ def rk4_tangent_step(fun, t, y, Y, dt):
 
 # ----------------------------------------------------------------- the compiled engine
 
-_RUNNER_TEMPLATE = '''"""RK4 + variational runner of model {model!r} (fingerprint {fingerprint}), written by
-qvsym.dynamics.variational; do not edit (it is rewritten whenever its text would change)."""
-import functools  # noqa: F401  (Max/Min terms)
-import math
-
-import numba
-import numpy
-import numpy as np
-
-
-{force}
-
-kernel = numba.njit(cache=True, nogil=True)(force_and_tangents_into)
-
-# compile-time sizes: numba unrolls the small loops over coordinates
-N = {n}
-D = {d}
-
-
-{runner}'''
-
 # The loop of the compiled engine, one trajectory after the other, with work arrays allocated
 # once per trajectory.
 _RUNNER_SOURCE = '''@numba.njit(cache=True, nogil=True, inline="always")
-def deriv(y, t, w, p, Minv, Y, tangent, q, qd, f, K, C, dy, dY):
-    """dy = [q', -M^-1 f] and (if tangent) dY = J Y at the state y."""
-    for i in range(N):
-        q[i] = y[i]
-        qd[i] = y[N + i]
-    kernel(q, qd, t, w, p, f, K, C)
-    for i in range(N):
-        dy[i] = qd[i]
-        s = 0.0
-        for j in range(N):
-            s -= Minv[i, j] * f[j]
-        dy[N + i] = s
-    if tangent:
-        for i in range(N):
-            for c in range(D):
-                dY[i, c] = Y[N + i, c]
-                acc = 0.0
-                for j in range(N):
-                    mk = 0.0
-                    mc = 0.0
-                    for m in range(N):
-                        mk += Minv[i, m] * K[m, j]
-                        mc += Minv[i, m] * C[m, j]
-                    acc -= mk * Y[j, c] + mc * Y[N + j, c]
-                dY[N + i, c] = acc
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
 def stage_state(y, Y, c, k, Kt, tangent, ys, Ys):
     """ys = y + c k and (if tangent) Ys = Y + c Kt."""
     for i in range(D):
@@ -280,37 +230,11 @@ def _runner_for(model, time_module):
     runner = None
     if numba_available()[0] and getattr(time_module, "STATE_DEGREE", None) is not None:
         try:
-            runner = _build_runner(model, time_module)
+            runner = variational_module(model, time_module, _RUNNER_SOURCE, "variational").run
         except Exception:  # pragma: no cover  # fallback: numba cannot compile the kernel: numpy path, same result
             runner = None
     _RUNNERS[key] = runner
     return runner
-
-
-def _build_runner(model, time_module):
-    import importlib.util
-    import inspect
-
-    from qvsym.atomic import write_text_atomic
-    from qvsym.codegen.naming import cache_dir
-
-    text = _RUNNER_TEMPLATE.format(model=model.name, fingerprint=model.fingerprint,
-                                   force=inspect.getsource(time_module.force_and_tangents_into),
-                                   n=int(time_module.N_DOF), d=2 * int(time_module.N_DOF), runner=_RUNNER_SOURCE)
-    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    folder = Path(cache_dir()) / "variational"
-    path = folder / f"{model.module_stem}_variational_{digest}.py"
-    if not path.is_file() or path.read_text() != text:
-        folder.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(path, text)
-    name = f"qvsym_variational_{model.module_stem}_{digest}"
-    mod = sys.modules.get(name)
-    if mod is None:
-        spec = importlib.util.spec_from_file_location(name, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod  # numba's cache finds the functions through their module
-        spec.loader.exec_module(mod)
-    return mod.run
 
 
 def _numpy_run(time_module, y0, Y0, t0, dt, spp, periods, renorm, w, P, Minv, tangent, monodromy, bound,

@@ -16,9 +16,11 @@ eigenvector-symmetry criterion (the copies have eigenvectors whose harmonic cont
 centred on k != 0), and the multipliers are exp(s T), T = 2 pi v / w.
 
 Monodromy. The state [q, q'] and its fundamental matrix are integrated over one period
-T with scipy's DOP853 from the harmonic-balance orbit (optionally refined by shooting
-into the exact periodic orbit); the eigenvalues of the fundamental matrix at T are the
-multipliers.
+T from the harmonic-balance orbit (optionally refined by shooting into the exact periodic
+orbit); the eigenvalues of the fundamental matrix at T are the multipliers. The integration
+runs in compiled code (:mod:`qvsym.hb.monodromy`: fixed-step 8th-order Runge-Kutta, step
+count doubled until two counts agree), or with scipy's DOP853 and a Python right-hand side
+(``method="scipy"``, the reference, and the path of models the compiled one cannot serve).
 """
 
 from __future__ import annotations
@@ -27,7 +29,9 @@ import functools
 
 import numpy as np
 
-__all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "is_stable",
+from qvsym.hb.monodromy import Monodromy, NotCompiled, orbit_monodromy, scipy_monodromy
+
+__all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "Monodromy", "is_stable",
            "liouville_log_product", "floquet_multipliers", "floquet_multipliers_batch", "STABILITY_TOLERANCE",
            "UNCHECKED"]
 
@@ -191,11 +195,12 @@ def is_stable(multipliers, tolerance=STABILITY_TOLERANCE):
     return bool(np.max(np.abs(multipliers)) <= 1.0 + tolerance)
 
 
-def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False, max_refine=8):
+def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False, max_refine=8, method="auto",
+              full_output=False):
     """Floquet multipliers from the monodromy matrix of the time-domain equations.
 
     Integrates M q'' + f(q, q', t, w) = 0 and its variational equations over one period
-    T = 2 pi v / w with scipy DOP853, starting on the harmonic-balance orbit at t = 0.
+    T = 2 pi v / w, starting on the harmonic-balance orbit at t = 0.
 
     Parameters
     ----------
@@ -205,12 +210,22 @@ def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False
         rad/s.
     params : ndarray, shape (P,), optional
     rtol, atol : float
-        DOP853 tolerances (atol defaults to 1e-3 rtol times the state scale).
+        DOP853 tolerances of the scipy path (atol defaults to 1e-3 rtol times the state
+        scale); the compiled path doubles its steps until two counts agree to
+        :data:`qvsym.hb.monodromy.TOLERANCE`.
     refine : bool
         First correct the initial state by shooting (Newton on x(T) - x(0) with the
         monodromy matrix), so that the multipliers are those of the exact periodic orbit
         rather than of the truncated harmonic-balance one. Steps that do not reduce
         |x(T) - x(0)| are refused, so a poor start keeps the harmonic-balance orbit.
+    method : {"auto", "compiled", "scipy"}
+        "compiled": the variational equations in numba (:func:`qvsym.hb.monodromy.compiled_monodromy`,
+        fixed-step 8th-order Runge-Kutta with step doubling); "scipy": scipy's DOP853 with a
+        Python right-hand side (the reference); "auto" (default): compiled, or scipy where
+        the compiled path is not available for the model or does not converge (the reason
+        in ``note`` of the full output).
+    full_output : bool
+        Return a :class:`Monodromy` instead of the tuple.
 
     Returns
     -------
@@ -219,61 +234,30 @@ def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False
         The monodromy matrix.
     x0 : ndarray, shape (2n,)
         The initial state [q(0), q'(0)] used (refined if requested).
+
+    Raises
+    ------
+    ConvergenceError
+        The integration failed (the orbit leaves every bound within one period: scipy's
+        step size underflows, the compiled path leaves 1e6 times the orbit's size at three
+        step counts).
     """
-    from scipy.integrate import solve_ivp
+    from qvsym.errors import ConvergenceError, InputError
 
-    layout = system.layout
-    n, v = layout.n_dof, layout.subharmonic
-    omega = float(omega)
-    p = system._p(params)
-    time = system.time
-    Minv = np.linalg.inv(np.atleast_2d(time.mass(p)))
-    T = 2.0 * np.pi * v / omega
-    q0 = layout.synthesize(Q, np.array([0.0]))[:, 0]
-    qd0 = layout.synthesize(Q, np.array([0.0]), derivative=1)[:, 0] * omega / v
-    x0 = np.concatenate([q0, qd0])
-    scale = max(np.max(np.abs(x0)), 1e-300)
-    if atol is None:
-        atol = 1e-3 * rtol * scale
-
-    def rhs(t, y):
-        q, qd = y[:n], y[n:2 * n]
-        f, K, C = time.force_and_tangents(q, qd, t, omega, p)
-        Phi = y[2 * n:].reshape(2 * n, 2 * n)
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -Minv @ np.asarray(K)
-        A[n:, n:] = -Minv @ np.asarray(C)
-        return np.concatenate([qd, -Minv @ np.asarray(f), (A @ Phi).ravel()])
-
-    def flow(x):
-        y0 = np.concatenate([x, np.eye(2 * n).ravel()])
-        sol = solve_ivp(rhs, (0.0, T), y0, method="DOP853", rtol=rtol, atol=atol)
-        if not sol.success:
-            from qvsym.errors import ConvergenceError
-
-            raise ConvergenceError(f"monodromy integration failed at w = {omega:g} rad/s: {sol.message}")
-        yT = sol.y[:, -1]
-        return yT[:2 * n], yT[2 * n:].reshape(2 * n, 2 * n)
-
-    xT, Phi = flow(x0)
-    if refine:
-        from qvsym.errors import ConvergenceError
-
-        for _ in range(max_refine):
-            r = xT - x0
-            if np.linalg.norm(r) <= 1e-13 * scale:
-                break
-            try:
-                x1 = x0 - np.linalg.solve(Phi - np.eye(2 * n), r)
-                xT1, Phi1 = flow(x1)
-            except (np.linalg.LinAlgError, ConvergenceError):  # fallback: refining stops; the last orbit is kept
-                break
-            if not np.linalg.norm(xT1 - x1) < np.linalg.norm(r):
-                break  # shooting is not converging (a poor start): keep the last orbit
-            x0, xT, Phi = x1, xT1, Phi1
-    mu = np.linalg.eigvals(Phi)
-    return mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0
+    if method not in ("auto", "compiled", "scipy"):
+        raise InputError(f"unknown monodromy method {method!r}: use 'auto', 'compiled' or 'scipy'")
+    note = ""
+    if method != "scipy":
+        try:
+            out = orbit_monodromy(system, Q, omega, params, refine, max_refine)
+        except NotCompiled as exc:
+            if method == "compiled":
+                raise ConvergenceError(f"compiled monodromy at w = {float(omega):g} rad/s: {exc}") from None
+            note = str(exc)
+        else:
+            return out if full_output else (out.multipliers, out.matrix, out.x0)
+    out = scipy_monodromy(system, Q, omega, params, rtol, atol, refine, max_refine, note)
+    return out if full_output else (out.multipliers, out.matrix, out.x0)
 
 
 def liouville_log_product(system, Q, omega, params=None):
@@ -296,7 +280,8 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None, check=True):
     When the selected Hill multipliers do not multiply to exp(-int tr(M^-1 C) dt) (to
     LIOUVILLE_TOLERANCE in the log), the selection is not trustworthy (low H, strongly
     nonlinear orbits): the smallest-|Im s| selection is tried, then the monodromy matrix
-    of the harmonic-balance orbit (DOP853). When that integration fails, or ``check`` is
+    of the harmonic-balance orbit (:func:`monodromy`: compiled, or scipy's DOP853 where the
+    compiled path cannot serve). When that integration fails, or ``check`` is
     False (no monodromy: a branch that ran away), Hill's answer is returned labelled
     "hill-unchecked": it failed Liouville's check and nothing confirmed it.
 
@@ -304,12 +289,22 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None, check=True):
     -------
     multipliers : ndarray, shape (2n,), complex
     method : str
-        "hill", "hill-imaginary", "monodromy" or "hill-unchecked".
+        "hill", "hill-imaginary", "monodromy" (the compiled integration), "monodromy-scipy"
+        (scipy's DOP853: the compiled path is not available for the model or did not converge)
+        or "hill-unchecked".
     """
+    return _confirmed(system, Q, omega, params, J_Q, check)
+
+
+def _confirmed(system, Q, omega, params, J_Q, check, symmetric=None):
+    """:func:`floquet_multipliers`; ``symmetric``: the multipliers of the symmetry selection
+    when they are known already and known to fail Liouville's check (the batch)."""
     target = liouville_log_product(system, Q, omega, params)
     scale = max(1.0, abs(target))
-    for select in ("symmetry", "imaginary"):
+    first = symmetric
+    for select in ("symmetry", "imaginary") if symmetric is None else ("imaginary",):
         mu = hill_multipliers(system, Q, omega, params, J_Q, select)
+        first = mu if first is None else first
         with np.errstate(divide="ignore"):
             got = float(np.sum(np.log(np.abs(mu))))
         if np.isfinite(got) and abs(got - target) <= LIOUVILLE_TOLERANCE * scale:
@@ -317,12 +312,12 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None, check=True):
         if not np.isfinite(got) and np.isfinite(target) and target < -600:
             return mu, "hill"  # all multipliers underflow together: tiny, stable
     if not check:
-        return hill_multipliers(system, Q, omega, params, J_Q), UNCHECKED
+        return first, UNCHECKED
     try:
-        mu, _, _ = monodromy(system, Q, omega, params, rtol=1e-10)
+        out = monodromy(system, Q, omega, params, rtol=1e-10, full_output=True)
     except Exception:  # fallback: the orbit cannot be integrated; Hill's answer, labelled unchecked (counted)
-        return hill_multipliers(system, Q, omega, params, J_Q), UNCHECKED
-    return mu, "monodromy"
+        return first, UNCHECKED
+    return out.multipliers, ("monodromy" if out.method == "compiled" else "monodromy-scipy")
 
 
 #: points between full eigenvalue computations when the exponents are followed along a branch
@@ -374,7 +369,8 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
     -------
     multipliers : ndarray, shape (M, 2n), complex
     methods : list of str
-        "hill", "hill-imaginary", "monodromy" or "hill-unchecked" per point.
+        "hill", "hill-imaginary", "monodromy", "monodromy-scipy" or "hill-unchecked" per point
+        (as :func:`floquet_multipliers`).
     """
     layout = system.layout
     n, H, v = layout.n_dof, layout.harmonics, layout.subharmonic
@@ -420,7 +416,7 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
         bar = tqdm(total=int(redo.size), desc="stability: Liouville check failed, monodromy" if check else
                    "stability: Liouville check failed", unit="point", leave=False)
     for k in redo:
-        mu[k], methods[k] = floquet_multipliers(system, Q[:, k], omega[k], params[:, k], J_Q=J_Q[k], check=check)
+        mu[k], methods[k] = _confirmed(system, Q[:, k], omega[k], params[:, k], J_Q[k], check, symmetric=mu[k].copy())
         if bar is not None:
             bar.update(1)
     if bar is not None:
