@@ -258,6 +258,8 @@ def test_hill_multipliers_that_nothing_confirmed_are_labelled_and_counted(car, m
         raise ConvergenceError("monodromy integration failed (test)")
 
     monkeypatch.setattr(stability, "monodromy", broken)
+    # the batched fallback of floquet_multipliers_batch: every point failed
+    monkeypatch.setattr(stability, "monodromy_many", lambda system, Q, *a, **kw: [None] * Q.shape[1])
     curve = qvsym.frc(model, omega=(3.0, 16.0), harmonics=5)
     system = qvsym.harmonic_system(model, 5)
     k = len(curve) - 1

@@ -25,7 +25,7 @@ Two pieces live here:
   largest entry); that difference is the recorded error estimate (the error of the finer
   matrix is about 2^-8 of it once the steps resolve the flow).
 
-A point whose orbit leaves :data:`DIVERGENCE_FACTOR` times its size at three successive step
+A point whose orbit leaves :data:`DIVERGENCE_FACTOR` times its size at two successive step
 counts is reported ``diverged`` (scipy's DOP853 fails there too: the step size underflows),
 one whose difference stops shrinking before it meets the tolerance ``erratic`` (an orbit at
 the edge of divergence, where scipy grinds for about a second and the multipliers mean
@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["variational_module", "compiled_monodromy", "CompiledMonodromy", "Monodromy", "NotCompiled",
-           "orbit_monodromy", "scipy_monodromy", "unavailable_reason", "STEP_RATE",
+           "orbit_monodromy", "monodromy_many", "scipy_monodromy", "unavailable_reason", "STEP_RATE",
            "MAX_DOUBLINGS", "DIVERGENCE_FACTOR", "TOLERANCE"]
 
 #: first step: h times the fastest rate of the tangent flow (RK8 resolves it well below 1)
@@ -54,10 +54,10 @@ STEP_RATE = 0.5
 MIN_STEPS = 16
 #: step-count doublings before a point is reported unconverged
 MAX_DOUBLINGS = 6
-#: a point whose difference shrinks less than this on its third doubling or later is "erratic"
+#: a point whose difference shrinks less than this on its second doubling or later is "erratic"
 SHRINK = 4.0
 #: successive step counts at which the orbit left the bound before it is reported diverged
-DIVERGED_LEVELS = 3
+DIVERGED_LEVELS = 2
 #: an orbit whose |q| or |q'| exceeds this times max(1, |x0|) has left the bound
 DIVERGENCE_FACTOR = 1e6
 #: two successive monodromy matrices agreeing to this (relative to the largest entry) are kept
@@ -266,7 +266,7 @@ class CompiledMonodromy:
     error : ndarray (M,)
         max |Phi(2S) - Phi(S)| / max |Phi(2S)| of the last two step counts S, 2S (inf if unknown).
     status : list of str
-        "ok", "diverged" (the orbit left the bound at three successive step counts),
+        "ok", "diverged" (the orbit left the bound at two successive step counts),
         "unconverged" (no agreement within MAX_DOUBLINGS doublings, the estimate still
         shrinking: a slowly converging, non-smooth flow) or "erratic" (no agreement and the
         estimate no longer shrinking by SHRINK: an orbit at the edge of divergence) per orbit.
@@ -400,9 +400,9 @@ def compiled_monodromy(system, Q, omega, params=None, tolerance=TOLERANCE, x0=No
         previous[todo], error[todo] = error[todo], err
         done = err <= tolerance
         gone = diverged[todo] >= DIVERGED_LEVELS
-        # from the third doubling on a resolved smooth flow shrinks the difference 2^8-fold per
+        # from the second doubling on a resolved smooth flow shrinks the difference 2^8-fold per
         # doubling; one that stops shrinking is at the edge of divergence: stop there
-        stuck = (level >= 3) & ~done & ~gone & ~(err * SHRINK <= previous[todo])
+        stuck = (level >= 2) & ~done & ~gone & ~(err * SHRINK <= previous[todo])
         for r, m in enumerate(todo):
             if done[r]:
                 status[m] = "ok"
@@ -473,7 +473,7 @@ def orbit_monodromy(system, Q, omega, params=None, refine=False, max_refine=8):
     status = run.status[0]
     if status == "diverged":
         raise ConvergenceError(f"monodromy integration failed at w = {float(omega):g} rad/s: the orbit leaves "
-                               "1e6 times its size within one period at three step counts")
+                               "1e6 times its size within one period at two step counts")
     if status == "erratic":
         raise ConvergenceError(f"monodromy integration failed at w = {float(omega):g} rad/s: doubling the steps "
                                f"to {int(run.steps[0])} per period no longer shrinks the difference "
@@ -559,3 +559,31 @@ def scipy_monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine
             x0, xT, Phi = x1, xT1, Phi1
     mu = np.linalg.eigvals(Phi)
     return Monodromy(mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0, "scipy", note=note)
+
+
+def monodromy_many(system, Q, omega, params, rtol=1e-10):
+    """The monodromy matrices of M orbits Q (N, M) at omega (M,) rad/s, params (P, M), in one
+    compiled call: a list of :class:`Monodromy`, None where the integration fails (the orbit
+    diverges, or is at the edge of divergence). Orbits the compiled path cannot serve (not
+    available for the model, or no step-count agreement) go through scipy's DOP853 at
+    ``rtol``, with the reason in ``note``."""
+    from qvsym.errors import ConvergenceError
+
+    Q = np.asarray(Q, dtype=float)
+    M = Q.shape[1]
+    try:
+        run = compiled_monodromy(system, Q, omega, params)
+        status, note = run.status, "the compiled monodromy did not converge"
+    except NotCompiled as exc:
+        run, status, note = None, ["unavailable"] * M, str(exc)
+    out = [None] * M
+    for m in range(M):
+        if status[m] == "ok":
+            out[m] = Monodromy(run.multipliers[m], run.matrices[m], run.x0[m], "compiled", float(run.error[m]),
+                               int(run.steps[m]))
+        elif status[m] in ("unconverged", "unavailable"):
+            try:
+                out[m] = scipy_monodromy(system, Q[:, m], float(omega[m]), params[:, m], rtol=rtol, note=note)
+            except ConvergenceError:  # fallback: the orbit cannot be integrated; None is counted by the caller
+                out[m] = None
+    return out

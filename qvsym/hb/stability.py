@@ -29,7 +29,7 @@ import functools
 
 import numpy as np
 
-from qvsym.hb.monodromy import Monodromy, NotCompiled, orbit_monodromy, scipy_monodromy
+from qvsym.hb.monodromy import Monodromy, NotCompiled, monodromy_many, orbit_monodromy, scipy_monodromy
 
 __all__ = ["hill_matrices", "hill_exponents", "hill_multipliers", "monodromy", "Monodromy", "is_stable",
            "liouville_log_product", "floquet_multipliers", "floquet_multipliers_batch", "STABILITY_TOLERANCE",
@@ -296,13 +296,31 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None, check=True):
     return _confirmed(system, Q, omega, params, J_Q, check)
 
 
-def _confirmed(system, Q, omega, params, J_Q, check, symmetric=None):
-    """:func:`floquet_multipliers`; ``symmetric``: the multipliers of the symmetry selection
-    when they are known already and known to fail Liouville's check (the batch)."""
+def _confirmed(system, Q, omega, params, J_Q, check):
+    """:func:`floquet_multipliers`: Hill's selections, then the monodromy matrix."""
+    mu, how = _hill_checked(system, Q, omega, params, J_Q)
+    if how is not None:
+        return mu, how
+    if not check:
+        return mu, UNCHECKED
+    try:
+        out = monodromy(system, Q, omega, params, rtol=1e-10, full_output=True)
+    except Exception:  # fallback: the orbit cannot be integrated; Hill's answer, labelled unchecked (counted)
+        return mu, UNCHECKED
+    return out.multipliers, _label(out)
+
+
+def _label(out):
+    return "monodromy" if out.method == "compiled" else "monodromy-scipy"
+
+
+def _hill_checked(system, Q, omega, params, J_Q):
+    """(multipliers, "hill" or "hill-imaginary") of the first Hill selection that passes
+    Liouville's check, or (the symmetry selection's multipliers, None)."""
     target = liouville_log_product(system, Q, omega, params)
     scale = max(1.0, abs(target))
-    first = symmetric
-    for select in ("symmetry", "imaginary") if symmetric is None else ("imaginary",):
+    first = None
+    for select in ("symmetry", "imaginary"):
         mu = hill_multipliers(system, Q, omega, params, J_Q, select)
         first = mu if first is None else first
         with np.errstate(divide="ignore"):
@@ -311,13 +329,7 @@ def _confirmed(system, Q, omega, params, J_Q, check, symmetric=None):
             return mu, ("hill" if select == "symmetry" else "hill-imaginary")
         if not np.isfinite(got) and np.isfinite(target) and target < -600:
             return mu, "hill"  # all multipliers underflow together: tiny, stable
-    if not check:
-        return first, UNCHECKED
-    try:
-        out = monodromy(system, Q, omega, params, rtol=1e-10, full_output=True)
-    except Exception:  # fallback: the orbit cannot be integrated; Hill's answer, labelled unchecked (counted)
-        return first, UNCHECKED
-    return out.multipliers, ("monodromy" if out.method == "compiled" else "monodromy-scipy")
+    return first, None
 
 
 #: points between full eigenvalue computations when the exponents are followed along a branch
@@ -340,9 +352,10 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
     same eigenvalue of the same matrix. A segment whose followed exponents do not reproduce
     the full selection at its end, or leave the principal strip (eigenvector centroid above
     :data:`TRACK_CENTROID`), or fail to converge, is recomputed by the full path. Every point
-    then gets the Liouville check, and the per-point fallbacks (the |Im s| selection,
-    monodromy) where it fails. The multipliers equal :func:`floquet_multipliers` to
-    round-off.
+    then gets the Liouville check, and where it fails the |Im s| selection point by point,
+    then the monodromy matrices of the points that still fail, all in one compiled call
+    (:func:`qvsym.hb.monodromy.monodromy_many`). The multipliers equal
+    :func:`floquet_multipliers` to round-off.
 
     Parameters
     ----------
@@ -362,8 +375,8 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
         Run the monodromy fallback where Liouville's check fails (see
         :func:`floquet_multipliers`).
     progress : bool
-        A progress bar (tqdm, stderr) over the points of the per-point fallbacks (a monodromy
-        integration takes up to about a second a point).
+        A progress bar (tqdm, stderr) over the points of the fallbacks (a monodromy
+        integration on the scipy path takes up to about a second a point).
 
     Returns
     -------
@@ -415,10 +428,30 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
 
         bar = tqdm(total=int(redo.size), desc="stability: Liouville check failed, monodromy" if check else
                    "stability: Liouville check failed", unit="point", leave=False)
-    for k in redo:
-        mu[k], methods[k] = _confirmed(system, Q[:, k], omega[k], params[:, k], J_Q[k], check, symmetric=mu[k].copy())
+    # the |Im s| selection of the points that fail, from one stacked eigenvalue call
+    retry = np.linalg.eigvals(_hill_first_order(B0[redo], B1[redo])) if redo.size else None
+    pending = []
+    for r, k in enumerate(redo):
+        cand = _to_multipliers(_select(retry[r], None, layout, float(omega[k]), "imaginary"), v, omega[k])
+        with np.errstate(divide="ignore"):
+            got_k = float(np.sum(np.log(np.abs(cand))))
+        if np.isfinite(got_k) and abs(got_k - target[k]) <= LIOUVILLE_TOLERANCE * max(1.0, abs(target[k])):
+            mu[k], methods[k] = cand, "hill-imaginary"
+        elif not np.isfinite(got_k) and np.isfinite(target[k]) and target[k] < -600:
+            mu[k] = cand  # all multipliers underflow together: tiny, stable ("hill")
+        else:
+            methods[k] = UNCHECKED
+            if check:
+                pending.append(k)
+                continue
         if bar is not None:
             bar.update(1)
+    if pending:   # the monodromy matrices of all of them in one compiled call
+        for k, out in zip(pending, monodromy_many(system, Q[:, pending], omega[pending], params[:, pending])):
+            if out is not None:
+                mu[k], methods[k] = out.multipliers, _label(out)
+        if bar is not None:
+            bar.update(len(pending))
     if bar is not None:
         bar.close()
     return mu, methods
