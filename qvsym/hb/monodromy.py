@@ -574,7 +574,7 @@ def monodromy_many(system, Q, omega, params, rtol=1e-10):
     try:
         run = compiled_monodromy(system, Q, omega, params)
         status, note = run.status, "the compiled monodromy did not converge"
-    except NotCompiled as exc:
+    except NotCompiled as exc:  # fallback: every orbit by scipy, the reason in each note
         run, status, note = None, ["unavailable"] * M, str(exc)
     out = [None] * M
     for m in range(M):

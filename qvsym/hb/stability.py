@@ -428,6 +428,17 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
 
         bar = tqdm(total=int(redo.size), desc="stability: Liouville check failed, monodromy" if check else
                    "stability: Liouville check failed", unit="point", leave=False)
+    _fallbacks(system, Q, omega, params, B0, B1, target, mu, methods, redo, check, bar)
+    if bar is not None:
+        bar.close()
+    return mu, methods
+
+
+def _fallbacks(system, Q, omega, params, B0, B1, target, mu, methods, redo, check, bar):
+    """The fallbacks of :func:`floquet_multipliers_batch` at the points ``redo`` (their
+    Hill multipliers failed Liouville's check): ``mu`` and ``methods`` are updated in place."""
+    layout = system.layout
+    v = layout.subharmonic
     # the |Im s| selection of the points that fail, from one stacked eigenvalue call
     retry = np.linalg.eigvals(_hill_first_order(B0[redo], B1[redo])) if redo.size else None
     pending = []
@@ -446,15 +457,12 @@ def floquet_multipliers_batch(system, Q, omega, params, J_Q, track=True, branche
                 continue
         if bar is not None:
             bar.update(1)
-    if pending:   # the monodromy matrices of all of them in one compiled call
+    if pending:  # the monodromy matrices of all of them in one compiled call
         for k, out in zip(pending, monodromy_many(system, Q[:, pending], omega[pending], params[:, pending])):
             if out is not None:
                 mu[k], methods[k] = out.multipliers, _label(out)
         if bar is not None:
             bar.update(len(pending))
-    if bar is not None:
-        bar.close()
-    return mu, methods
 
 
 def _hill_first_order(B0, B1):
