@@ -17,6 +17,7 @@ __all__ = ["Row", "GROUPS", "run_groups", "timeit"]
 GROUPS = ["codegen", "frc", "family", "piecewise", "newmark", "dynamics", "sweep", "loci", "torus"]
 GROUPS.append("road")
 GROUPS.append("steady_states")
+GROUPS.append("monodromy")
 
 
 @dataclass

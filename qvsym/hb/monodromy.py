@@ -36,8 +36,8 @@ difference still shrinks is reported ``unconverged``, for the caller to hand to 
 
 from __future__ import annotations
 
+import functools
 import hashlib
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -214,7 +214,9 @@ def variational_module(model, time_module, source, tag):
     from qvsym.atomic import write_text_atomic
     from qvsym.codegen.naming import cache_dir
 
-    key = (model.fingerprint, getattr(time_module, "FINGERPRINT", None), tag, source)
+    # keyed on the time module (its fingerprint is its model's): Model.fingerprint hashes the
+    # whole model, too slow for a call per orbit
+    key = (getattr(time_module, "__file__", id(time_module)), getattr(time_module, "FINGERPRINT", None), tag, source)
     if key in _MODULES:
         return _MODULES[key]
     n = int(time_module.N_DOF)
@@ -238,6 +240,7 @@ def variational_module(model, time_module, source, tag):
     return mod
 
 
+@functools.lru_cache(maxsize=1)
 def _tableau():
     """(A (S, S), B (S,), c (S,)) of the 8th-order formula of DOP853, the coefficients scipy uses."""
     from scipy.integrate._ivp import dop853_coefficients as dop
