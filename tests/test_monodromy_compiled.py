@@ -142,3 +142,18 @@ def test_the_h1_road_curve_fallbacks_are_compiled_and_match_scipy():
         assert set_distance(mu[k], ref.multipliers) <= AGREEMENT * max(1.0, np.max(np.abs(ref.multipliers)))
     for k in unchecked[::max(1, len(unchecked) // 3)]:
         assert reference(system, curve.Q[:, k], curve.omega[k]) is None
+
+
+def test_refined_orbit_compiled_equals_scipy():
+    """Newton shooting into the exact periodic orbit (refine=True) on both paths: the same
+    initial state and multipliers (quarter vehicle at H = 1, where the HB orbit is not exact)."""
+    system, Q, w = _curve_points(qvsym.load_model("quarter-vehicle"), 1, (0.2, 30.0), 5)
+    moved = 0.0
+    for m in (1, 3):
+        ref = monodromy(system, Q[:, m], w[m], rtol=1e-12, method="scipy", refine=True, full_output=True)
+        out = monodromy(system, Q[:, m], w[m], method="compiled", refine=True, full_output=True)
+        hb = monodromy(system, Q[:, m], w[m], method="compiled", full_output=True)
+        assert np.max(np.abs(out.x0 - ref.x0)) <= 1e-8 * np.max(np.abs(ref.x0))
+        assert set_distance(out.multipliers, ref.multipliers) <= AGREEMENT * max(1.0, np.max(np.abs(ref.multipliers)))
+        moved = max(moved, np.max(np.abs(out.x0 - hb.x0)) / np.max(np.abs(ref.x0)))
+    assert moved > 1e-4   # shooting moved the start off the truncated orbit

@@ -21,7 +21,7 @@ from unittest import mock
 
 import numpy as np
 
-from . import Row
+from . import Row, timeit
 from .frc import set_distance
 
 GROUP = "monodromy"
@@ -30,12 +30,10 @@ OMEGA = (5.0, 90.0)
 
 
 def _best(fn, repeat):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+    """(best seconds of ``repeat`` calls, the last result)."""
+    out = []
+    seconds = timeit(lambda: out.append(fn()), min_time=0.0, repeat=repeat)
+    return seconds, out[-1]
 
 
 def _curve(H):
@@ -89,7 +87,9 @@ def run(quick: bool):
                      "methods_h1": counts, "goal_ratio": 0.5, "message_h1": c1.message}))
     if not quick:
         with _scipy_only():
-            t_old, old = _best(lambda: _curve(1), 1)
+            t0 = time.perf_counter()
+            old = _curve(1)
+            t_old = time.perf_counter() - t0
         rows.append(Row(GROUP, f"{MODEL} H=1 curve: compiled monodromy fallback vs scipy DOP853 fallback", t1, "s",
                         t_old, "the same curve with every fallback on scipy (before issue 29)", t_old / t1,
                         {"h7_curve_s": t7, "scipy_curve_vs_h7": t_old / t7,
@@ -99,7 +99,9 @@ def run(quick: bool):
     monodromy_many(system, Q, w, params)                    # compiled once
     t_batch, batch = _best(lambda: monodromy_many(system, Q, w, params), repeat)
     t_single, _ = _best(lambda: [orbit_monodromy(system, Q[:, m], w[m]) for m in range(pick.size)], repeat)
-    t_scipy, ref = _best(lambda: [scipy_monodromy(system, Q[:, m], w[m], rtol=1e-10) for m in range(pick.size)], 1)
+    t0 = time.perf_counter()
+    ref = [scipy_monodromy(system, Q[:, m], w[m], rtol=1e-10) for m in range(pick.size)]
+    t_scipy = time.perf_counter() - t0
     worst = max(set_distance(a.multipliers, b.multipliers) for a, b in zip(batch, ref))
     steps = [b.steps for b in batch]
     per = pick.size

@@ -485,24 +485,44 @@ def orbit_monodromy(system, Q, omega, params=None, refine=False, max_refine=8):
         raise NotCompiled(f"the compiled monodromy did not converge in {int(run.steps[0])} steps per period "
                            f"(estimate {run.error[0]:.1e})")
     x0, xT, Phi = run.x0[0], run.final[0], run.matrices[0]
-    scale = max(float(np.max(np.abs(x0))), 1e-300)
-    first, n2 = int(run.steps[0]) // 2, len(x0)
+    runs = {id(Phi): (run, Phi)}          # the run behind each matrix (kept alive: ids stay unique)
+
+    def flow(x):  # the step count of the first run, checked by one doubling again
+        step = compiled_monodromy(system, Q, omega, params, x0=x, steps=[int(run.steps[0]) // 2])
+        if step.status[0] != "ok":
+            raise ConvergenceError(f"compiled monodromy: {step.status[0]} from the refined state")
+        matrix = step.matrices[0]
+        runs[id(matrix)] = (step, matrix)
+        return step.final[0], matrix
+
     if refine:
-        for _ in range(max_refine):
-            r = xT - x0
-            if np.linalg.norm(r) <= 1e-13 * scale:
-                break
-            try:
-                x1 = x0 - np.linalg.solve(Phi - np.eye(n2), r)
-            except np.linalg.LinAlgError:  # fallback: refining stops; the last orbit is kept
-                break
-            step = compiled_monodromy(system, Q, omega, params, x0=x1, steps=[first])
-            if step.status[0] != "ok" or not np.linalg.norm(step.final[0] - x1) < np.linalg.norm(r):
-                break  # shooting is not converging (a poor start): keep the last orbit
-            x0, xT, Phi, run = x1, step.final[0], step.matrices[0], step
+        x0, xT, Phi = _refined(flow, x0, xT, Phi, max_refine)
+    last = runs[id(Phi)][0]
     mu = np.linalg.eigvals(Phi)
-    return Monodromy(mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0, "compiled", float(run.error[0]),
-                     int(run.steps[0]))
+    return Monodromy(mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0, "compiled", float(last.error[0]),
+                     int(last.steps[0]))
+
+
+def _refined(flow, x0, xT, Phi, max_refine):
+    """Newton shooting on x(T) - x(0) = 0 from the orbit (x0, x(T), Phi), ``flow(x) -> (x(T),
+    Phi)``; steps that do not reduce |x(T) - x(0)| are refused, so a poor start keeps the
+    orbit it has. Returns the last accepted (x0, x(T), Phi)."""
+    from qvsym.errors import ConvergenceError
+
+    scale = max(float(np.max(np.abs(x0))), 1e-300)
+    for _ in range(max_refine):
+        r = xT - x0
+        if np.linalg.norm(r) <= 1e-13 * scale:
+            break
+        try:
+            x1 = x0 - np.linalg.solve(Phi - np.eye(len(x0)), r)
+            xT1, Phi1 = flow(x1)
+        except (np.linalg.LinAlgError, ConvergenceError):  # fallback: refining stops; the last orbit is kept
+            break
+        if not np.linalg.norm(xT1 - x1) < np.linalg.norm(r):
+            break  # shooting is not converging (a poor start): keep the last orbit
+        x0, xT, Phi = x1, xT1, Phi1
+    return x0, xT, Phi
 
 
 def scipy_monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False, max_refine=8, note=""):
@@ -546,20 +566,7 @@ def scipy_monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine
 
     xT, Phi = flow(x0)
     if refine:
-        from qvsym.errors import ConvergenceError
-
-        for _ in range(max_refine):
-            r = xT - x0
-            if np.linalg.norm(r) <= 1e-13 * scale:
-                break
-            try:
-                x1 = x0 - np.linalg.solve(Phi - np.eye(2 * n), r)
-                xT1, Phi1 = flow(x1)
-            except (np.linalg.LinAlgError, ConvergenceError):  # fallback: refining stops; the last orbit is kept
-                break
-            if not np.linalg.norm(xT1 - x1) < np.linalg.norm(r):
-                break  # shooting is not converging (a poor start): keep the last orbit
-            x0, xT, Phi = x1, xT1, Phi1
+        x0, xT, Phi = _refined(flow, x0, xT, Phi, max_refine)
     mu = np.linalg.eigvals(Phi)
     return Monodromy(mu[np.argsort(-np.abs(mu), kind="stable")], Phi, x0, "scipy", note=note)
 
