@@ -239,8 +239,8 @@ def monodromy(system, Q, omega, params=None, rtol=1e-11, atol=None, refine=False
     ------
     ConvergenceError
         The integration failed (the orbit leaves every bound within one period: scipy's
-        step size underflows, the compiled path leaves 1e6 times the orbit's size at three
-        step counts).
+        step size underflows, the compiled path leaves 1e6 times the orbit's size at two
+        step counts or stops converging as its steps double).
     """
     from qvsym.errors import ConvergenceError, InputError
 
@@ -293,11 +293,6 @@ def floquet_multipliers(system, Q, omega, params=None, J_Q=None, check=True):
         (scipy's DOP853: the compiled path is not available for the model or did not converge)
         or "hill-unchecked".
     """
-    return _confirmed(system, Q, omega, params, J_Q, check)
-
-
-def _confirmed(system, Q, omega, params, J_Q, check):
-    """:func:`floquet_multipliers`: Hill's selections, then the monodromy matrix."""
     mu, how = _hill_checked(system, Q, omega, params, J_Q)
     if how is not None:
         return mu, how
