@@ -18,6 +18,7 @@ GROUPS = ["codegen", "frc", "family", "piecewise", "newmark", "dynamics", "sweep
 GROUPS.append("road")
 GROUPS.append("steady_states")
 GROUPS.append("store")
+GROUPS.append("monodromy")
 
 
 @dataclass
