@@ -5,6 +5,7 @@ import pytest
 
 import qvsym
 import qvsym.hb.detection as detection
+import qvsym.hb.location as location
 
 
 def test_every_fold_is_located_and_nothing_noted_on_the_tutorial_case():
@@ -16,8 +17,10 @@ def test_every_fold_is_located_and_nothing_noted_on_the_tutorial_case():
 def test_a_fold_that_cannot_be_located_is_named_in_the_message(monkeypatch, engine):
     """The corrector is made to fail at every trial point of the location (as it can near a
     sharp turn): the two folds of the pyHarm tutorial case (1.617 and 1.863 rad/s at H = 3)
-    are then missing from ``bifurcations`` and named, with where they are, in ``message``."""
+    are then missing from ``bifurcations`` and named, with where they are, in ``message``.
+    The compiled core locates folds in one compiled call (qvsym.hb.location): made to fail too."""
     monkeypatch.setattr(detection, "_point_at", lambda *args, **kwargs: None)
+    monkeypatch.setattr(location, "locate_root", lambda *args: (location.FAILED_ON_THE_WAY, 0.0, 0))
     curve = qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, stability=False, engine=engine)
     assert not [b for b in curve.bifurcations if b.kind == "fold"]
     notes = [m for m in curve.message.split("; ") if m.startswith("a fold between w = ")]

@@ -150,8 +150,10 @@ def continue_branch(problem, lam_range, **options):
         else:
             trace_compiled(trace, lane, bar)
     point_at = None if lane is None else lane.point_at(settings)
+    locate = None if lane is None else lane.locator(settings, opts.dof)
     skipped = []
-    found = detection.locate_all(problem, trace.points, opts.dof, settings, point_at, skipped) if opts.locate else []
+    found = detection.locate_all(problem, trace.points, opts.dof, settings, point_at, skipped, locate) \
+        if opts.locate else []
     curve = _with_notes(build_curve(trace, found), skipped)
     if opts.checkpoint is not None:
         curve.save(opts.checkpoint)
@@ -232,7 +234,7 @@ def continue_branches(problems, lam_range, **options):
     for trace, lane in zip(traces, lanes):
         skipped = []
         found = detection.locate_all(trace.problem, trace.points, opts.dof, settings, lane.point_at(settings),
-                                     skipped) if opts.locate else []
+                                     skipped, lane.locator(settings, opts.dof)) if opts.locate else []
         curve = _with_notes(build_curve(trace, found), skipped)
         out.append(ConvergenceError(trace.message, partial=curve) if trace.status == FAILED else curve)
     return out

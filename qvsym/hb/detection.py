@@ -30,7 +30,7 @@ from scipy.optimize import brentq
 
 from qvsym.hb.branch import BranchPoint, correct, scale_of, tangent
 from qvsym.hb.curve import Bifurcation, Peak, max_abs
-from qvsym.hb.stability import floquet_multipliers
+from qvsym.hb.stability import floquet_multipliers, floquet_multipliers_batch
 
 __all__ = ["test_functions", "test_functions_batch", "locate_all", "PEAK_HARMONICS"]
 
@@ -157,6 +157,18 @@ def _add_multipliers(problem, p):
     p.mu = floquet_multipliers(problem.system, p.Q, w, par, J_Q=p.J)[0]
 
 
+def _add_multipliers_batch(problem, points):
+    """:func:`_add_multipliers` of several points in one stacked eigenvalue call (the same
+    selection and checks point by point: :func:`floquet_multipliers_batch` without tracking)."""
+    pairs = [problem.omega_params(p.lam) for p in points]
+    mu, _ = floquet_multipliers_batch(problem.system, np.array([p.Q for p in points]).T,
+                                      np.array([w for w, _ in pairs], dtype=float),
+                                      np.array([par for _, par in pairs], dtype=float).T,
+                                      np.array([p.J for p in points]), track=False)
+    for p, m in zip(points, mu):
+        p.mu = m
+
+
 def _value(kind, p, problem, dof, ref_logdet=0.0):
     if kind == "branch-point":
         sign, logdet = _branch_det(p)
@@ -172,7 +184,7 @@ def _value(kind, p, problem, dof, ref_logdet=0.0):
     return test_functions(p, problem, dof)[kind]
 
 
-def _locate(kind, problem, a, b, dof, settings, point_at=None, skipped=None):
+def _locate(kind, problem, a, b, dof, settings, point_at=None, skipped=None, locate=None):
     """Point where the test function ``kind`` vanishes between branch points a and b.
 
     Multipliers are computed at the trial points only for the kinds whose test function
@@ -180,6 +192,12 @@ def _locate(kind, problem, a, b, dof, settings, point_at=None, skipped=None):
     cannot be located (the corrector fails on the way, or the root finder) is noted in
     ``skipped`` (a list) and None returned."""
     with_mu = a.mu is not None  # multipliers at the located point too
+    found = NotImplemented if locate is None else locate(kind, a, b.ds)
+    if found is not NotImplemented:   # the whole root search in one compiled call (no multipliers on the way)
+        p, why = found
+        if why is not None:
+            _record_missed(skipped, kind, problem, a, b, why)
+        return p
     trial_mu = with_mu and kind in ("period-doubling", "neimark-sacker")
     ref = _branch_det(a)[1] if kind == "branch-point" else 0.0
     cache = {}
@@ -207,9 +225,7 @@ def _locate(kind, problem, a, b, dof, settings, point_at=None, skipped=None):
     p = cache.get(sigma) or _point_at(problem, a, sigma, settings, trial_mu, point_at)
     if p is None:
         _record_missed(skipped, kind, problem, a, b, "the corrector failed at the root")
-    if p is not None and with_mu and p.mu is None and not kind.startswith("peak"):
-        _add_multipliers(problem, p)  # a Peak carries no multipliers
-    return p
+    return p   # the multipliers of a located fold or branch point follow, all in one call (locate_all)
 
 
 def _record_missed(skipped, kind, problem, a, b, why):
@@ -241,13 +257,17 @@ def _accept(kind, p):
     return bool(np.count_nonzero(on_circle) >= 2)
 
 
-def locate_all(problem, points, dof, settings, point_at=None, skipped=None):
+def locate_all(problem, points, dof, settings, point_at=None, skipped=None, locate=None):
     """Locate every bifurcation and amplitude peak along ``points``.
 
     ``point_at(base, sigma)``: the branch point at arclength sigma from the point ``base``
     along its tangent, corrected, with its tangent (a BranchPoint without multipliers), or
-    None; the compiled core passes its own, the default is the Python corrector. A sign
-    change of a test function that cannot be located is noted in ``skipped`` (a list of str).
+    None; the compiled core passes its own, the default is the Python corrector.
+    ``locate(kind, base, ds)``, if given, does the whole search of a sign change of ``kind``
+    in the step ``ds`` after ``base`` (the compiled core's, for folds and peaks): it returns
+    (point or None, why not located or None), or NotImplemented for a kind it leaves to
+    Brent's method here. A sign change of a test function that cannot be located is noted in
+    ``skipped`` (a list of str).
 
     Returns
     -------
@@ -257,25 +277,27 @@ def locate_all(problem, points, dof, settings, point_at=None, skipped=None):
     layout = system.layout
     located = []
     # peaks of harmonics that are round-off (symmetric models: even harmonics ~1e-19) are noise
-    floor = 1e-12 * max(float(np.max(np.abs(p.Q))) for p in points)
-    for i in range(len(points) - 1):
-        a, b = points[i], points[i + 1]
-        for kind in _TESTS:
-            if kind not in a.tests or kind not in b.tests:
-                continue
-            if kind.startswith("peak"):
-                if not (a.tests[kind] > 0 > b.tests[kind]):
-                    continue
-            elif not a.tests[kind] * b.tests[kind] < 0:
-                continue
-            p = _locate(kind, problem, a, b, dof, settings, point_at, skipped)
-            if p is None or not _accept(kind, p):
-                continue
-            if kind.startswith("peak") and float(layout.amplitudes(p.Q, dof)[int(kind[4:])]) <= floor:
-                continue
-            located.append((kind, i, p))
+    floor = 1e-12 * float(np.max(np.abs(np.array([p.Q for p in points]))))
+    # the sign changes of every test between consecutive points, in order along the branch
+    # and in the order of _TESTS at one step (nan: a test a point does not have)
+    values = np.array([[p.tests.get(kind, np.nan) for kind in _TESTS] for p in points]).reshape(len(points), -1)
+    peak = np.array([kind.startswith("peak") for kind in _TESTS])
+    with np.errstate(invalid="ignore"):
+        change = np.where(peak, (values[:-1] > 0) & (values[1:] < 0), values[:-1] * values[1:] < 0)
+    for i, j in np.argwhere(change).tolist():
+        kind, a, b = _TESTS[j], points[i], points[i + 1]
+        p = _locate(kind, problem, a, b, dof, settings, point_at, skipped, locate)
+        if p is None or not _accept(kind, p):
+            continue
+        if kind.startswith("peak") and float(layout.amplitudes(p.Q, dof)[int(kind[4:])]) <= floor:
+            continue
+        located.append((kind, i, p))
     if not located:
         return []
+    # multipliers of the located points that lack them (a Peak carries none), in one call
+    todo = [p for kind, i, p in located if points[i].mu is not None and p.mu is None and not kind.startswith("peak")]
+    if todo:
+        _add_multipliers_batch(problem, todo)
     sizes = np.atleast_1d(max_abs(layout, np.array([p.Q for _, _, p in located]).T, dof))  # one call for all
     found = []
     for (kind, i, p), size in zip(located, sizes):

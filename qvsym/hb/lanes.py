@@ -59,6 +59,38 @@ class Lane:
 
         return run
 
+    def locator(self, settings, dof):
+        """``locate(kind, base, ds)`` of :func:`qvsym.hb.detection.locate_all`: folds and peaks
+        located in one compiled call each (:func:`qvsym.hb.location.locate_root`)."""
+        from qvsym.hb import location
+
+        layout = self.problem.system.layout
+        N = layout.size
+        tol, max_newton = float(settings.tol), int(settings.max_newton)
+        columns = {"fold": (-1, -1)}
+        for k in range(1, layout.harmonics + 1):
+            columns[f"peak{k}"] = (layout.index(dof, k, "c"), layout.index(dof, k, "s"))
+
+        def locate(kind, base, ds):
+            if kind not in columns:
+                return NotImplemented
+            y, J, Jl, t, scale = np.empty(N + 1), np.empty((N, N)), np.empty(N), np.empty(N + 1), np.empty(N + 1)
+            base_y = np.concatenate([base.Q, [base.lam]])
+            status, sigma, it = location.locate_root(
+                self.addr_rj, self.addr_jp, self.lam_index, self.omega, self.params, base_y,
+                np.ascontiguousarray(base.t, dtype=float), np.ascontiguousarray(base.scale, dtype=float), float(ds),
+                *columns[kind], tol, max_newton, y, J, Jl, t, scale)
+            if status == location.LOCATED:
+                return BranchPoint(y[:N], y[N], J, Jl, t, scale, int(it), sigma), None
+            if status == location.NO_SIGN_CHANGE:
+                return None, None
+            if status == location.NOT_CONVERGED:   # scipy's words on the Python path
+                return None, f"Failed to converge after {location.MAXITER} iterations, value is {sigma!r}."
+            return None, ("the corrector failed on the way" if status == location.FAILED_ON_THE_WAY
+                          else "the corrector failed at the root")
+
+        return locate
+
 
 def compiled_lane(problem, engine):
     """The compiled core's view of ``problem``, or None for the Python loop."""
