@@ -174,6 +174,68 @@ def _first_call_row(model, omega, H):
     return first
 
 
+def _floor_row(curve, seconds):
+    """What one compiled residual + Jacobian + bordered solve costs (the floor of a Newton
+    iteration of the compiled step), against the same from Python, and the curve's time
+    against its floor: (Newton iterations + points) such iterations (each point also
+    evaluates R and J once more where Newton converged and solves for its tangent)."""
+    from qvsym.hb import kernel
+    from qvsym.hb.system import harmonic_system
+
+    system = harmonic_system(curve.model, curve.harmonics)
+    addr = system.compiled.address("residual_jacobian")
+    k = len(curve) // 2
+    Q, w, p = np.ascontiguousarray(curve.Q[:, k]), float(curve.omega[k]), np.ascontiguousarray(system.params)
+    kernel.newton_floor(addr, Q, w, p, 1)
+    repeat = 20000
+    floor, _ = _best(lambda: kernel.newton_floor(addr, Q, w, p, repeat), 3)
+    floor /= repeat
+    N = system.size
+    A = np.zeros((N + 1, N + 1))
+    A[N] = 1.0
+
+    def python_iteration():
+        R, J, Jw = system.residual_jacobian(Q, w)
+        A[:N, :N], A[:N, N] = J, Jw
+        return np.linalg.solve(A, np.concatenate([-np.asarray(R), [0.0]]))
+
+    python_floor, _ = _best(lambda: [python_iteration() for _ in range(200)], 3)
+    python_floor /= 200
+    iterations = curve.newton_iterations + len(curve)
+    return Row("frc", f"pyharm-tutorial H=7: floor, one compiled residual + Jacobian + bordered solve (N = {N})",
+               floor, "s", python_floor, "the same from Python (residual_jacobian, numpy solve)", python_floor / floor,
+               {"iterations_of_the_curve": iterations, "floor_of_the_curve_s": iterations * floor,
+                "curve_s": seconds, "curve_over_floor": seconds / (iterations * floor)})
+
+
+#: where the time of a frc call goes (functions timed under cProfile, which inflates Python-level work)
+STAGES = {"step loop (kernel.trace)": ("hb/kernel.py", "trace"),
+          "multipliers (floquet_multipliers_batch)": ("hb/stability.py", "floquet_multipliers_batch"),
+          "location of folds and peaks (locate_all)": ("hb/detection.py", "locate_all"),
+          "truncation estimate (truncation_ratio)": ("hb/aft.py", "truncation_ratio")}
+
+
+def _breakdown_row(call, seconds):
+    """Shares of the named stages in one call under cProfile (the rest: building the system,
+    the start, points and curve objects, test functions)."""
+    import cProfile
+    import pstats
+
+    profile = cProfile.Profile()
+    profile.enable()
+    call()
+    profile.disable()
+    stats = pstats.Stats(profile).stats
+    total = max(sum(v[2] for v in stats.values()), 1e-300)   # tottime of everything
+    shares = {}
+    for name, (path, function) in STAGES.items():
+        cum = sum(v[3] for (file, _, fn), v in stats.items() if file.replace(os.sep, "/").endswith(path) and fn == function)
+        shares[name] = round(cum / total, 3)
+    shares["rest"] = round(1.0 - sum(shares.values()), 3)
+    return Row("frc", "pyharm-tutorial H=7: where the time goes (shares under cProfile)", seconds, "s", None, "", None,
+               shares)
+
+
 def run(quick=False):
     import qvsym
 
@@ -195,6 +257,8 @@ def run(quick=False):
                  "first_call_fresh_cache_s": round(first, 3), "stability_fallbacks": curve.stability_fallbacks}
         if name.startswith("pyharm"):
             extra.update(_errors(curve))
+            rows.append(_floor_row(curve, t))
+            rows.append(_breakdown_row(lambda: _quiet(lambda: qvsym.frc(model, omega=omega, harmonics=H)), t))
         ours[name] = t
         rows.append(Row("frc", f"{name}: qvsym.frc, stability, located folds and peaks", t, "s", t_aft,
                         "same curve by AFT", t_aft / t, extra))

@@ -33,7 +33,7 @@ from numba import types
 from numba.extending import intrinsic
 
 __all__ = ["trace", "correct_on_plane", "point_on_branch", "closed_form_point", "closed_form_batch",
-           "neglected_jacobian", "REACHED", "LANDING_FAILED", "FAILED_STEP", "BUDGET"]
+           "neglected_jacobian", "newton_floor", "REACHED", "LANDING_FAILED", "FAILED_STEP", "BUDGET"]
 
 REACHED, LANDING_FAILED, FAILED_STEP, BUDGET = 0, 1, 2, 3
 
@@ -497,6 +497,31 @@ def point_on_branch(addr_rj, addr_jp, lam_index, omega, params, base_y, base_t, 
             out_J[i, j] = J[i, j]
     ok, bp = _tangent(out_J, out_Jl, out_scale, border, out_t, wk)
     return it if ok else 0
+
+
+@numba.njit(cache=True)
+def newton_floor(addr_rj, Q, w, params, repeat):
+    """The floor of a continuation step: ``repeat`` times what one Newton iteration of
+    :func:`trace` cannot do without, the compiled residual and Jacobian at (Q, w) and the
+    solve of the bordered (N + 1) system. Time it and divide by ``repeat``. Returns a sum of
+    the solutions (so that nothing is left out as unused)."""
+    n = Q.shape[0]
+    m = n + 1
+    R, J, Jw, Jp, Jl, dummy, pw, A, rhs, dy, W, piv = _workspace(n, params.shape[0])
+    total = 0.0
+    for _ in range(repeat):
+        _call_closed_form(addr_rj, Q, w, params, R, J, Jw)
+        for i in range(n):
+            for j in range(n):
+                A[i, j] = J[i, j]
+            A[i, n] = Jw[i]
+            rhs[i] = -R[i]
+        for j in range(m):
+            A[n, j] = 1.0
+        rhs[n] = 0.0
+        _lu_solve(A, rhs, dy, W, piv, m)
+        total += dy[0]
+    return total
 
 
 @intrinsic
