@@ -120,13 +120,15 @@ def pyharm_pair():
 
 
 def test_compiled_core_equals_the_reference_path(pyharm_pair):
-    # the case: same points, same located folds and peak to 1e-9 (measured: 1e-15),
-    # multipliers of every point to 1e-9 (the full selection and the followed exponents)
+    # the case: same points, same located folds and peaks to 1e-10 (measured: 2e-16;
+    # the compiled location runs scipy's brentq step for step), multipliers of every point
+    # to 1e-10 (the full selection and the followed exponents; measured 5e-14)
     fast, ref = pyharm_pair
     d = differences(fast, ref)
     assert len(fast) == len(ref) == 164 and fast.newton_iterations == ref.newton_iterations
-    assert d["points"] < 1e-12 and d["bifurcations"] < 1e-9 and d["peaks"] < 1e-9
-    assert d["multipliers"] < 1e-9 and d["stable_flags_differ"] == 0
+    assert d["points"] < 1e-12 and d["bifurcations"] < 1e-10 and d["peaks"] < 1e-10
+    assert d["multipliers"] < 1e-10 and d["stable_flags_differ"] == 0
+    assert [p.harmonic for p in fast.peaks] == [p.harmonic for p in ref.peaks] and len(fast.peaks) == 5
     folds = sorted(b.omega for b in fast.bifurcations if b.kind == "fold")
     assert folds == pytest.approx([1.616438, 1.862976], abs=1e-6)   # docs/references.md (pyHarm case)
     assert fast.peak(1).amplitude == pytest.approx(1.781521, abs=1e-6)
@@ -147,9 +149,67 @@ def test_compiled_core_on_the_other_standard_problems(case):
     ref = call["fn"](*call["args"], engine="python", **call["kw"])
     d = differences(fast, ref)
     assert fast.status == ref.status and fast.message == ref.message
-    assert d["points"] < 1e-12 and d["bifurcations"] < 1e-9 and d["peaks"] < 1e-9 and d["multipliers"] < 1e-9
+    assert d["points"] < 1e-12 and d["bifurcations"] < 1e-10 and d["peaks"] < 1e-10 and d["multipliers"] < 1e-10
     if case == "stopped":
         assert len(fast) == 57 and fast.status == qvsym.results.STOPPED
+
+
+@pytest.mark.parametrize("name", ["quarter-car-2dof", "half-car-4dof"])
+def test_compiled_step_equals_the_python_step_on_the_road_presets(name):
+    # the road-driven presets at H = 3 over 5 .. 90 rad/s: 261 and 391 points, folds and
+    # Neimark-Sacker points (located by the Python Brent on both paths), peaks of harmonics
+    # 1 to 3 (located in one compiled call on the compiled path), points whose Hill
+    # multipliers fail Liouville's check (the same monodromy fallback on both paths);
+    # measured: points 3e-14, multipliers 3e-13, bifurcations 9e-14, peaks 1e-14
+    kw = dict(omega=(5.0, 90.0), harmonics=3)
+    fast, ref = qvsym.frc(name, engine="compiled", **kw), qvsym.frc(name, engine="python", **kw)
+    d = differences(fast, ref)
+    assert len(fast) == len(ref) > 200 and fast.status == ref.status and fast.message == ref.message
+    assert fast.stability_fallbacks == ref.stability_fallbacks
+    assert d["points"] < 1e-12 and d["bifurcations"] < 1e-10 and d["peaks"] < 1e-10 and d["multipliers"] < 1e-10
+    assert d["stable_flags_differ"] == 0 and len(fast.peaks) >= 10
+
+
+def test_compiled_location_takes_the_steps_of_scipys_brentq(monkeypatch):
+    # every fold and peak of a1 of the pyHarm case at H = 3: the root in one compiled call
+    # (qvsym.hb.location) against scipy's brentq on the same compiled corrector
+    # (Lane.point_at), from the same branch points, so any difference is the root finder's
+    from scipy.optimize import brentq
+
+    from qvsym.hb import detection, location
+
+    seen = {}
+    real = detection.locate_all
+
+    def spy(problem, points, dof, settings, point_at=None, skipped=None, locate=None):
+        seen.update(problem=problem, points=list(points), point_at=point_at, locate=locate)
+        return real(problem, points, dof, settings, point_at, skipped, locate)
+
+    monkeypatch.setattr(detection, "locate_all", spy)
+    qvsym.frc("duffing", omega=(0.5, 2.5), harmonics=3, engine="compiled")
+    layout = seen["problem"].system.layout
+    ic, is_ = layout.index(0, 1, "c"), layout.index(0, 1, "s")
+    N = layout.size
+
+    def peak1(p):
+        return p.Q[ic] * (p.t[ic] * p.scale[ic]) + p.Q[is_] * (p.t[is_] * p.scale[is_])
+
+    tests = {"fold": lambda p: p.t[-1], "peak1": peak1}
+    checked = {"fold": 0, "peak1": 0}
+    points, point_at, locate = seen["points"], seen["point_at"], seen["locate"]
+    for a, b in zip(points[:-1], points[1:]):
+        for kind, g in tests.items():
+            if not g(a) * g(b) < 0:
+                continue
+            p, why = locate(kind, a, b.ds)
+            assert why is None and p is not None, kind
+            sigma = brentq(lambda s: g(point_at(a, s)) if s > 0 else g(a), 0.0, b.ds, xtol=location.XTOL,
+                           rtol=location.RTOL, maxiter=location.MAXITER)
+            assert p.ds == sigma, kind                  # the same iterates: the same root, bit for bit
+            assert abs(g(p)) < 1e-9 and p.Q.shape == (N,)
+            checked[kind] += 1
+    assert checked == {"fold": 2, "peak1": 1}
+    assert locate("branch-point", points[0], points[1].ds) is NotImplemented
 
 
 def test_compiled_core_fails_where_the_reference_fails(tmp_path):
