@@ -95,12 +95,14 @@ def test_functions_batch(points, problem, dof=0, branch_signs=None):
         known = branch_signs is not None and branch_signs[k] is not None
         signs[k] = branch_signs[k] if known else _branch_det(p)[0]
     cols["branch-point"] = signs
-    with_mu = [p.mu is not None and bool(np.all(np.isfinite(p.mu))) for p in points]
-    if any(with_mu):
-        mu = np.ones((count, 2 * layout.n_dof), dtype=complex)
-        for k, p in enumerate(points):
-            if with_mu[k]:
-                mu[k] = p.mu
+    mu = np.ones((count, 2 * layout.n_dof), dtype=complex)
+    given = [k for k, p in enumerate(points) if p.mu is not None]
+    if given:
+        mu[given] = np.array([points[k].mu for k in given])
+    with_mu = np.zeros(count, dtype=bool)
+    with_mu[given] = np.all(np.isfinite(mu[given]), axis=1)
+    mu[~with_mu] = 1.0
+    if np.any(with_mu):
         cols["period-doubling"] = np.real(np.prod((1.0 + mu) / (1.0 + np.abs(mu)), axis=1))
         m = mu.shape[1]
         prod = np.ones(count, dtype=complex)
@@ -109,13 +111,12 @@ def test_functions_batch(points, problem, dof=0, branch_signs=None):
                 pij = mu[:, i] * mu[:, j]
                 prod *= (pij - 1.0) / (1.0 + np.abs(pij))
         cols["neimark-sacker"] = prod.real
-    out = []
-    for k in range(count):
-        d = {key: float(col[k]) for key, col in cols.items() if key not in ("period-doubling", "neimark-sacker")}
-        if with_mu[k]:
-            d["period-doubling"] = float(cols["period-doubling"][k])
-            d["neimark-sacker"] = float(cols["neimark-sacker"][k])
-        out.append(d)
+    plain = [key for key in cols if key not in ("period-doubling", "neimark-sacker")]
+    out = [dict(zip(plain, row)) for row in np.column_stack([cols[key] for key in plain]).tolist()]
+    if np.any(with_mu):
+        pd, ns = cols["period-doubling"].tolist(), cols["neimark-sacker"].tolist()
+        for k in np.flatnonzero(with_mu).tolist():
+            out[k]["period-doubling"], out[k]["neimark-sacker"] = pd[k], ns[k]
     return out
 
 
