@@ -316,6 +316,24 @@ def test_truncation_estimate_equals_curve_truncation(name, H, v, method):
     assert truncation_of(curve) == pytest.approx(curve.truncation(), rel=1e-10)
 
 
+def test_frc_estimates_the_truncation_once_for_points_and_bifurcations(monkeypatch):
+    # frc makes one truncation estimate for its points and its located bifurcations: the
+    # ratio behind the warning equals truncation_of(curve), each bifurcation's truncation
+    # what Curve computes by itself (the located point and its neighbours), to round-off
+    from dataclasses import replace
+
+    from qvsym.hb import frc as hb_frc
+
+    seen = []
+    real = hb_frc.warn_truncation
+    monkeypatch.setattr(hb_frc, "warn_truncation", lambda curve, ratio=None: seen.append(ratio) or real(curve, ratio))
+    curve = hb_frc.frc("quarter-car-2dof", omega=(5.0, 90.0), harmonics=3)
+    assert seen[0] == pytest.approx(truncation_of(curve), rel=1e-12) and seen[0] > 1e-2   # it warns here
+    alone = curve._assessed([replace(b, truncation=None) for b in curve.bifurcations])
+    assert len(alone) == 4 and [b.truncation for b in curve.bifurcations] == \
+        pytest.approx([b.truncation for b in alone], rel=1e-12)
+
+
 def test_bifurcation_truncation_equals_the_aft_estimate():
     # the estimate stored on each bifurcation comes from Fourier coefficients along the
     # orbit; the reference is Curve.truncation_at (the 3H + 2 AFT system) at the same points

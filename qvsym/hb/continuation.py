@@ -46,7 +46,7 @@ from qvsym.hb.trace import (
 )
 from qvsym.results import FAILED
 
-__all__ = ["continue_branch", "continue_branches"]
+__all__ = ["continue_branch", "continue_branches", "trace_branch", "finish_branch"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,6 +137,14 @@ def continue_branch(problem, lam_range, **options):
     ConvergenceError
         The corrector failed after step reduction; ``partial`` holds the traced part.
     """
+    return finish_branch(*trace_branch(problem, lam_range, **options))
+
+
+def trace_branch(problem, lam_range, **options):
+    """The work of :func:`continue_branch` before its Curve is built: the trace (points,
+    multipliers, test functions, status), the located bifurcations and peaks, and the notes
+    on what could not be located. Returns (trace, found, notes); :func:`finish_branch` makes
+    the Curve of them (a caller may fill in the bifurcations' ``truncation`` in between)."""
     opts = TraceOptions(**options)
     settings = ContinuationSettings()
     if opts.max_step is not None:
@@ -154,9 +162,15 @@ def continue_branch(problem, lam_range, **options):
     skipped = []
     found = detection.locate_all(problem, trace.points, opts.dof, settings, point_at, skipped, locate) \
         if opts.locate else []
-    curve = _with_notes(build_curve(trace, found), skipped)
-    if opts.checkpoint is not None:
-        curve.save(opts.checkpoint)
+    return trace, found, skipped
+
+
+def finish_branch(trace, found, notes):
+    """The Curve of :func:`trace_branch`'s result, saved to the checkpoint when asked;
+    raises ConvergenceError (with the curve as ``partial``) when the trace failed."""
+    curve = _with_notes(build_curve(trace, found), notes)
+    if trace.options.checkpoint is not None:
+        curve.save(trace.options.checkpoint)
     if trace.status == FAILED:
         raise ConvergenceError(trace.message, partial=curve)
     return curve

@@ -19,7 +19,8 @@ import numpy as np
 from qvsym.errors import ConvergenceError, InputError
 from qvsym.hb.aft import truncation_ratio
 from qvsym.hb.branch import ContinuationSettings, FixedParamsProblem, Problem, correct, scale_of
-from qvsym.hb.continuation import continue_branch, continue_branches
+from qvsym.hb.continuation import continue_branch, continue_branches, finish_branch, trace_branch
+from qvsym.hb.curve import Bifurcation
 from qvsym.hb.system import harmonic_system
 from qvsym.hb.undamped import undamped_note
 from qvsym.model.catalog import load_model
@@ -213,11 +214,41 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="auto", dof=
         start, start_lam = start[0], float(start[1])
         if not lo <= start_lam <= hi:
             raise InputError(f"start frequency {start_lam:g} is outside the omega range ({lo:g}, {hi:g})")
-    curve = continue_branch(Problem(system), (lo, hi), start=start, start_lam=start_lam, direction=direction, dof=dof,
-                            max_points=max_points, stability=stability, progress=progress, checkpoint=checkpoint,
-                            max_step=max_step, engine=engine, max_amplitude=max_amplitude)
-    warn_truncation(curve)
+    trace, found, notes = trace_branch(Problem(system), (lo, hi), start=start, start_lam=start_lam,
+                                       direction=direction, dof=dof, max_points=max_points, stability=stability,
+                                       progress=progress, checkpoint=checkpoint, max_step=max_step, engine=engine,
+                                       max_amplitude=max_amplitude)
+    found, ratio = _truncation_everywhere(trace, found)
+    curve = finish_branch(trace, found, notes)
+    warn_truncation(curve, ratio)
     return curve if undamped is None else replace(curve, message=f"{curve.message}; {undamped}")
+
+
+def _truncation_everywhere(trace, found):
+    """The truncation estimate at every point of a frequency trace and at its located
+    bifurcations in one call of :func:`~qvsym.hb.aft.truncation_ratio`: ``found`` with each
+    Bifurcation's ``truncation`` filled in as :class:`~qvsym.hb.curve.Curve` does it (the
+    largest at the point and at the curve points on either side), and the curve's
+    :func:`truncation_of` (for :func:`warn_truncation`)."""
+    from qvsym.codegen.loader import time_domain
+
+    system, points = trace.problem.system, trace.points
+    M = len(points)
+    if M == 0:
+        return found, 0.0
+    bifurcations = [b for b in found if isinstance(b, Bifurcation) and b.truncation is None]
+    Q = np.column_stack([p.Q for p in points] + [np.asarray(b.Q, dtype=float) for b in bifurcations])
+    omega = np.array([p.lam for p in points] + [b.omega for b in bifurcations], dtype=float)
+    params = np.repeat(np.asarray(system.model.parameter_vector(), dtype=float)[:, None], Q.shape[1], axis=1)
+    est = truncation_ratio(time_domain(system.model), system.layout, Q, omega, params, per_point=True)
+    on_curve = est[:M][~np.isnan(est[:M])]
+    ratio = float(np.max(on_curve)) if on_curve.size else 0.0
+    known = np.where(np.isnan(est), 0.0, est)
+    assessed = {}
+    for j, b in enumerate(bifurcations):
+        near = [min(max(b.index, 0), M - 1), min(max(b.index + 1, 0), M - 1)]
+        assessed[id(b)] = float(max(known[M + j], known[near[0]], known[near[1]]))
+    return [replace(b, truncation=assessed[id(b)]) if id(b) in assessed else b for b in found], ratio
 
 
 #: Warn when the neglected harmonics are estimated above this share of the response.
