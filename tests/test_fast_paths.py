@@ -154,20 +154,24 @@ def test_compiled_core_on_the_other_standard_problems(case):
         assert len(fast) == 57 and fast.status == qvsym.results.STOPPED
 
 
-@pytest.mark.parametrize("name", ["quarter-car-2dof", "half-car-4dof"])
-def test_compiled_step_equals_the_python_step_on_the_road_presets(name):
+@pytest.mark.parametrize("name,omega,H,points,peaks", [("quarter-car-2dof", (5.0, 90.0), 3, 200, 10),
+                                                      ("half-car-4dof", (5.0, 90.0), 3, 300, 10),
+                                                      ("quarter-car-2dof-exciter", (40.0, 90.0), 5, 60, 2)])
+def test_compiled_step_equals_the_python_step_on_the_other_presets(name, omega, H, points, peaks):
     # the road-driven presets at H = 3 over 5 .. 90 rad/s: 261 and 391 points, folds and
     # Neimark-Sacker points (located by the Python Brent on both paths), peaks of harmonics
     # 1 to 3 (located in one compiled call on the compiled path), points whose Hill
     # multipliers fail Liouville's check (the same monodromy fallback on both paths);
-    # measured: points 3e-14, multipliers 3e-13, bifurcations 9e-14, peaks 1e-14
-    kw = dict(omega=(5.0, 90.0), harmonics=3)
+    # measured: points 3e-14, multipliers 3e-13, bifurcations 9e-14, peaks 1e-14. The exciter
+    # car above its resonances (below 40 rad/s 187 of 303 points need the monodromy, a minute
+    # a path): 70 points, multipliers 1e-14
+    kw = dict(omega=omega, harmonics=H)
     fast, ref = qvsym.frc(name, engine="compiled", **kw), qvsym.frc(name, engine="python", **kw)
     d = differences(fast, ref)
-    assert len(fast) == len(ref) > 200 and fast.status == ref.status and fast.message == ref.message
+    assert len(fast) == len(ref) > points and fast.status == ref.status and fast.message == ref.message
     assert fast.stability_fallbacks == ref.stability_fallbacks
     assert d["points"] < 1e-12 and d["bifurcations"] < 1e-10 and d["peaks"] < 1e-10 and d["multipliers"] < 1e-10
-    assert d["stable_flags_differ"] == 0 and len(fast.peaks) >= 10
+    assert d["stable_flags_differ"] == 0 and len(fast.peaks) >= peaks
 
 
 def test_compiled_location_takes_the_steps_of_scipys_brentq(monkeypatch):
