@@ -501,26 +501,24 @@ def point_on_branch(addr_rj, addr_jp, lam_index, omega, params, base_y, base_t, 
 
 @numba.njit(cache=True)
 def newton_floor(addr_rj, Q, w, params, repeat):
-    """The floor of a continuation step: ``repeat`` times what one Newton iteration of
-    :func:`trace` cannot do without, the compiled residual and Jacobian at (Q, w) and the
-    solve of the bordered (N + 1) system. Time it and divide by ``repeat``. Returns a sum of
-    the solutions (so that nothing is left out as unused)."""
+    """The floor of a continuation step: ``repeat`` Newton iterations of the corrector of
+    :func:`trace` at (Q, w) (the compiled residual and Jacobian, the bordered (N + 1) system
+    and its solve), each from the same point. Time it and divide by ``repeat``. Returns the
+    sum of the lam updates (so that nothing is left out as unused)."""
     n = Q.shape[0]
     m = n + 1
-    R, J, Jw, Jp, Jl, dummy, pw, A, rhs, dy, W, piv = _workspace(n, params.shape[0])
+    wk = _workspace(n, params.shape[0])
+    y0, y, normal, scale = np.empty(m), np.empty(m), np.zeros(m), np.ones(m)
+    for i in range(n):
+        y0[i] = Q[i]
+    y0[n] = w
+    normal[n] = 1.0
     total = 0.0
     for _ in range(repeat):
-        _call_closed_form(addr_rj, Q, w, params, R, J, Jw)
-        for i in range(n):
-            for j in range(n):
-                A[i, j] = J[i, j]
-            A[i, n] = Jw[i]
-            rhs[i] = -R[i]
-        for j in range(m):
-            A[n, j] = 1.0
-        rhs[n] = 0.0
-        _lu_solve(A, rhs, dy, W, piv, m)
-        total += dy[0]
+        for i in range(m):
+            y[i] = y0[i]
+        _correct(addr_rj, addr_rj, -1, 0.0, params, y, y0, normal, 0.0, scale, False, 0.0, 0.0, 1, wk)
+        total += y[n] - w
     return total
 
 
