@@ -24,6 +24,7 @@ from qvsym.hb.curve import Bifurcation
 from qvsym.hb.system import harmonic_system
 from qvsym.hb.undamped import undamped_note
 from qvsym.model.catalog import load_model
+from qvsym.results import FAILED
 
 __all__ = ["frc", "frc_many", "continue_parameter", "solve_at", "point_at", "free_periodic", "warn_truncation",
            "truncation_of", "TRUNCATION_WARNING", "FAMILY_GROUP"]
@@ -218,7 +219,9 @@ def frc(model, omega=(0.2, 6.0), harmonics=5, subharmonic=1, method="auto", dof=
                                        direction=direction, dof=dof, max_points=max_points, stability=stability,
                                        progress=progress, checkpoint=checkpoint, max_step=max_step, engine=engine,
                                        max_amplitude=max_amplitude)
-    found, ratio = _truncation_everywhere(trace, found)
+    ratio = None
+    if trace.status != FAILED:   # a failed trace raises below with its partial curve, estimated by Curve itself
+        found, ratio = _truncation_everywhere(trace, found)
     curve = finish_branch(trace, found, notes)
     warn_truncation(curve, ratio)
     return curve if undamped is None else replace(curve, message=f"{curve.message}; {undamped}")
