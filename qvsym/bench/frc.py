@@ -12,7 +12,12 @@ Rows, each against a baseline measured in the same run:
   differences of the located peak, folds, points and multipliers (``extra``; goal 1e-9);
 - the same curve by AFT (``method="aft"``) and the quarter-vehicle primary resonance
   (H = 5, me = 1.5 kg m, w 0.2 .. 30) against its AFT curve;
-- the first call in a fresh cache (the closed form compiled to machine code), reported apart.
+- the first call in a fresh cache (the closed form compiled to machine code), reported apart;
+- the floor of the pyHarm curve: one Newton iteration of the compiled corrector (compiled
+  residual + Jacobian + bordered solve, ``kernel.newton_floor``) against the same from
+  Python, and the curve's time over (Newton iterations + points) such iterations;
+- where the time of the pyHarm curve goes: the shares of the step loop, the multipliers, the
+  location and the truncation estimate under cProfile.
 """
 
 from __future__ import annotations
