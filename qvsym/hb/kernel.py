@@ -33,7 +33,7 @@ from numba import types
 from numba.extending import intrinsic
 
 __all__ = ["trace", "correct_on_plane", "point_on_branch", "closed_form_point", "closed_form_batch",
-           "neglected_jacobian", "REACHED", "LANDING_FAILED", "FAILED_STEP", "BUDGET"]
+           "neglected_jacobian", "newton_floor", "REACHED", "LANDING_FAILED", "FAILED_STEP", "BUDGET"]
 
 REACHED, LANDING_FAILED, FAILED_STEP, BUDGET = 0, 1, 2, 3
 
@@ -497,6 +497,29 @@ def point_on_branch(addr_rj, addr_jp, lam_index, omega, params, base_y, base_t, 
             out_J[i, j] = J[i, j]
     ok, bp = _tangent(out_J, out_Jl, out_scale, border, out_t, wk)
     return it if ok else 0
+
+
+@numba.njit(cache=True)
+def newton_floor(addr_rj, Q, w, params, repeat):
+    """The floor of a continuation step: ``repeat`` Newton iterations of the corrector of
+    :func:`trace` at (Q, w) (the compiled residual and Jacobian, the bordered (N + 1) system
+    and its solve), each from the same point. Time it and divide by ``repeat``. Returns the
+    sum of the lam updates (so that nothing is left out as unused)."""
+    n = Q.shape[0]
+    m = n + 1
+    wk = _workspace(n, params.shape[0])
+    y0, y, normal, scale = np.empty(m), np.empty(m), np.zeros(m), np.ones(m)
+    for i in range(n):
+        y0[i] = Q[i]
+    y0[n] = w
+    normal[n] = 1.0
+    total = 0.0
+    for _ in range(repeat):
+        for i in range(m):
+            y[i] = y0[i]
+        _correct(addr_rj, addr_rj, -1, 0.0, params, y, y0, normal, 0.0, scale, False, 0.0, 0.0, 1, wk)
+        total += y[n] - w
+    return total
 
 
 @intrinsic
