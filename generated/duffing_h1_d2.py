@@ -78,14 +78,14 @@ def jacobian_directional(Q, w, p, u):
     _c10 = 2*m
     _c11 = _u2*w
     _c12 = w**2
-    _e0 = 2*_u0*x__0 + _u1*x__c1 + _u2*x__s1
+    _e0 = _u1*x__c1 + _u2*x__s1 + 2*_u0*x__0
     _s0 = x__0**2 + (1/2)*x__c1**2 + (1/2)*x__s1**2
     _e2 = _e0*x__0 + _s0*_u0 + _u0*x__c1**2 + _u0*x__s1**2 + 2*_u1*x__0*x__c1 + 2*_u2*x__0*x__s1
     _e1 = _u1*x__c1 - _u2*x__s1
-    _s1 = (1/2)*x__c1**2 - 1/2*x__s1**2
-    _e3 = _e0*x__c1 + (1/2)*_e1*x__c1 + _s0*_u1 + (1/2)*_s1*_u1 + 4*_u0*x__0*x__c1 + 2*_u1*x__0**2 + (1/2)*_u1*x__s1**2 + _u2*x__c1*x__s1
-    _e4 = _e0*x__s1 - 1/2*_e1*x__s1 + _s0*_u2 - 1/2*_s1*_u2 + 4*_u0*x__0*x__s1 + _u1*x__c1*x__s1 + 2*_u2*x__0**2 + (1/2)*_u2*x__c1**2
-    _e5 = 2*_u0*x__0 + _u1*x__c1 + _u2*x__s1
+    _s1 = (1/2)*x__c1**2 - (1/2)*x__s1**2
+    _e3 = _e0*x__c1 + _s0*_u1 + (1/2)*_e1*x__c1 + (1/2)*_s1*_u1 + (1/2)*_u1*x__s1**2 + 2*_u1*x__0**2 + _u2*x__c1*x__s1 + 4*_u0*x__0*x__c1
+    _e4 = _e0*x__s1 + _s0*_u2 + (1/2)*_u2*x__c1**2 + 2*_u2*x__0**2 - (1/2)*_e1*x__s1 - (1/2)*_s1*_u2 + _u1*x__c1*x__s1 + 4*_u0*x__0*x__s1
+    _e5 = _u1*x__c1 + _u2*x__s1 + 2*_u0*x__0
     _e7 = 3*_e5*k3
     _JQu = numpy.zeros((3, 3) + _shape)
     _JQu[0, 0] = _e7
@@ -96,10 +96,10 @@ def jacobian_directional(Q, w, p, u):
     _JQu[1, 2] = _c8
     _JQu[2, 0] = _c4*x__s1 + _c5*_u2
     _JQu[2, 1] = _c8
-    _JQu[2, 2] = -_c7 + _e7
+    _JQu[2, 2] = _e7 - _c7
     _Jwu = numpy.zeros((3,) + _shape)
     _Jwu[0] = 0
-    _Jwu[1] = -_c10*_c9 + _u2*c
+    _Jwu[1] = _u2*c - _c10*_c9
     _Jwu[2] = -_c10*_c11 - _u1*c
     _Jpu = numpy.zeros((3, 5) + _shape)
     _Jpu[0, 2] = _u0
@@ -136,4 +136,4 @@ def velocity_jacobian_derivatives(Q, w, p):
     _Dp[1, 1, 1] = 1
     _Dp[2, 2, 1] = 1
     return _Dw, _Dp
-# qvsym-sha256: a5767ee497c08a394d3af3135de10eacfa5efe4932d00d3469797a536f3f1b08
+# qvsym-sha256: 4bd0b794c0e40271bb3b1afa3144fd69a3ced9188b4fdeebf270912ba48664ce

@@ -26,7 +26,7 @@ PACKAGE_INIT = (
 
 #: The modules committed in generated/: preset -> {subharmonic v: [H, ...]}.
 COMMITTED = {
-    "quarter-vehicle": {1: [1, 3, 5, 7, 10], 2: [2, 6, 10]},
+    "quarter-vehicle": {1: [1, 3, 5, 7, 10], 2: [2, 6, 10, 14]},  # v = 2, H = 14: period doubling at H = 7
     "duffing": {1: [1, 3, 5, 7, 10]},
     "quarter-car-2dof": {1: [1, 3, 5, 7]},
     "quarter-car-2dof-exciter": {1: [3, 5]},  # what the Neimark-Sacker example and its tests use
@@ -34,13 +34,17 @@ COMMITTED = {
 }
 
 
-#: The second-order companions committed in generated/ (the H and v that the loci tests and
-#: the report's design chart use): preset -> {subharmonic v: [H, ...]}. Period-doubling loci
-#: of a v = 1 branch with H harmonics use the v = 2 module with 2 H harmonics.
+#: The second-order companions committed in generated/, so that loci need no SymPy on first
+#: use: preset -> {subharmonic v: [H, ...]}. Fold and Neimark-Sacker loci at H use the v = 1
+#: module at H; period-doubling loci of a v = 1 branch with H harmonics also the v = 2 module
+#: with 2 H harmonics. Committed: the default H = 5 of `qvsym loci` for the presets with loci
+#: in the docs, quarter-vehicle's fold and period-doubling loci also at H = 3 and 7, duffing
+#: (small files) at H = 1 to 7. Not half-car-4dof (its H = 5 companion alone would add ~1 MB).
 COMMITTED_SECOND_ORDER = {
-    "quarter-vehicle": {1: [3, 5], 2: [6, 10]},
-    "duffing": {1: [1]},
-    "quarter-car-2dof-exciter": {1: [3]},
+    "quarter-vehicle": {1: [3, 5, 7], 2: [6, 10, 14]},
+    "duffing": {1: [1, 3, 5, 7]},
+    "quarter-car-2dof": {1: [5]},
+    "quarter-car-2dof-exciter": {1: [3, 5]},
 }
 
 

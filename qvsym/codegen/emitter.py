@@ -15,8 +15,9 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
 from qvsym.codegen.naming import GENERATOR_VERSION
+from qvsym.codegen.plain_printer import plain_code
 
-__all__ = ["Emitter", "dag_emitter", "code", "sym_key", "tuple_text", "unpack_lines", "header_fields", "constants_block",
+__all__ = ["Emitter", "dag_emitter", "code", "stored_order_code", "sym_key", "tuple_text", "unpack_lines", "header_fields", "constants_block",
            "function_source"]
 
 
@@ -40,6 +41,14 @@ class _SourcePrinter(NumPyPrinter):
 
 
 _PRINTER = _SourcePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+# Terms in the order SymPy stores them (``Basic.compare``, independent of the hash seed) instead
+# of sorted for reading; the nodes the plain printer does not know (qvsym.codegen.plain_printer).
+_PRINTER_STORED = _SourcePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False, "order": "none"})
+
+
+def stored_order_code(expr) -> str:
+    """Source of ``expr`` by the plain printer (terms in stored order; several times faster)."""
+    return plain_code(expr, _PRINTER_STORED.doprint)
 
 
 _NUM = re.compile(r"^(_[a-z])(\d+)$")
@@ -55,11 +64,17 @@ def code(expr) -> str:
 
 
 class Emitter:
-    """Joint CSE over all outputs, then per-function dependency-ordered emission."""
+    """Joint CSE over all outputs, then per-function dependency-ordered emission.
 
-    def __init__(self, assignments, outputs):
+    ``order``: "canonical" (the first-order modules) sorts the arguments of sums and products
+    in CSE and prints terms sorted by SymPy's printer; "none" (the second-order modules) keeps
+    them in SymPy's stored order, which is also independent of the hash seed, and prints with
+    :func:`stored_order_code`: much faster on large modules."""
+
+    def __init__(self, assignments, outputs, order="canonical"):
+        self.code = code if order == "canonical" else stored_order_code
         exprs = [rhs for _, rhs in assignments] + list(outputs)
-        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c", real=True), order="canonical")
+        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c", real=True), order=order)
         definitions = dict(repl)
         for (sym, _), rhs in zip(assignments, reduced[: len(assignments)]):
             definitions[sym] = rhs
@@ -104,15 +119,15 @@ class Emitter:
                     if node not in done:
                         done.add(node)
                         order.append(node)
-        return [f"{indent}{s.name} = {code(self.definitions[s])}" for s in order]
+        return [f"{indent}{s.name} = {self.code(self.definitions[s])}" for s in order]
 
 
-def dag_emitter(assignments, outputs):
+def dag_emitter(assignments, outputs, order="canonical"):
     """An emitter whose CSE runs over the outputs only: the intermediates of the projection
     DAG are already named and shared, and a joint CSE over them would take 10 times longer
     for a few per cent fewer operations. (No intermediate is a bare symbol, so there are no
     aliases to inline.)"""
-    em = Emitter([], outputs)
+    em = Emitter([], outputs, order)
     em.definitions.update(assignments)
     return em
 
@@ -157,7 +172,7 @@ def function_source(name, signature, doc, prologue, emitter, blocks):
     for arr, shape, fill, entries in blocks:
         lines.append(f"    {arr} = numpy.{fill}({shape})")
         for idx, e in entries:
-            lines.append(f"    {arr}[{idx}] = {code(e)}")
+            lines.append(f"    {arr}[{idx}] = {emitter.code(e)}")
     rets = ", ".join(b[0] for b in blocks)
     lines.append(f"    return {rets}")
     return "\n".join(lines) + "\n"

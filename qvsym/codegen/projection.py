@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
+from qvsym.codegen.tangents import Tangents
 from qvsym.errors import GenerationError
 from qvsym.model.eom import EquationsOfMotion
 from qvsym.model.parse import NON_POLYNOMIAL_FUNCTIONS
@@ -94,40 +95,60 @@ class Signal:
         return Signal([x + y for x, y in zip(a1, a2)], [x + y for x, y in zip(b1, b2)])
 
 
+def _is_zero(x):
+    return x is sp.S.Zero or (not isinstance(x, sp.Basic) and x == 0)
+
+
 def convolve(A: Signal, B: Signal) -> Signal:
-    """Exact product of two trigonometric polynomials (product-to-sum identities)."""
+    """Exact product of two trigonometric polynomials (product-to-sum identities).
+
+    Each product of coefficients is formed once with its factor 1/2; the sum per harmonic is
+    then the canonical ``Add``: the same expression as 1/2 times the sum of the products
+    (halving is exact), without distributing 1/2 over every term a second time."""
     DA, DB = A.degree, B.degree
     D = DA + DB
     ca = [[] for _ in range(D + 1)]
     cb = [[] for _ in range(D + 1)]
+    half = HALF
     for j in range(DA + 1):
         aj, bj = A.a[j], A.b[j]
-        if aj == 0 and bj == 0:
+        za, zb = _is_zero(aj), _is_zero(bj)
+        if za and zb:
             continue
         for l in range(DB + 1):
             al, bl = B.a[l], B.b[l]
-            if al == 0 and bl == 0:
+            zal, zbl = _is_zero(al), _is_zero(bl)
+            if zal and zbl:
                 continue
-            aa = aj * al if aj != 0 and al != 0 else 0
-            bb = bj * bl if bj != 0 and bl != 0 else 0
-            ab = aj * bl if aj != 0 and bl != 0 else 0
-            ba = bj * al if bj != 0 and al != 0 else 0
+            # halves of aj al, bj bl, aj bl and bj al (None where zero)
+            aa = None if za or zal else sp.Mul(half, aj, al)
+            bb = None if zb or zbl else sp.Mul(half, bj, bl)
+            ab = None if za or zbl else sp.Mul(half, aj, bl)
+            ba = None if zb or zal else sp.Mul(half, bj, al)
             s = j + l
-            ca[s] += [aa, -bb]
+            _put(ca[s], aa, bb, True)
             if s > 0:
-                cb[s] += [ab, ba]
+                _put(cb[s], ab, ba)
             d = j - l
             if d >= 0:
-                ca[d] += [aa, bb]
+                _put(ca[d], aa, bb)
                 if d > 0:
-                    cb[d] += [ba, -ab]
+                    _put(cb[d], ba, ab, True)
             else:
-                ca[-d] += [aa, bb]
-                cb[-d] += [ab, -ba]
-    a = [HALF * sp.Add(*t) if t else sp.S.Zero for t in ca]
-    b = [HALF * sp.Add(*t) if t else sp.S.Zero for t in cb]
+                _put(ca[-d], aa, bb)
+                _put(cb[-d], ab, ba, True)
+    a = [sp.Add(*t) if t else sp.S.Zero for t in ca]
+    b = [sp.Add(*t) if t else sp.S.Zero for t in cb]
     b[0] = sp.S.Zero
     return Signal(a, b)
+
+
+def _put(terms, first, second, subtract=False):
+    """Append ``first`` and ``second`` (or its negative), skipping the zero ones (None)."""
+    if first is not None:
+        terms.append(first)
+    if second is not None:
+        terms.append(-second if subtract else second)
 
 
 @dataclass
@@ -366,8 +387,14 @@ def degrees(eom):
 MAX_GENERATION_SIZE = 40000
 
 
-def project(eom: EquationsOfMotion, harmonics: int, subharmonic: int = 1) -> HarmonicExpressions:
-    """Project ``eom`` on the harmonic ansatz; return the residual and all its Jacobians."""
+def project(eom: EquationsOfMotion, harmonics: int, subharmonic: int = 1,
+            forward_mode: bool = False) -> HarmonicExpressions:
+    """Project ``eom`` on the harmonic ansatz; return the residual and all its Jacobians.
+
+    ``forward_mode``: dR/dw and dR/dp by one forward-mode pass per seed through the
+    intermediates (:class:`qvsym.codegen.tangents.Tangents`, several times faster on large
+    models); the default takes ``sympy.diff`` of every intermediate, the text of the committed
+    first-order modules. Both are exact; their expressions differ in form only."""
     if harmonics < 1:
         raise GenerationError(f"harmonics must be at least 1, got {harmonics}")
     if subharmonic < 1:
@@ -435,10 +462,18 @@ def project(eom: EquationsOfMotion, harmonics: int, subharmonic: int = 1) -> Har
                                 vel_jac[(row, col)] = vval
 
     primal = list(proj.assignments)  # tangents are taken through these only
-    jac_w = _forward_tangent(primal, residual, s.w, proj)
+    if forward_mode:
+        tangents = Tangents(primal, define=lambda expr: proj.define(expr, prefix="_d"))
+
+        def tangent(var):
+            return tangents.derivative(residual, {var: sp.S.One})
+    else:
+        def tangent(var):
+            return _forward_tangent(primal, residual, var, proj)
+    jac_w = tangent(s.w)
     jac_p = {}
     for pi, psym in enumerate(s.params):
-        col = _forward_tangent(primal, residual, psym, proj)
+        col = tangent(psym)
         for row, val in enumerate(col):
             if val != 0:
                 jac_p[(row, pi)] = val

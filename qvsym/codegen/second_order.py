@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from qvsym.codegen.projection import HarmonicExpressions, project
+from qvsym.codegen.tangents import Tangents
 from qvsym.model.eom import EquationsOfMotion
 
 __all__ = ["SecondOrderExpressions", "second_order", "direction_symbols"]
@@ -72,78 +73,18 @@ class SecondOrderExpressions:
     velocity_p: dict
 
 
-def _tangent(expr, tangent):
-    """Forward-mode derivative of ``expr``: sum_u d expr / d u * tangent[u] over the symbols u
-    that have a tangent, in one pass over the sums, products and integer powers of the
-    projection DAG (much faster than ``sympy.diff`` symbol by symbol); any other node is
-    differentiated by ``sympy.diff``."""
-    if expr.is_Symbol:
-        return tangent.get(expr, sp.S.Zero)
-    if expr.is_Number or not any(u in tangent for u in expr.free_symbols):
-        return sp.S.Zero
-    if expr.is_Add:
-        return sp.Add(*[_tangent(a, tangent) for a in expr.args])
-    if expr.is_Mul:
-        args = expr.args
-        return sp.Add(*[sp.Mul(*args[:i], _tangent(a, tangent), *args[i + 1:]) for i, a in enumerate(args)])
-    if expr.is_Pow and expr.exp.is_Integer:
-        return expr.exp * expr.base ** (expr.exp - 1) * _tangent(expr.base, tangent)
-    return sp.Add(*[sp.diff(expr, u) * tangent[u] for u in sorted(expr.free_symbols, key=sp.default_sort_key)
-                    if u in tangent])
-
-
-class _Tangents:
-    """Forward-mode tangents through a list of intermediates, named ``_e<k>``."""
-
-    def __init__(self, assignments):
-        self.assignments = list(assignments)
-        self.definition = dict(self.assignments)
-        self.new = []
-        self.counter = 0
-
-    def _define(self, expr):
-        if expr.is_Atom:
-            return expr
-        sym = sp.Symbol(f"_e{self.counter}", real=True)
-        self.counter += 1
-        self.new.append((sym, expr))
-        return sym
-
-    def _needed(self, outputs, seeds):
-        """Intermediates on a path from a seed to an output (the only ones with a tangent)."""
-        depends = {}
-        for sym, rhs in self.assignments:
-            depends[sym] = any(u in seeds or depends.get(u, False) for u in rhs.free_symbols)
-        wanted, stack = set(), [u for e in outputs for u in e.free_symbols if depends.get(u)]
-        while stack:
-            s = stack.pop()
-            if s in wanted:
-                continue
-            wanted.add(s)
-            stack += [u for u in self.definition[s].free_symbols if depends.get(u)]
-        return wanted
-
-    def derivative(self, outputs, seeds):
-        """Tangents of ``outputs`` for seed tangents ``seeds`` {base symbol: tangent}."""
-        wanted = self._needed(outputs, seeds)
-        tangent = dict(seeds)
-        for sym, rhs in self.assignments:
-            if sym not in wanted:
-                continue
-            d = _tangent(rhs, tangent)
-            if d != 0:
-                tangent[sym] = self._define(d)
-        return [_tangent(expr, tangent) for expr in outputs]
-
-
 def second_order(eom: EquationsOfMotion, harmonics: int, subharmonic: int = 1,
-                 first: HarmonicExpressions | None = None) -> SecondOrderExpressions:
-    """The second derivatives of the projection of ``eom`` with H = ``harmonics``, v = ``subharmonic``."""
-    hx = first or project(eom, harmonics, subharmonic)
+                 first: HarmonicExpressions | None = None, legacy: bool = False) -> SecondOrderExpressions:
+    """The second derivatives of the projection of ``eom`` with H = ``harmonics``, v = ``subharmonic``.
+
+    ``legacy``: take dR/dw and dR/dp of the projection by ``sympy.diff`` per intermediate, as
+    the first-order modules do (about 5 times slower on large models; the baseline of the
+    bench row and of the test that the two agree), instead of by forward mode."""
+    hx = first or project(eom, harmonics, subharmonic, forward_mode=not legacy)
     s = eom.symbols
     N = len(hx.unknowns)
     u = direction_symbols(N)
-    tangents = _Tangents(hx.assignments)
+    tangents = Tangents(hx.assignments)
     seeds = dict(zip(hx.unknowns, u))
     jq = sorted(hx.jacobian_q.items())
     jp = sorted(hx.jacobian_p.items())

@@ -41,20 +41,24 @@ def _inputs(Q, w, p, u=None):
 
 
 def second_order_module_source(model: Model, harmonics: int, subharmonic: int = 1,
-                               eom: EquationsOfMotion | None = None) -> str:
+                               eom: EquationsOfMotion | None = None, legacy: bool = False) -> str:
     """Text of the second-order companion module of ``model`` at H = ``harmonics``, v = ``subharmonic``:
     directional derivatives of dR/dQ, dR/dw, dR/dp and of the velocity Jacobian, and the
-    partial derivatives of the velocity Jacobian in w and p (used by bifurcation loci)."""
+    partial derivatives of the velocity Jacobian in w and p (used by bifurcation loci).
+
+    ``legacy``: the generator before forward-mode parameter derivatives and stored-order CSE
+    and printing (same numbers to round-off, several times slower; the baseline of ``qvsym
+    bench codegen`` and of the test that compares the two)."""
     from qvsym.codegen.second_order import second_order
 
     eom = eom or derive_equations(model)
-    so = second_order(eom, harmonics, subharmonic)
+    so = second_order(eom, harmonics, subharmonic, legacy=legacy)
     n, H = model.n_dof, harmonics
     N = n * (2 * H + 1)
     P = len(model.parameters)
     groups = [sorted(so.jacobian_q_dir.items()), list(enumerate(so.jacobian_w_dir)), sorted(so.jacobian_p_dir.items()),
               sorted(so.velocity_dir.items()), sorted(so.velocity_w.items()), sorted(so.velocity_p.items())]
-    em = dag_emitter(so.assignments, [e for g in groups for _, e in g])
+    em = dag_emitter(so.assignments, [e for g in groups for _, e in g], "canonical" if legacy else "none")
     red = iter(em.outputs)
     JQ, JW, JP, VD, VW, VP = ([(k, next(red)) for k, _ in g] for g in groups)
     names = [u.name for u in so.first.unknowns]
