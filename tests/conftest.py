@@ -49,7 +49,11 @@ DRIFT_TEST = "test_every_committed_module_is_regenerated_byte_for_byte_under_two
 
 def pytest_collection_finish(session):
     """When the drift test is to run, regenerate generated/ for it in the background from the
-    start (about two CPU-minutes of SymPy on the core the serial suite leaves idle)."""
+    start (about a CPU-minute of SymPy on the core the serial suite leaves idle). Not in a
+    pytest-xdist worker: every worker collects every test, and the other worker already keeps
+    the second core busy; there the drift test regenerates when it runs (tests/regeneration.py)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        return
     if not session.config.option.collectonly and any(item.name == DRIFT_TEST for item in session.items):
         import regeneration
 

@@ -2,10 +2,12 @@
 for byte (the drift test of test_generated.py).
 
 The committed modules are split into two shares of about equal generation time, each checked
-by ``check_committed`` in its own process under its own PYTHONHASHSEED. The default test
-session starts the two checks one after the other in the background as soon as the drift test
-is collected (conftest.py), at low priority: the serial suite runs on one core and the
-regeneration on the other, so by the time the drift test runs its result is ready.
+by ``check_committed`` in its own process under its own PYTHONHASHSEED. A serial test session
+starts the two checks one after the other in the background as soon as the drift test is
+collected (conftest.py), at low priority: the serial suite runs on one core and the
+regeneration on the other, so by the time the drift test runs its result is ready. Under
+pytest-xdist (the README's ``pytest -n 2``) the workers keep both cores busy, and the drift
+test starts both checks when it runs and waits for them.
 """
 
 import json
@@ -32,11 +34,12 @@ _background = {}
 def shares(n_dof_of):
     """The committed modules split into two shares of about equal generation time (largest
     first, each to the lighter share). Time grows about as n_dof**2 * H**1.5, a second-order
-    companion costs about 1.6 first-order modules (measured on the presets)."""
+    companion costs about half a first-order module (measured on the presets: `qvsym generate
+    --all` prints the time of each group)."""
     from qvsym.codegen import committed
 
     units = [(1.0, "first", m, v, H) for m, by_v in committed.COMMITTED.items() for v, hs in by_v.items() for H in hs]
-    units += [(1.6, "second", m, v, H) for m, by_v in committed.COMMITTED_SECOND_ORDER.items()
+    units += [(0.5, "second", m, v, H) for m, by_v in committed.COMMITTED_SECOND_ORDER.items()
               for v, hs in by_v.items() for H in hs]
     units.sort(key=lambda u: -u[0] * n_dof_of(u[2]) ** 2 * u[4] ** 1.5)
     result, load = [({}, {}), ({}, {})], [0.0, 0.0]
