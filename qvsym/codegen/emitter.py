@@ -14,6 +14,7 @@ import re
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
+from qvsym.codegen.cse import common_subexpressions
 from qvsym.codegen.naming import GENERATOR_VERSION
 from qvsym.codegen.plain_printer import plain_code
 
@@ -68,13 +69,18 @@ class Emitter:
 
     ``order``: "canonical" (the first-order modules) sorts the arguments of sums and products
     in CSE and prints terms sorted by SymPy's printer; "none" (the second-order modules) keeps
-    them in SymPy's stored order, which is also independent of the hash seed, and prints with
-    :func:`stored_order_code`: much faster on large modules."""
+    them in SymPy's stored order, which is also independent of the hash seed, eliminates with
+    :func:`qvsym.codegen.cse.common_subexpressions` and prints with :func:`stored_order_code`:
+    much faster on large modules."""
 
     def __init__(self, assignments, outputs, order="canonical"):
         self.code = code if order == "canonical" else stored_order_code
         exprs = [rhs for _, rhs in assignments] + list(outputs)
-        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c", real=True), order=order)
+        symbols = sp.numbered_symbols("_c", real=True)
+        if order == "canonical":
+            repl, reduced = sp.cse(exprs, symbols=symbols, order=order)
+        else:
+            repl, reduced = common_subexpressions(exprs, symbols)
         definitions = dict(repl)
         for (sym, _), rhs in zip(assignments, reduced[: len(assignments)]):
             definitions[sym] = rhs
