@@ -18,8 +18,8 @@ from qvsym.codegen.cse import common_subexpressions
 from qvsym.codegen.naming import GENERATOR_VERSION
 from qvsym.codegen.plain_printer import plain_code
 
-__all__ = ["Emitter", "dag_emitter", "code", "stored_order_code", "sym_key", "tuple_text", "unpack_lines", "header_fields", "constants_block",
-           "function_source"]
+__all__ = ["Emitter", "dag_emitter", "code", "stored_order_code", "sym_key", "tuple_text", "unpack_lines",
+           "header_fields", "constants_block", "function_source"]
 
 
 class _SourcePrinter(NumPyPrinter):

@@ -43,6 +43,8 @@ def _wrap(text, prec, least):
 def _mul(coeff, factors, fallback):
     """(text, precedence) of coeff * prod(factors): coeff a finite SymPy number, factors not
     numbers; factors with a negative integer exponent go into a denominator."""
+    if _number(coeff) is None:  # an infinite or complex coefficient: SymPy's printer writes it
+        return f"({fallback(sp.Mul(coeff, *factors))})", _ATOM
     num, den = [], []
     for f in factors:
         if f.is_Pow and f.exp.is_Integer and f.exp.is_negative:
@@ -103,9 +105,7 @@ def _print(expr, fallback):
             out.append(text if i == 0 else (" - " if negative else " + ") + text)
         return "".join(out), _ADD
     elif expr.is_Mul:
-        coeff, factors = _split(expr)
-        if all(f.is_Number is False for f in factors) and coeff.is_Number and _number(coeff) is not None:
-            return _mul(coeff, factors, fallback)
+        return _mul(*_split(expr), fallback)
     elif expr.is_Pow and expr.exp.is_Integer:
         if expr.exp.is_negative:
             return _mul(sp.S.One, (expr,), fallback)
