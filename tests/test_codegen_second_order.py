@@ -93,7 +93,7 @@ PRINTED = [X + Y, X - Y, -X - Y, -2 * X, X / 2, -X / 2, X ** 2, -X ** 2, (X + Y)
            -3 / (X * Y), X / (Y + Z), (X - Y) ** -2, sp.Rational(3, 7) * X * Y ** 2 - sp.Float(0.1) * Z,
            sp.cos(A * Y) + X, 2 * sp.Max(X, Y), sp.sqrt(Z) + 1, -1 - X, sp.Rational(-1, 2) + X, -(X + Y) * Z,
            (1 - X) ** 3, sp.pi * X, -sp.Rational(5, 3) * X / (Y ** 2 * (A + Z)), Y - 2 * X ** 3 / (A * Z),
-           sp.Integer(-3), sp.Rational(-1, 2), X ** Y, 2 ** X]
+           sp.Integer(-3), sp.Rational(-1, 2), X ** Y, 2 ** X, 1 + sp.I * X, sp.oo * X]
 
 
 @pytest.mark.parametrize("expr", PRINTED, ids=str)
