@@ -243,3 +243,23 @@ def test_two_dof_road_car_coexisting_solutions_against_a_long_multistart():
     np.testing.assert_allclose(s.points, reference, atol=1e-10)
     # the middle one of three on a folded branch is the saddle between two stable nodes
     assert list(s.stable) == [True, False, True]
+
+
+def test_a_solution_only_the_second_net_found_means_not_proven(monkeypatch):
+    # a homotopy that (wrongly) sent every path to infinity: the multistart still finds the
+    # three solutions of the Duffing at 1.5 rad/s, and the result must say the homotopy was not
+    # complete instead of claiming a proof
+    from qvsym.steady_states import states
+    from qvsym.steady_states.homotopy import HomotopySolve
+
+    def blind(poly, seed=0):
+        return HomotopySolve(paths=poly.bezout, solutions=np.zeros((poly.size, 0), complex),
+                             singular=np.zeros((poly.size, 0), complex), at_infinity=poly.bezout, failed=0,
+                             crossings=0, steps=0, gamma=1.0)
+
+    monkeypatch.setattr(states, "solve_polynomial", blind)
+    s = qvsym.solutions("duffing", 1.5, harmonics=1, params=dict(c=0.1, F=0.3))
+    ev = s.evidence
+    assert ev.failed == 0 and ev.second_net_only == len(s) == 3
+    assert not ev.proven and s.status == 2
+    assert "found only by the multistart" in s.message

@@ -40,9 +40,10 @@ class Completeness:
         What was run, in words.
     proven : bool
         True when the homotopy accounted for every path at ``homotopy_harmonics`` (none
-        failed) and every one of its real solutions was lifted to H: the set is then every
-        solution at H0 continued to H (solutions that exist only at higher H are the second
-        net's task).
+        failed), every one of its real solutions was lifted to H, and the second net found
+        nothing more: the set is then every solution at H0 continued to H. A solution found
+        only by the second net (one that exists only at higher H, or one the homotopy missed)
+        makes it False and the status PARTIAL.
     homotopy_harmonics : int or None
         H0 of the homotopy (None: no homotopy).
     paths, finite, real, singular, at_infinity, failed : int
@@ -107,7 +108,8 @@ class SteadyStates(StatusMixin):
     dof : int
     status : int
         COMPLETE (0), or PARTIAL (2) when a homotopy path failed, a homotopy solution could not
-        be lifted or the homotopy was skipped: ``message`` says which.
+        be lifted, the multistart found a solution the homotopy missed, or the homotopy was
+        skipped: ``message`` says which.
     message : str
     """
 
@@ -274,7 +276,9 @@ def solutions(model, omega, harmonics=5, params=None, *, subharmonic=1, method="
                   lifted=int(found.shape[1]), lift_failed=lost)
     more, info = deflated_multistart(system, omega, scale, known=found, starts=starts, seed=seed)
     Q = np.concatenate([found, more], axis=1)
-    proven = not skipped and ev["failed"] == 0 and ev["lift_failed"] == 0
+    # a solution only the second net found is one the homotopy (and the lifting) missed: the
+    # homotopy's set was not complete, so nothing is proven
+    proven = not skipped and ev["failed"] == 0 and ev["lift_failed"] == 0 and more.shape[1] == 0
     if skipped:
         text = f"deflated Newton multistart at H = {harmonics} ({starts} starts), not proven complete"
     else:
@@ -305,6 +309,9 @@ def _status(ev):
                         "infinity by 1 - t = 5e-12)")
     if ev.lift_failed:
         problems.append(f"{ev.lift_failed} homotopy solution(s) could not be lifted to the requested H")
+    if ev.homotopy_harmonics is not None and ev.second_net_only:
+        problems.append(f"{ev.second_net_only} solution(s) found only by the multistart: the homotopy at H0 = "
+                        f"{ev.homotopy_harmonics} and its lifting missed them, so the homotopy was not complete")
     if not problems:
         return COMPLETE, "complete: every homotopy path accounted for, every real solution lifted"
     return PARTIAL, "not proven complete: " + "; ".join(problems)
