@@ -37,7 +37,7 @@ _EXPORTS = {
     "HarmonicSystem": "qvsym.hb.system",
     "Layout": "qvsym.hb.layout",
     "frc": "qvsym.steady_states.complete",   # hb.frc.frc, and complete_frc with complete=True
-    "continue_parameter": "qvsym.hb.frc",
+    "continue_parameter": "qvsym.steady_states.complete",   # hb.frc.continue_parameter, complete_parameter with complete=True
     "Curve": "qvsym.hb.curve",
     "Bifurcation": "qvsym.hb.curve",
     "switch_to_period_doubled": "qvsym.hb.switching",
@@ -48,6 +48,7 @@ _EXPORTS = {
     "solutions": "qvsym.steady_states.states",
     "SteadyStates": "qvsym.steady_states.states",
     "complete_frc": "qvsym.steady_states.complete",
+    "complete_parameter": "qvsym.steady_states.complete",
     "CompleteResponse": "qvsym.steady_states.complete",
     "simulate": "qvsym.time.newmark",
     "integrate": "qvsym.time.newmark",

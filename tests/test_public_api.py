@@ -32,7 +32,7 @@ EXPORTS = {
     "RoadGrid": "class", "hump_train_model": "function", "full_car_7dof": "function",
     "tori": "function", "two_tone_response": "function", "Torus": "class", "verify_torus": "function",
     # added with issue 25 (every coexisting steady state)
-    "solutions": "function", "SteadyStates": "class", "complete_frc": "function", "CompleteResponse": "class",
+    "solutions": "function", "SteadyStates": "class", "complete_frc": "function", "complete_parameter": "function", "CompleteResponse": "class",
     # added with issue 27 (suspension elements)
     "Element": "class", "bump_stop": "function", "rebound_stop": "function", "assistant_spring": "function",
     "asymmetric_damper": "function", "blow_off_damper": "function", "tyre": "function",

@@ -263,3 +263,54 @@ def test_a_solution_only_the_second_net_found_means_not_proven(monkeypatch):
     assert ev.failed == 0 and ev.second_net_only == len(s) == 3
     assert not ev.proven and s.status == 2
     assert "found only by the multistart" in s.message
+
+
+def test_frc_complete_on_the_command_line_table_json_and_figure(tmp_path, capsys):
+    # the Duffing of the tests above (c = 0.1, F = 0.3, H = 1) over 1-2 rad/s: its three
+    # solutions at 1.5 rad/s (the cubic in A^2) all lie on the main curve, so the complete
+    # response is that one branch and no isola
+    import json
+
+    from qvsym.cli import main
+
+    out, fig = tmp_path / "c.json", tmp_path / "c.png"
+    code = main(["frc", "duffing", "--set", "c=0.1", "--set", "F=0.3", "--omega", "1.0:2.0", "-H", "1",
+                 "--complete", "--json", str(out), "--plot", str(fig)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "1 branch(es), 0 isola(s)" in text and "main" in text
+    data = json.loads(out.read_text())
+    assert len(data["branches"]) == 1 and data["table"][0]["kind"] == "main"
+    assert data["status"] == 0 and max(data["counts"]) == 3
+    amplitude = np.array(data["branches"][0]["harmonics"])[:, 1]
+    exact = duffing_amplitudes(1.0, 0.1, 1.0, 1.0, 0.3, 1.5)
+    omega = np.array(data["branches"][0]["omega"])
+    # the main curve passes 1.5 rad/s three times, once through each root of the cubic
+    crossings = np.flatnonzero(np.diff(np.sign(omega - 1.5)) != 0)
+    assert len(crossings) == 3
+    for i in crossings:
+        f = (1.5 - omega[i]) / (omega[i + 1] - omega[i])
+        a = amplitude[i] + f * (amplitude[i + 1] - amplitude[i])
+        assert np.min(np.abs(exact - a)) < 1e-2 * a
+    assert fig.stat().st_size > 0
+    assert main(["frc", "duffing", "--omega", "1:2", "--complete", "--backbone"]) == 2
+
+
+def test_complete_parameter_continuation_finds_the_branch_plain_continuation_misses():
+    # the isola model at 1.05 rad/s with the forcing F as the parameter: continuation from
+    # F = 0.02 stays on the small response; every solution at the sampled F seeds the branch
+    # of the large ones (the isola at F = 0.04), which folds at F about 0.0345
+    plain = qvsym.continue_parameter(ISOLA, "F", (0.02, 0.06), 1.05, harmonics=3)
+    result = qvsym.continue_parameter(ISOLA, "F", (0.02, 0.06), 1.05, harmonics=3, complete=True, samples=3)
+    assert np.max(plain.amplitudes()[:, 1]) < 0.5
+    rows = result.table()
+    assert [r["kind"] for r in rows] == ["main", "branch"]
+    fold = rows[1]["F_min"]
+    assert 0.03 < fold < 0.04 and rows[1]["amplitude_min"] > 0.9
+    # the branch passes F = 0.04 at the two large solutions that `solutions` finds there
+    at = qvsym.solutions(ISOLA, 1.05, harmonics=3, params={"F": 0.04}, stability=False)
+    large = at.points[at.amplitudes()[:, 1] > 0.9]
+    assert len(large) == 2
+    branch = result.branches[1]
+    for q in large:
+        assert np.min(np.max(np.abs(branch.Q - q[:, None]), axis=0)) < 0.05

@@ -68,6 +68,10 @@ def add_arguments(p):
     p.add_argument("--csv", metavar="PATH", help="write one row per point (omega, stable, max |q|, harmonic "
                    "amplitudes and coefficients of every DOF) to PATH")
     add_ratio_option(p, phase=True)
+    p.add_argument("--complete", action="store_true",
+                   help="every branch in the range, isolas included (qvsym.frc(..., complete=True)): continuation "
+                        "seeded from every solution of a refined frequency sample; prints the branch table, "
+                        "--plot marks isolas, --json writes the branches")
 
 
 def _dof(text):
@@ -76,6 +80,14 @@ def _dof(text):
 
 
 def run(args):
+    if args.complete:
+        from .solutions import run_complete_frc
+
+        return run_complete_frc(args)
+    return _run_curve(args)
+
+
+def _run_curve(args):
     from qvsym.hb.frc import frc
 
     lo, hi = parse_frequency_range(args.omega, "--omega", hz=args.hz)

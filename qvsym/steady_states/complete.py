@@ -26,7 +26,7 @@ from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, FAILED, PARTIAL, StatusMixin
 from qvsym.steady_states.states import solutions
 
-__all__ = ["complete_frc", "CompleteResponse", "Branch", "frc"]
+__all__ = ["complete_frc", "complete_parameter", "CompleteResponse", "Branch", "frc", "continue_parameter"]
 
 #: a sample solution within this (relative to the amplitude) of a traced branch is on it
 ON_BRANCH = 1e-6
@@ -97,8 +97,9 @@ class CompleteResponse(StatusMixin):
         for i, b in enumerate(self.branches):
             a = b.amplitudes(dof)[:, 1]
             kind = "main" if i == 0 else ("isola" if b.isola else ("closed" if b.closed else "branch"))
-            rows.append({"branch": i, "kind": kind, "omega_min": float(np.min(b.omega)),
-                         "omega_max": float(np.max(b.omega)), "amplitude_min": float(np.min(a)),
+            var = "omega" if b.parameter is None else b.parameter
+            rows.append({"branch": i, "kind": kind, f"{var}_min": float(np.min(b.values)),
+                         f"{var}_max": float(np.max(b.values)), "amplitude_min": float(np.min(a)),
                          "amplitude_max": float(np.max(a)), "stable_part": bool(np.any(b.stable)),
                          "points": len(b)})
         return rows
@@ -141,11 +142,12 @@ def _worse(a, b):
     return FAILED if FAILED in (a, b) else max(a, b)
 
 
-def _return_index(curve, scale):
-    """The first point after the branch has left its start where it comes back to it, or None."""
+def _return_index(curve, scale, span):
+    """The first point after the branch has left its start where it comes back to it, or None
+    (``span``: the width of the range of the continuation variable)."""
     Q0 = curve.Q[:, 0]
     d = np.max(np.abs(curve.Q - Q0[:, None]), axis=0) / scale
-    w = np.abs(np.asarray(curve.omega) - curve.omega[0]) / max(abs(curve.omega[0]), 1e-300)
+    w = np.abs(np.asarray(curve.values) - curve.values[0]) / span
     gone = np.flatnonzero(d > 0.05)
     if gone.size == 0:
         return None
@@ -153,19 +155,24 @@ def _return_index(curve, scale):
     return int(back[0]) + 1 if back.size else None
 
 
-def _on_branch(branch, q, omega, scale):
-    """True when ``branch`` crosses ``omega`` at the solution ``q``."""
-    w = np.asarray(branch.omega)
-    for i in np.flatnonzero((w[:-1] - omega) * (w[1:] - omega) <= 0):
+def _on_branch(branch, q, value, scale):
+    """True when ``branch`` crosses ``value`` of its continuation variable at the solution ``q``."""
+    w = np.asarray(branch.values)
+    for i in np.flatnonzero((w[:-1] - value) * (w[1:] - value) <= 0):
         if w[i] == w[i + 1]:
             continue
-        f = (omega - w[i]) / (w[i + 1] - w[i])
+        f = (value - w[i]) / (w[i + 1] - w[i])
         guess = branch.Q[:, i] + f * (branch.Q[:, i + 1] - branch.Q[:, i])
         if np.max(np.abs(guess - q)) > 0.05 * scale:
             continue
         system = _system(branch)
         try:
-            exact = hb_frc.solve_at(system, guess, omega)
+            if branch.parameter is None:
+                exact = hb_frc.solve_at(system, guess, value)
+            else:
+                # the system with the parameter set (solve_at's own params argument is not used:
+                # it builds its fixed-parameter problem with the vector in the parameter-name slot)
+                exact = hb_frc.solve_at(system.with_params(**{branch.parameter: value}), guess, branch.omega[0])
         except ConvergenceError:  # fallback: the interpolated guess is not in Newton's basin; the next crossing is tried
             continue
         if np.max(np.abs(exact - q)) <= ON_BRANCH * scale:
@@ -184,21 +191,21 @@ def _system(curve):
     return _cached_system(curve.model, curve.harmonics, curve.subharmonic, curve.method)
 
 
-def _trace_seed(model, omega, q, w, options, scale, messages):
+def _trace_seed(sweep, q, w, scale, messages):
     """The branch through the seed (q, w): traced upwards; if it does not come back to the
     seed, downwards too and joined. Returns a Branch or None (both directions failed)."""
     parts = []
     for direction in (1.0, -1.0):
         try:
-            curve = hb_frc.frc(model, omega, start=(q, w), direction=direction, **options)
+            curve = sweep.trace(q, w, direction)
         except ConvergenceError as err:
-            messages.append(f"the branch from w = {w:.6g} rad/s failed going {'up' if direction > 0 else 'down'}: "
+            messages.append(f"the branch from {sweep.name} = {w:.6g} failed going {'up' if direction > 0 else 'down'}: "
                             f"{err}")
             curve = err.partial
         if curve is None or len(curve) < 2:
             parts.append(None)
             continue
-        back = _return_index(curve, scale)
+        back = _return_index(curve, scale, sweep.hi - sweep.lo)
         if back is not None and direction > 0:
             return _as_branch(_cut(curve, back), closed=True)
         parts.append(curve)
@@ -218,7 +225,93 @@ def _meets(branch, main, scale):
     return False
 
 
+@dataclass(frozen=True)
+class _Sweep:
+    """What the sampling loop needs of one continuation variable: its name and range, every
+    solution at one value (``solve``), the branch through a seed (``trace``)."""
+
+    name: str
+    lo: float
+    hi: float
+    solve: object
+    trace: object
+
+
+def _frequency_sweep(model, lo, hi, options, method, dof, starts):
+    def solve(w):
+        return solutions(model, w, harmonics=options["harmonics"], method=method, dof=dof, starts=starts,
+                         stability=False)
+
+    def trace(q, w, direction):
+        return hb_frc.frc(model, (lo, hi), start=(q, w), direction=direction, **options)
+
+    return _Sweep("w", lo, hi, solve, trace)
+
+
+def _parameter_sweep(model, name, lo, hi, omega, options, method, dof, starts):
+    def solve(v):
+        return solutions(model, omega, harmonics=options["harmonics"], params={name: v}, method=method, dof=dof,
+                         starts=starts, stability=False)
+
+    def trace(q, v, direction):
+        return hb_frc.continue_parameter(model, name, (lo, hi), omega, start=(q, v), direction=direction, **options)
+
+    return _Sweep(name, lo, hi, solve, trace)
+
+
 # long: the sampling rounds, the seeding and the bookkeeping of what was skipped read best as one loop
+def _complete(sweep, main, samples, max_rounds, progress):
+    """Every branch over sweep.lo..sweep.hi: ``main`` first, then one per seed off the traced
+    branches, on a sample refined by midpoints until a round finds no new solution."""
+    lo, hi = sweep.lo, sweep.hi
+    branches = [_as_branch(main)]
+    scale = max(float(np.max(np.abs(main.Q))), 1e-300)
+    messages, grid, counts, evaluated = [], np.zeros(0), [], []
+    points = np.linspace(lo, hi, int(samples) + 2)[1:-1]
+    unproven = 0
+    rounds = 0
+    for rounds in range(1, int(max_rounds) + 1):
+        new_found = 0
+        for w in points:
+            states = sweep.solve(w)
+            unproven += not states.evidence.proven
+            counts.append(len(states))
+            evaluated.append(w)
+            for q in states.points:
+                if any(_on_branch(b, q, w, scale) for b in branches):
+                    continue
+                new_found += 1
+                branch = _trace_seed(sweep, q, w, scale, messages)
+                if branch is None:
+                    messages.append(f"no branch could be traced from the solution at {sweep.name} = {w:.6g}")
+                    continue
+                if branch.closed:
+                    inside = np.min(branch.values) > lo and np.max(branch.values) < hi
+                    branch = _as_branch(branch, closed=True, isola=inside and not _meets(branch, main, scale))
+                branches.append(branch)
+            if progress:
+                print(f"complete: round {rounds}, {sweep.name} = {w:.4g}: {len(states)} solutions, "
+                      f"{len(branches)} branches", flush=True)
+        grid = np.sort(np.concatenate([grid, points]))
+        if new_found == 0:
+            break
+        edges = np.concatenate([[lo], grid, [hi]])
+        points = 0.5 * (edges[:-1] + edges[1:])
+    else:
+        messages.append(f"the refinement stopped at max_rounds = {max_rounds} with new solutions in the last round")
+    if unproven:
+        messages.append(f"{unproven} sample(s) not proven complete (see SteadyStates.evidence)")
+    status = PARTIAL if messages else COMPLETE
+    message = "; ".join(messages) if messages else (f"complete: {len(branches)} branch(es), no new solution at "
+                                                    f"the last of {rounds} sampling round(s)")
+    return CompleteResponse(branches, np.array(evaluated), np.array(counts, dtype=int), rounds, status, message)
+
+
+def _check_sampling(samples):
+    if isinstance(samples, bool) or int(samples) < 1:
+        raise InputError(f"samples must be an integer of at least 1, got {samples!r}")
+
+
 def complete_frc(model, omega=(0.2, 6.0), harmonics=5, *, samples=9, max_rounds=4, dof=0, starts=32,
                  progress=False, **options) -> CompleteResponse:
     """Every branch of periodic solutions of ``model`` over ``omega`` = (lo, hi) rad/s.
@@ -247,53 +340,37 @@ def complete_frc(model, omega=(0.2, 6.0), harmonics=5, *, samples=9, max_rounds=
     lo, hi = (float(v) for v in omega)
     if not (0 < lo < hi):
         raise InputError(f"omega range ({lo:g}, {hi:g}) must be increasing and positive (rad/s)")
-    if isinstance(samples, bool) or int(samples) < 1:
-        raise InputError(f"samples must be an integer of at least 1, got {samples!r}")
+    _check_sampling(samples)
     options = {"harmonics": harmonics, "dof": dof, **options}
-    method = options.get("method", "closed-form")
-    main = hb_frc.frc(model, (lo, hi), **options)
-    branches = [_as_branch(main)]
-    scale = max(float(np.max(np.abs(main.Q))), 1e-300)
-    messages, grid, counts, evaluated = [], np.zeros(0), [], []
-    points = np.linspace(lo, hi, int(samples) + 2)[1:-1]
-    unproven = 0
-    rounds = 0
-    for rounds in range(1, int(max_rounds) + 1):
-        new_found = 0
-        for w in points:
-            states = solutions(model, w, harmonics=harmonics, method=method, dof=dof, starts=starts,
-                               stability=False)
-            unproven += not states.evidence.proven
-            counts.append(len(states))
-            evaluated.append(w)
-            for q in states.points:
-                if any(_on_branch(b, q, w, scale) for b in branches):
-                    continue
-                new_found += 1
-                branch = _trace_seed(model, (lo, hi), q, w, options, scale, messages)
-                if branch is None:
-                    messages.append(f"no branch could be traced from the solution at w = {w:.6g} rad/s")
-                    continue
-                if branch.closed:
-                    inside = np.min(branch.omega) > lo and np.max(branch.omega) < hi
-                    branch = _as_branch(branch, closed=True, isola=inside and not _meets(branch, main, scale))
-                branches.append(branch)
-            if progress:
-                print(f"complete_frc: round {rounds}, w = {w:.4g} rad/s: {len(states)} solutions, "
-                      f"{len(branches)} branches", flush=True)
-        grid = np.sort(np.concatenate([grid, points]))
-        if new_found == 0:
-            break
-        edges = np.concatenate([[lo], grid, [hi]])
-        points = 0.5 * (edges[:-1] + edges[1:])
-    else:
-        messages.append(f"the refinement stopped at max_rounds = {max_rounds} with new solutions in the last round")
-    if unproven:
-        messages.append(f"{unproven} sample(s) not proven complete (see SteadyStates.evidence)")
-    status = PARTIAL if messages else COMPLETE
-    message = "; ".join(messages) if messages else (f"complete: {len(branches)} branch(es), no new solution at "
-                                                    f"the last of {rounds} sampling round(s)")
-    return CompleteResponse(branches, np.array(evaluated), np.array(counts, dtype=int), rounds, status, message)
+    sweep = _frequency_sweep(model, lo, hi, options, options.get("method", "closed-form"), dof, starts)
+    return _complete(sweep, hb_frc.frc(model, (lo, hi), **options), samples, max_rounds, progress)
+
+
+def complete_parameter(model, name, values, omega, harmonics=5, *, samples=9, max_rounds=4, dof=0, starts=32,
+                       progress=False, **options) -> CompleteResponse:
+    """Every branch of periodic solutions of ``model`` at the fixed frequency ``omega`` (rad/s)
+    over the parameter range ``values`` = (lo, hi) of ``name``: :func:`complete_frc` with the
+    parameter as the continuation variable (every solution at sampled parameter values, a
+    continuation seeded from each one off the traced branches). ``options`` go to
+    :func:`qvsym.hb.frc.continue_parameter`.
+
+    Returns
+    -------
+    CompleteResponse
+        Its branches are parameter curves (``Curve.values`` holds the parameter).
+    """
+    model = load_model(model)
+    if name not in model.parameter_names:
+        raise InputError(f"unknown parameter {name!r}; the parameters of {model.name} are "
+                         f"{', '.join(model.parameter_names)}")
+    lo, hi = (float(v) for v in values)
+    if not lo < hi:
+        raise InputError(f"range of {name} ({lo:g}, {hi:g}) must be increasing")
+    _check_sampling(samples)
+    options = {"harmonics": harmonics, "dof": dof, **options}
+    sweep = _parameter_sweep(model, name, lo, hi, omega, options, options.get("method", "closed-form"), dof, starts)
+    main = hb_frc.continue_parameter(model, name, (lo, hi), omega, **options)
+    return _complete(sweep, main, samples, max_rounds, progress)
 
 
 @functools.wraps(hb_frc.frc)
@@ -307,4 +384,18 @@ frc.__doc__ = (hb_frc.frc.__doc__ or "") + """
     With ``complete=True`` (keyword): :func:`qvsym.steady_states.complete.complete_frc`, every
     branch in the range, isolas included (a :class:`CompleteResponse`; ``samples``,
     ``max_rounds`` and ``starts`` are its own keywords).
+"""
+
+
+@functools.wraps(hb_frc.continue_parameter)
+def continue_parameter(*args, complete=False, **kwargs):
+    if complete:
+        return complete_parameter(*args, **kwargs)
+    return hb_frc.continue_parameter(*args, **kwargs)
+
+
+continue_parameter.__doc__ = (hb_frc.continue_parameter.__doc__ or "") + """
+    With ``complete=True`` (keyword): :func:`qvsym.steady_states.complete.complete_parameter`,
+    continuation seeded from every solution at the fixed frequency on a refined sample of the
+    parameter range (a :class:`CompleteResponse`).
 """
