@@ -66,7 +66,10 @@ def test_duffing_root_count_is_the_same_at_every_frequency(w):
     # count that changes with w
     system = qvsym.harmonic_system(qvsym.load_model("duffing").with_params(c=0.1, F=0.3), 1)
     hom = solve_polynomial(polynomial_system(system, w))
-    assert hom.finite == 9 and hom.failed == 0 and hom.at_infinity == 18
+    assert hom.finite == 9 and hom.failed == 0
+    # every path of the run kept is accounted for; roots only a smaller perturbation found are
+    # counted at infinity in it
+    assert hom.finite - hom.other_runs + hom.at_infinity + hom.failed == 27
 
 
 def independent_multistart(system, omega, starts=200, seed=11):
@@ -296,6 +299,7 @@ def test_frc_complete_on_the_command_line_table_json_and_figure(tmp_path, capsys
     assert main(["frc", "duffing", "--omega", "1:2", "--complete", "--backbone"]) == 2
 
 
+@pytest.mark.slow
 def test_complete_parameter_continuation_finds_the_branch_plain_continuation_misses():
     # the isola model at 1.05 rad/s with the forcing F as the parameter: continuation from
     # F = 0.02 stays on the small response; every solution at the sampled F seeds the branch
@@ -314,3 +318,92 @@ def test_complete_parameter_continuation_finds_the_branch_plain_continuation_mis
     branch = result.branches[1]
     for q in large:
         assert np.min(np.max(np.abs(branch.Q - q[:, None]), axis=0)) < 0.05
+
+
+def isola_exact_roots(w, k=1.0, k3=0.1, c0=0.12, c2=0.4, c4=0.2, F=0.04):
+    """Every complex solution Q = (a0, a1, b1) of the one-harmonic balance of the isola model,
+    x = a0 + a1 cos(w t) + b1 sin(w t), derived here by hand. The mean equation is
+    a0 (k + k3 a0^2 + 3/2 k3 r) = 0 with r = a1^2 + b1^2 (the damping term is the derivative
+    of a polynomial in x, of mean zero). On each branch (a0 = 0, or a0^2 = -(k + 3/2 k3 r) / k3)
+    the first harmonic reads alpha a1 + beta b1 = F, alpha b1 - beta a1 = 0 with
+    alpha = k - w^2 + k3 (3 a0^2 + 3/4 r) and beta = w (c0 - c2 (a0^2 + r/4)
+    + c4 (a0^4 + 3/2 a0^2 r + r^2/8)), so a1 = F alpha / D, b1 = F beta / D with D = alpha^2 +
+    beta^2, and r D = F^2: a quintic in r on each branch, 5 + 2 x 5 = 15 solutions."""
+    from numpy.polynomial import polynomial as P
+
+    out = []
+    for a0sq in ([0.0], [-k / k3, -1.5]):          # a0^2 as a polynomial in r
+        alpha = P.polyadd([k - w * w], P.polyadd(P.polymul([3 * k3], a0sq), [0, 0.75 * k3]))
+        ceff = P.polyadd(P.polyadd([c0], P.polymul([-c2], P.polyadd(a0sq, [0, 0.25]))),
+                         P.polymul([c4], P.polyadd(P.polyadd(P.polypow(a0sq, 2), P.polymul([0, 1.5], a0sq)),
+                                                   [0, 0, 0.125])))
+        beta = P.polymul([w], ceff)
+        quintic = P.polysub(P.polymul([0, 1], P.polyadd(P.polypow(alpha, 2), P.polypow(beta, 2))), [F * F])
+        slope = P.polyder(quintic)
+        for r in P.polyroots(quintic):
+            for _ in range(5):    # the roots span 1e-3 .. 1e5: Newton polishes the small ones
+                r = r - P.polyval(r, quintic) / P.polyval(r, slope)
+            a, b = P.polyval(r, alpha), P.polyval(r, beta)
+            D = a * a + b * b
+            a0 = np.sqrt(complex(P.polyval(r, a0sq)))
+            for s in ((1, -1) if abs(a0) > 0 else (1,)):
+                out.append([s * a0, F * a / D, F * b / D])
+    return np.array(out).T
+
+
+@pytest.mark.parametrize("w", [0.5, 0.85, 1.05, 1.2])
+def test_isola_homotopy_finds_every_root_below_its_reach_and_nothing_else(w):
+    # the isola model's balance has 15 finite roots (isola_exact_roots) for every w, most of
+    # them huge complex ones near the points a1 = +-i b1 at infinity, where the coefficients'
+    # round-off leaves clusters no endgame separates; the homotopy of the perturbed system
+    # decides every one of its 75 paths and claims the roots below infinity_reach: exactly
+    # those of the exact list, no more, the real ones equal to the independent multistart
+    system = qvsym.harmonic_system(ISOLA, 1)
+    poly = polynomial_system(system, w)
+    hom = solve_polynomial(poly)
+    assert hom.paths == 75 and hom.failed == 0
+    assert hom.finite - hom.other_runs + hom.at_infinity == 75
+    exact = isola_exact_roots(w)
+    assert exact.shape == (3, 15)
+    found = poly.scale * hom.solutions
+    reach = poly.scale * hom.infinity_reach
+    below = exact[:, np.max(np.abs(exact), axis=0) < reach]
+    assert below.shape[1] >= 1 and found.shape[1] >= below.shape[1]
+    # tolerance: the recovered coefficients are exact to about 1e-14, which moves a root of
+    # scaled size 60 (|Q| = 2.7) by 3e-7 (Newton on the recovered system from the exact root)
+    for q in below.T:      # every exact root below the reach is found
+        assert np.min(np.max(np.abs(found - q[:, None]), axis=0)) < 1e-6 * max(1.0, np.max(np.abs(q)))
+    for q in found.T:      # and everything found is an exact root
+        assert np.min(np.max(np.abs(exact - q[:, None]), axis=0)) < 1e-6 * max(1.0, np.max(np.abs(q)))
+    # the real solutions: those of the exact list (all small), and the independent plain-Newton
+    # multistart finds no other (it may miss some: it proves nothing)
+    real = (poly.scale * hom.real_solutions()).T
+    exact_real = exact[:, np.max(np.abs(exact.imag), axis=0) < 1e-9].real.T
+    assert len(real) == len(exact_real) == (3 if w == 1.05 else 1)
+    np.testing.assert_allclose(real[np.argsort(real[:, 1])], exact_real[np.argsort(exact_real[:, 1])], atol=1e-7)
+    for q in independent_multistart(system, w):
+        assert np.min(np.max(np.abs(real - q[None, :]), axis=1)) < 1e-7   # recovered vs closed form: see above
+
+
+def test_parameter_homotopy_reaches_every_frequency_with_every_path_accounted_for():
+    # one total-degree solve at a complex w*, then the same 75 paths to each real frequency:
+    # every path ends somewhere at every frequency, what is found is an exact root
+    # (isola_exact_roots), every exact root below the reach is found, and the real ones are
+    # those of the exact list
+    from qvsym.steady_states.parameter import frequency_start, track_frequencies
+
+    ws = [0.5, 0.85, 1.05, 1.2]
+    start = frequency_start(qvsym.harmonic_system(ISOLA, 1), (0.5, 1.2))
+    assert start.start.paths == 75 and start.start.failed == 0
+    tracks = track_frequencies(start, ws)
+    scale = tracks.family.scale
+    for j, w in enumerate(ws):
+        assert tracks.paths[j] == 75 and tracks.failed[j] == 0
+        assert tracks.solutions[j].shape[1] + tracks.at_infinity[j] == 75
+        exact = isola_exact_roots(w)
+        found = scale * tracks.solutions[j]
+        for q in found.T:
+            assert np.min(np.max(np.abs(exact - q[:, None]), axis=0)) < 1e-6 * max(1.0, np.max(np.abs(q)))
+        for q in exact[:, np.max(np.abs(exact), axis=0) < scale * tracks.infinity_reach[j]].T:
+            assert np.min(np.max(np.abs(found - q[:, None]), axis=0)) < 1e-6 * max(1.0, np.max(np.abs(q)))
+        assert tracks.real_solutions(j).shape[1] == (3 if w == 1.05 else 1)

@@ -24,7 +24,7 @@ from qvsym.hb import frc as hb_frc
 from qvsym.hb.curve import Curve
 from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, FAILED, PARTIAL, StatusMixin
-from qvsym.steady_states.states import solutions
+from qvsym.steady_states.states import frequency_start_for, solutions, solutions_at
 
 __all__ = ["complete_frc", "complete_parameter", "CompleteResponse", "Branch", "frc", "continue_parameter"]
 
@@ -228,7 +228,8 @@ def _meets(branch, main, scale):
 @dataclass(frozen=True)
 class _Sweep:
     """What the sampling loop needs of one continuation variable: its name and range, every
-    solution at one value (``solve``), the branch through a seed (``trace``)."""
+    solution at each of a list of values (``solve``: a list of SteadyStates), the branch
+    through a seed (``trace``)."""
 
     name: str
     lo: float
@@ -237,10 +238,14 @@ class _Sweep:
     trace: object
 
 
-def _frequency_sweep(model, lo, hi, options, method, dof, starts):
-    def solve(w):
-        return solutions(model, w, harmonics=options["harmonics"], method=method, dof=dof, starts=starts,
-                         stability=False)
+def _frequency_sweep(model, lo, hi, options, method, dof, starts, parameter_homotopy):
+    # one total-degree solve at a complex frequency for the whole range, then a parameter
+    # homotopy to every sample (None for a model without a polynomial closed form)
+    start = frequency_start_for(model, (lo, hi)) if method == "closed-form" and parameter_homotopy else None
+
+    def solve(points):
+        return solutions_at(model, points, harmonics=options["harmonics"], method=method, dof=dof, starts=starts,
+                            stability=False, start=start, parameter_homotopy=parameter_homotopy)
 
     def trace(q, w, direction):
         return hb_frc.frc(model, (lo, hi), start=(q, w), direction=direction, **options)
@@ -249,9 +254,9 @@ def _frequency_sweep(model, lo, hi, options, method, dof, starts):
 
 
 def _parameter_sweep(model, name, lo, hi, omega, options, method, dof, starts):
-    def solve(v):
-        return solutions(model, omega, harmonics=options["harmonics"], params={name: v}, method=method, dof=dof,
-                         starts=starts, stability=False)
+    def solve(points):
+        return [solutions(model, omega, harmonics=options["harmonics"], params={name: v}, method=method, dof=dof,
+                          starts=starts, stability=False) for v in points]
 
     def trace(q, v, direction):
         return hb_frc.continue_parameter(model, name, (lo, hi), omega, start=(q, v), direction=direction, **options)
@@ -272,8 +277,7 @@ def _complete(sweep, main, samples, max_rounds, progress):
     rounds = 0
     for rounds in range(1, int(max_rounds) + 1):
         new_found = 0
-        for w in points:
-            states = sweep.solve(w)
+        for w, states in zip(points, sweep.solve(points)):
             unproven += not states.evidence.proven
             counts.append(len(states))
             evaluated.append(w)
@@ -313,7 +317,7 @@ def _check_sampling(samples):
 
 
 def complete_frc(model, omega=(0.2, 6.0), harmonics=5, *, samples=9, max_rounds=4, dof=0, starts=32,
-                 progress=False, **options) -> CompleteResponse:
+                 progress=False, parameter_homotopy=True, **options) -> CompleteResponse:
     """Every branch of periodic solutions of ``model`` over ``omega`` = (lo, hi) rad/s.
 
     Parameters
@@ -329,6 +333,9 @@ def complete_frc(model, omega=(0.2, 6.0), harmonics=5, *, samples=9, max_rounds=
         Rounds at most; the refinement stops earlier at a round that finds no new solution.
     starts : int
         Multistart starts of each :func:`solutions` call.
+    parameter_homotopy : bool
+        One total-degree homotopy at a complex frequency for the whole range, and a parameter
+        homotopy from it to every sample (default); False: a total-degree homotopy per sample.
     options
         Passed on to :func:`qvsym.hb.frc.frc` (``max_points``, ``method``, ``stability`` ...).
 
@@ -342,7 +349,8 @@ def complete_frc(model, omega=(0.2, 6.0), harmonics=5, *, samples=9, max_rounds=
         raise InputError(f"omega range ({lo:g}, {hi:g}) must be increasing and positive (rad/s)")
     _check_sampling(samples)
     options = {"harmonics": harmonics, "dof": dof, **options}
-    sweep = _frequency_sweep(model, lo, hi, options, options.get("method", "closed-form"), dof, starts)
+    sweep = _frequency_sweep(model, lo, hi, options, options.get("method", "closed-form"), dof, starts,
+                             parameter_homotopy)
     return _complete(sweep, hb_frc.frc(model, (lo, hi), **options), samples, max_rounds, progress)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from qvsym.steady_states.tracker import TrackerSettings, real_segment, track
 
-__all__ = ["TotalDegreeHomotopy", "HomotopySolve", "solve_polynomial", "INFINITY_TOLERANCE", "REAL_TOLERANCE"]
+__all__ = ["TotalDegreeHomotopy", "HomotopySolve", "solve_polynomial", "solve_once", "newton_refine", "INFINITY_TOLERANCE", "REAL_TOLERANCE"]
 
 #: an endpoint with |x0| below this share of |X| is at infinity
 INFINITY_TOLERANCE = 1e-7
@@ -40,6 +40,11 @@ SINGULAR_AGREEMENT = 1e-5
 GROWTH_RATIO = 0.95
 #: a path whose residual falls by less than this per endgame level (tenfold is a finite end) diverges
 FINITE_FALL = 0.2
+#: sizes of the random complex top-degree perturbation tried in turn (rows scaled to a largest
+#: coefficient of one)
+PERTURBATIONS = (1e-9, 1e-7, 1e-5)
+#: Newton on the exact system from a perturbed root must stay this close (relative) to it
+PERTURBED_DISTANCE = 0.05
 #: Newton's solution ends a path only when the path's point at the level is this close to it
 #: (relative; Newton from far would land in any basin)
 ENDPOINT_DISTANCE = 1e-3
@@ -100,6 +105,13 @@ class HomotopySolve:
         where it was lost): a finite solution beyond it could be among those paths, one below
         it would have been reached (inf when no path went to infinity).
     gamma : complex
+    perturbation : float
+        The size of the top-degree perturbation of the run kept (0: the exact system).
+    attempts : tuple of (float, int)
+        Every perturbation tried and the paths that failed with it.
+    other_runs : int
+        Roots in ``solutions`` that only an earlier (smaller) perturbation found: the run kept
+        counts their paths at infinity (its perturbation moved them too far for Newton).
     """
 
     paths: int
@@ -111,6 +123,9 @@ class HomotopySolve:
     steps: int
     gamma: complex
     infinity_reach: float = np.inf
+    perturbation: float = 0.0
+    attempts: tuple = ()
+    other_runs: int = 0
 
     @property
     def finite(self) -> int:
@@ -125,19 +140,58 @@ class HomotopySolve:
         return x[:, real].real
 
 
-def solve_polynomial(poly, seed=0, settings=TrackerSettings()) -> HomotopySolve:
+def solve_polynomial(poly, seed=0, settings=TrackerSettings(), perturbations=PERTURBATIONS) -> HomotopySolve:
     """Every isolated solution of the :class:`~qvsym.steady_states.polynomial.PolynomialSystem` ``poly``.
 
-    ``seed`` fixes gamma and the patch (a result is reproducible); ``settings`` the tracker.
+    Runs :func:`solve_once` with each of ``perturbations`` in turn until one leaves no path
+    failed (the last is kept otherwise); every root of ``poly`` that any run found is kept
+    (each is a root of ``poly``, by Newton on it), the path accounting and ``infinity_reach``
+    are those of the run kept, and ``attempts`` lists (perturbation, failed paths) of each.
+    A larger perturbation brings the roots from infinity nearer (a smaller reach) and lets the
+    endgame separate them; the smallest that decides every path is used.
+    """
+    attempts, found = [], []
+    for delta in perturbations:
+        result = solve_once(poly, seed=seed, settings=settings, perturbation=delta)
+        attempts.append((float(delta), result.failed))
+        found.append(result.solutions)
+        if result.failed == 0:
+            break
+    kept = result.solutions
+    extra = [x[:, [not any(_same(x[:, j], kept[:, k]) for k in range(kept.shape[1])) for j in range(x.shape[1])]]
+             for x in found[:-1]]
+    extra = _distinct(np.concatenate(extra, axis=1)) if extra else kept[:, :0]
+    return replace(result, solutions=np.concatenate([kept, extra], axis=1), attempts=tuple(attempts),
+                   other_runs=int(extra.shape[1]))
+
+
+def solve_once(poly, seed=0, settings=TrackerSettings(), perturbation=PERTURBATIONS[0]) -> HomotopySolve:
+    """One total-degree homotopy for ``poly``.
+
+    ``seed`` fixes gamma, the patch and the perturbation (a result is reproducible);
+    ``settings`` the tracker. With ``perturbation`` > 0 (default) the homotopy solves the
+    perturbed system (:meth:`PolynomialSystem.perturbed`), whose prod d_i roots are all finite,
+    and Newton on ``poly`` from each decides: a root of ``poly`` when it converges, well
+    conditioned, within PERTURBED_DISTANCE; otherwise the perturbed root is one the
+    perturbation brought in from infinity (counted at infinity; ``infinity_reach`` is the
+    smallest of them). Without it, paths to infinity meet the degenerate top-degree part of a
+    harmonic-balance system (a power of a1^2 + b1^2 at the points a1 = +-i b1), where round-off
+    of the coefficients leaves clusters of roots no endgame separates in double precision.
     """
     rng = np.random.default_rng(seed)
     n = poly.size
     gamma = complex(np.exp(2j * np.pi * rng.uniform()))
     patch = rng.normal(size=n + 1) + 1j * rng.normal(size=n + 1)
     patch /= np.linalg.norm(patch)
+    exact = poly
+    if perturbation:
+        poly = exact.perturbed(perturbation, seed=int(rng.integers(1 << 31)))
     hom = TotalDegreeHomotopy(poly, gamma, patch)
     starts = hom.start_points()
-    kind, x, steps, reach = _endpoints(hom, starts, settings)
+    # the perturbed system has no root at infinity: the growth heuristic (_diverging) is not
+    # needed there, and an undecided path stays failed
+    heuristic = not perturbation
+    kind, x, steps, reach = _endpoints(hom, starts, settings, heuristic)
     crossed = _crossings(kind, x)
     # retracked with smaller steps: paths lost before the endgame and paths that jumped (a path
     # the endgame could not decide is not retracked: smaller steps do not move t closer to 1)
@@ -145,21 +199,46 @@ def solve_polynomial(poly, seed=0, settings=TrackerSettings()) -> HomotopySolve:
     if again.size:
         fine = replace(settings, max_step=settings.max_step / 8, tol=settings.tol / 100,
                        first_step=settings.first_step / 8)
-        k2, x2, more, r2 = _endpoints(hom, starts[:, again], fine)
+        k2, x2, more, r2 = _endpoints(hom, starts[:, again], fine, heuristic)
         steps += more
         kind[again], x[:, again], reach[again] = k2, x2, r2
         still = _crossings(kind, x)
         kind[still & (kind == "regular")] = "failed"
     kind[kind == "lost"] = "failed"
+    if perturbation:
+        _to_exact(exact, kind, x, reach)
+        # two perturbed roots at one root of the exact system: a jump, or a multiple root
+        # split by the perturbation (which Newton then finds singular): not decided
+        kind[_crossings(kind, x)] = "failed"
     regular = _distinct(x[:, kind == "regular"])
     singular = _distinct(x[:, kind == "singular"])
     return HomotopySolve(paths=int(starts.shape[1]), solutions=regular, singular=singular,
                          at_infinity=int(np.sum(kind == "infinity")), failed=int(np.sum(kind == "failed")),
                          crossings=int(np.sum(crossed)), steps=int(steps), gamma=gamma,
-                         infinity_reach=float(np.min(reach[kind == "infinity"], initial=np.inf)))
+                         infinity_reach=float(np.min(reach[kind == "infinity"], initial=np.inf)),
+                         perturbation=float(perturbation), attempts=((float(perturbation), int(np.sum(kind == "failed"))),))
 
 
-def _endpoints(hom, starts, settings):
+def _to_exact(exact, kind, x, reach):
+    """Newton on the exact system from every regular (or singular) root of the perturbed one (in place):
+    "regular" when it converges well conditioned within PERTURBED_DISTANCE, "infinity"
+    otherwise (reach: its size)."""
+    reg = np.flatnonzero((kind == "regular") | (kind == "singular"))
+    if reg.size == 0:
+        return
+    xf, conv, cond = newton_refine(exact, x[:, reg])
+    size = np.max(np.abs(x[:, reg]), axis=0)
+    # relative to the root Newton found: a huge perturbed root must not count as near a small one
+    near = np.max(np.abs(xf - x[:, reg]), axis=0) <= PERTURBED_DISTANCE * np.maximum(np.max(np.abs(xf), axis=0), 1.0)
+    # an ill-conditioned end is not told apart from the perturbation's roots near infinity
+    # (a multiple root of the exact system too: it then sets infinity_reach)
+    good = conv & near & (cond < SINGULAR_CONDITION)
+    x[:, reg[good]] = xf[:, good]
+    kind[reg[~good]] = "infinity"
+    reach[reg[~good]] = size[~good]
+
+
+def _endpoints(hom, starts, settings, diverging=True):
     """Track from t = 0 to 1 - r, then the geometric endgame: on to t = 1 - r 10^-k, k = 1, 2,
     ..., and at every level Newton on F(x) = 0 from the affine point. A path is "regular" when
     Newton converges to a well-conditioned solution within ENDPOINT_DISTANCE of the point,
@@ -196,7 +275,7 @@ def _endpoints(hom, starts, settings):
         with np.errstate(all="ignore"):
             residual[level, idx[fin]] = np.max(np.abs(poly.evaluate(guess[:, fin])[0]), axis=0)
             sizes[level, idx[fin]] = np.max(np.abs(guess[:, fin]), axis=0)
-        xf, conv, cond = _refine(poly, np.where(fin[None, :], guess, 0.0))
+        xf, conv, cond = newton_refine(poly, np.where(fin[None, :], guess, 0.0))
         near_end = np.max(np.abs(xf - guess), axis=0) <= ENDPOINT_DISTANCE * np.maximum(np.max(np.abs(xf), axis=0), 1.0)
         good = fin & conv & near_end & (cond < SINGULAR_CONDITION) & \
             (np.max(np.abs(xf), axis=0) < 1.0 / INFINITY_TOLERANCE)
@@ -215,7 +294,8 @@ def _endpoints(hom, starts, settings):
     undecided = np.flatnonzero(kind == "failed")
     with np.errstate(all="ignore"):
         size = np.max(np.abs(X[1:]), axis=0) / np.abs(X[0])
-    kind[undecided[_diverging(residual[:, undecided], sizes[:, undecided])]] = "infinity"
+    if diverging:
+        kind[undecided[_diverging(residual[:, undecided], sizes[:, undecided])]] = "infinity"
     reach = np.where(kind == "infinity", size, np.nan)
     return kind, x, steps, np.where(np.isfinite(reach) | (kind != "infinity"), reach, np.inf)
 
@@ -240,7 +320,7 @@ def _diverging(residual, sizes):
     return out
 
 
-def _refine(poly, x, iterations=12):
+def newton_refine(poly, x, iterations=12):
     """Complex Newton on F(x) = 0 from x (n, B): (x, converged, condition number of dF/dx
     with its rows and columns scaled: rows to a largest entry of one, columns by max(1, |x_j|),
     so that a large solution is not called singular for its size alone)."""

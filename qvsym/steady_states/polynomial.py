@@ -19,6 +19,7 @@ in complex arithmetic, affine or homogenized (x0^(d_i) F_i(x / x0)) for projecti
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -26,7 +27,7 @@ import numpy as np
 
 from qvsym.errors import GenerationError, InputError
 
-__all__ = ["PolynomialSystem", "polynomial_system", "MAX_GRID"]
+__all__ = ["PolynomialSystem", "polynomial_system", "raw_coefficients", "forcing_amplitude", "state_degree", "MAX_GRID"]
 
 #: largest interpolation grid (d + 1)^n accepted (about 2 s of residual evaluations)
 MAX_GRID = 400_000
@@ -100,18 +101,40 @@ class PolynomialSystem:
             for k in np.flatnonzero(C[i]):
                 rows.setdefault((int(lead[i, k]),) + tuple(int(a) for a in E[k]), {})[i] = C[i, k]
         U = np.array(sorted(rows), dtype=int).reshape(-1, n + 1)        # homogeneous exponents (U, n + 1)
-        Ch = np.zeros((n, len(U)))
+        Ch = np.zeros((n, len(U)), dtype=C.dtype)
         for u, key in enumerate(map(tuple, U)):
             for i, c in rows[key].items():
                 Ch[i, u] = c
         parts = [U]
-        D = np.zeros((n, n + 1, len(U)))
+        D = np.zeros((n, n + 1, len(U)), dtype=C.dtype)
         for v in range(n + 1):
             Ev = U.copy()
             Ev[:, v] = np.maximum(Ev[:, v] - 1, 0)
             parts.append(Ev)
             D[:, v] = Ch * U[:, v][None, :]
         return _Table(np.concatenate(parts), Ch, D, int(d.max()))
+
+    def perturbed(self, delta, seed=0) -> "PolynomialSystem":
+        """The system with every monomial of top degree d_i of equation i given a random complex
+        coefficient of size ``delta`` added (the rows are scaled to a largest coefficient of
+        one): generic at infinity, so all prod d_i roots are finite and isolated (Sommese and
+        Wampler 2005, section 8.4), while a root x of moderate size moves by about
+        delta |x|^d_i times its condition number."""
+        rng = np.random.default_rng(seed)
+        n = self.size
+        top = set()
+        for d in set(int(v) for v in self.degrees):
+            for combo in itertools.combinations_with_replacement(range(n), d):
+                top.add(tuple(np.bincount(np.array(combo, dtype=int), minlength=n)))
+        exponents = sorted(set(map(tuple, self.exponents.tolist())) | top)
+        column = {e: j for j, e in enumerate(exponents)}
+        C = np.zeros((n, len(exponents)), dtype=complex)
+        C[:, [column[tuple(e)] for e in self.exponents.tolist()]] = self.coefficients
+        for i in range(n):
+            for e in exponents:
+                if sum(e) == self.degrees[i]:
+                    C[i, column[e]] += delta * (rng.normal() + 1j * rng.normal())
+        return PolynomialSystem(np.array(exponents, dtype=int), C, self.degrees, self.scale, self.row_scale)
 
     def residual(self, Q):
         """R(Q) = row_scale F(Q / scale) for Q of shape (n, B) (the closed form, rebuilt)."""
@@ -152,14 +175,22 @@ def polynomial_system(system, omega, params=None, degree=None, scale=None) -> Po
     GenerationError
         The residual is not a polynomial of degree d (it does not match its recovery).
     """
-    d = _degree(system, degree)
+    d = state_degree(system, degree)
+    p = system.params if params is None else np.asarray(params, dtype=float)
+    omega = float(omega)
+    s = forcing_amplitude(system, omega, p, d) if scale is None else float(scale)
+    C, E = raw_coefficients(system, omega, p, d, s)
+    return _assembled(system, omega, p, C, E, s)
+
+
+def raw_coefficients(system, omega, params, d, scale):
+    """The monomial coefficients of R(scale x, ``omega``) (not row-scaled): (C (n, M), E (M, n)),
+    every monomial of total degree at most d (see :func:`polynomial_system`)."""
     n = system.size
     if (d + 1) ** n > MAX_GRID:
         raise InputError(f"the polynomial system has n = {n} unknowns of degree {d}: its interpolation grid "
                          f"({d + 1}^{n} points) is too large; use fewer homotopy harmonics")
-    p = system.params if params is None else np.asarray(params, dtype=float)
-    omega = float(omega)
-    s = forcing_amplitude(system, omega, p, d) if scale is None else float(scale)
+    p, s = params, scale
     nodes = np.cos(np.pi * np.arange(d + 1) / d)
     grid = np.stack(np.meshgrid(*([nodes] * n), indexing="ij")).reshape(n, -1)
     R = np.asarray(system.residual(s * grid, omega, p), dtype=float).reshape((n,) + (d + 1,) * n)
@@ -176,8 +207,7 @@ def polynomial_system(system, omega, params=None, degree=None, scale=None) -> Po
         raise GenerationError(f"the residual of {system.model.name!r} is not a polynomial of degree {d} in Q "
                               f"(terms of higher degree of relative size {high / max(top, 1e-300):.1e}); "
                               "use method='aft' with the deflated multistart")
-    C, E = C[:, total <= d], E[total <= d]
-    return _assembled(system, omega, p, C, E, s)
+    return C[:, total <= d], E[total <= d]
 
 
 def _assembled(system, omega, p, C, E, s):
@@ -202,7 +232,7 @@ def _assembled(system, omega, p, C, E, s):
     return poly
 
 
-def _degree(system, degree):
+def state_degree(system, degree):
     if degree is not None:
         return int(degree)
     if system.method != "closed-form":

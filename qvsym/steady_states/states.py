@@ -22,9 +22,10 @@ from qvsym.model.catalog import load_model
 from qvsym.results import COMPLETE, PARTIAL, StatusMixin, status_fields, to_jsonable
 from qvsym.steady_states.deflation import deflated_multistart, distinct_columns, polish
 from qvsym.steady_states.homotopy import solve_polynomial
+from qvsym.steady_states.parameter import frequency_start, track_frequencies
 from qvsym.steady_states.polynomial import polynomial_system
 
-__all__ = ["solutions", "SteadyStates", "Completeness", "MAX_PATHS"]
+__all__ = ["solutions", "solutions_at", "frequency_start_for", "SteadyStates", "Completeness", "MAX_PATHS"]
 
 #: the total-degree homotopy is skipped (and the skip reported) above this many paths
 MAX_PATHS = 5000
@@ -50,8 +51,9 @@ class Completeness:
         The homotopy's paths (the Bezout number) and where they ended; ``real`` counts the
         real finite solutions.
     infinity_reach : float
-        The smallest max |Q| (units of the coordinates) at which a path judged at infinity was
-        left: the homotopy's claim covers the finite solutions below it.
+        The smallest max |Q| (units of the coordinates) of a path end that is not a finite
+        solution (a root of the perturbation, or where a path judged at infinity was left):
+        the homotopy's claim covers the well-conditioned finite solutions below it.
     lifted, lift_failed : int
         Real homotopy solutions lifted to H, and those Newton lost on the way.
     starts, second_net_only : int
@@ -60,6 +62,17 @@ class Completeness:
         Starts that left the bound, starts that did not converge in the iterations.
     skipped : str
         Why the homotopy was not run ("" when it was).
+    start_paths, start_failed : int
+        With a parameter homotopy (:func:`solutions_at`): the paths of the total-degree solve at
+        the complex start frequency and those of them that failed (0 and 0 otherwise; ``paths``
+        is then the finite count tracked from there).
+    perturbation : float
+        Size of the random top-degree perturbation the homotopy solved (0: the exact system):
+        its roots that are not roots of the exact system (Newton) are counted at infinity.
+    other_runs : int
+        Finite solutions that only a run with a smaller perturbation found (their paths are
+        counted at infinity in the run whose accounting is shown; finite - other_runs +
+        at_infinity + failed = paths).
     """
 
     method: str
@@ -79,6 +92,10 @@ class Completeness:
     multistart_diverged: int = 0
     multistart_stalled: int = 0
     skipped: str = ""
+    start_paths: int = 0
+    start_failed: int = 0
+    perturbation: float = 0.0
+    other_runs: int = 0
 
     def as_dict(self):
         return dict(self.__dict__)
@@ -168,8 +185,8 @@ class SteadyStates(StatusMixin):
         if ev.homotopy_harmonics is not None:
             lines.append(f"homotopy at H0 = {ev.homotopy_harmonics}: {ev.paths} paths, {ev.finite} finite "
                          f"({ev.real} real, {ev.singular} singular), {ev.at_infinity} at infinity, {ev.failed} failed; "
-                         f"{ev.lifted} lifted to H = {self.harmonics}, {ev.lift_failed} lost; paths at infinity "
-                         f"left at |Q| >= {ev.infinity_reach:.3g}")
+                         f"{ev.lifted} lifted to H = {self.harmonics}, {ev.lift_failed} lost; every solution with "
+                         f"max |Q| < {ev.infinity_reach:.3g} found (top-degree perturbation {ev.perturbation:.0e})")
         lines.append(f"second net: {ev.starts} starts, {ev.second_net_only} solution(s) only it found, "
                      f"{ev.multistart_diverged} diverged, {ev.multistart_stalled} stalled (deflated)")
         lines.append(self.message)
@@ -239,10 +256,29 @@ def solutions(model, omega, harmonics=5, params=None, *, subharmonic=1, method="
     -------
     SteadyStates
     """
+    return solutions_at(model, [omega], harmonics, params, subharmonic=subharmonic, method=method, dof=dof,
+                        homotopy_harmonics=homotopy_harmonics, starts=starts, seed=seed, stability=stability,
+                        parameter_homotopy=False)[0]
+
+
+# long: the checks, the homotopy (total degree, or once and then a parameter homotopy) and the per-frequency loop
+def solutions_at(model, omegas, harmonics=5, params=None, *, subharmonic=1, method="closed-form", dof=0,
+                 homotopy_harmonics=1, starts=64, seed=0, stability=True, parameter_homotopy=True,
+                 start=None, progress=False) -> list:
+    """:func:`solutions` at every frequency of ``omegas`` (rad/s): a list of SteadyStates.
+
+    With ``parameter_homotopy`` (and more than one frequency) the total-degree homotopy runs
+    once, at a generic complex frequency, and its finite solutions are tracked to each
+    frequency (:mod:`~qvsym.steady_states.parameter`: paths = that finite count, not the
+    Bezout number); otherwise each frequency gets its own total-degree homotopy.
+    ``start`` (a :class:`~qvsym.steady_states.parameter.FrequencyStart` of
+    :func:`frequency_start_for`, whose range holds ``omegas``) reuses one start solve across
+    calls. ``progress`` prints one line per frequency.
+    """
     model = load_model(model)
     if params:
         model = model.with_params(**params)
-    omega = _check(omega)
+    omegas = [_check(w) for w in np.atleast_1d(omegas)]
     system = harmonic_system(model, harmonics, subharmonic, method)
     system.layout.dof(dof)
     cache = {harmonics: system}
@@ -253,8 +289,6 @@ def solutions(model, omega, harmonics=5, params=None, *, subharmonic=1, method="
         return cache[h]
 
     degree = getattr(system.time, "STATE_DEGREE", None)
-    found = np.zeros((system.size, 0))
-    ev = {}
     skipped = ""
     H0 = min(int(homotopy_harmonics), harmonics)
     if system.method != "closed-form" or degree is None:
@@ -264,26 +298,75 @@ def solutions(model, omega, harmonics=5, params=None, *, subharmonic=1, method="
         if max(int(degree), 1) ** low.size > MAX_PATHS:
             skipped = (f"the homotopy at H0 = {H0} has {max(int(degree), 1) ** low.size} paths, above "
                        f"{MAX_PATHS}; lower homotopy_harmonics")
-    scale = linear_response(system, omega)
-    if not skipped:
-        poly = polynomial_system(low, omega)
-        hom = solve_polynomial(poly, seed=seed)
-        real = poly.scale * hom.real_solutions()
-        found, lost = _lift(system_at, real, H0, harmonics, omega, scale)
-        ev = dict(homotopy_harmonics=H0, paths=hom.paths, finite=hom.finite, real=int(real.shape[1]),
-                  singular=int(hom.singular.shape[1]), at_infinity=hom.at_infinity, failed=hom.failed,
-                  infinity_reach=float(poly.scale * hom.infinity_reach),
-                  lifted=int(found.shape[1]), lift_failed=lost)
+    tracks = None
+    if not skipped and parameter_homotopy and (len(omegas) > 1 or start is not None):
+        if start is None:
+            start = frequency_start(low, (min(omegas), max(omegas)), seed=seed)
+        tracks = track_frequencies(start, omegas)
+    out = []
+    for j, omega in enumerate(omegas):
+        scale = linear_response(system, omega)
+        found = np.zeros((system.size, 0))
+        ev = {}
+        if tracks is not None:
+            real = tracks.family.scale * tracks.real_solutions(j)
+            start = tracks.start
+            ev = dict(homotopy_harmonics=H0, paths=int(tracks.paths[j]), finite=int(tracks.solutions[j].shape[1]),
+                      at_infinity=int(tracks.at_infinity[j]), failed=int(tracks.failed[j]),
+                      start_paths=start.paths, start_failed=start.failed,
+                      infinity_reach=float(tracks.family.scale * tracks.infinity_reach[j]),
+                      perturbation=start.perturbation)
+            text = (f"total-degree homotopy of the perturbed system at the complex w* = {tracks.omega_star:.4g} rad/s "
+                    f"({start.paths} paths: {start.finite} finite, {start.at_infinity} at infinity, {start.failed} "
+                    f"failed), its roots tracked to w by a parameter homotopy ({tracks.paths[j]} paths) at H0 = {H0}, "
+                    f"real solutions lifted to H = {harmonics}, and a deflated Newton multistart at H = "
+                    f"{harmonics} ({starts} starts)")
+        elif not skipped:
+            poly = polynomial_system(low, omega)
+            hom = solve_polynomial(poly, seed=seed)
+            real = poly.scale * hom.real_solutions()
+            ev = dict(homotopy_harmonics=H0, paths=hom.paths, finite=hom.finite,
+                      singular=int(hom.singular.shape[1]), at_infinity=hom.at_infinity, failed=hom.failed,
+                      infinity_reach=float(poly.scale * hom.infinity_reach), perturbation=hom.perturbation,
+                      other_runs=hom.other_runs)
+            text = (f"total-degree homotopy at H0 = {H0} ({ev['paths']} paths), real solutions lifted to H = "
+                    f"{harmonics}, and a deflated Newton multistart at H = {harmonics} ({starts} starts)")
+        else:
+            text = f"deflated Newton multistart at H = {harmonics} ({starts} starts), not proven complete"
+        if not skipped:
+            found, lost = _lift(system_at, real, H0, harmonics, omega, scale)
+            ev.update(real=int(real.shape[1]), lifted=int(found.shape[1]), lift_failed=lost)
+        out.append(_states(model, system, omega, found, ev, text, skipped, dof=dof, starts=starts, seed=seed,
+                           stability=stability, subharmonic=subharmonic, harmonics=harmonics, scale=scale))
+        if progress:
+            print(f"solutions: w = {omega:.5g} rad/s: {len(out[-1])} solution(s)", flush=True)
+    return out
+
+
+def frequency_start_for(model, omega_range, params=None, *, subharmonic=1, homotopy_harmonics=1, seed=0):
+    """The parameter homotopy's start (:func:`~qvsym.steady_states.parameter.frequency_start`)
+    for ``model`` over ``omega_range`` (rad/s) at H0 = ``homotopy_harmonics``, to pass to
+    :func:`solutions_at` as ``start``; None when the model has no polynomial closed form."""
+    model = load_model(model)
+    if params:
+        model = model.with_params(**params)
+    low = harmonic_system(model, homotopy_harmonics, subharmonic, "closed-form")
+    degree = getattr(low.time, "STATE_DEGREE", None)
+    if low.method != "closed-form" or degree is None or max(int(degree), 1) ** low.size > MAX_PATHS:
+        return None
+    return frequency_start(low, omega_range, seed=seed)
+
+
+def _states(model, system, omega, found, ev, text, skipped, *, dof, starts, seed, stability, subharmonic,
+            harmonics, scale):
+    """The SteadyStates at one frequency from the lifted homotopy solutions ``found`` and the
+    evidence ``ev``: the deflated multistart, the ordering, stability and the status."""
     more, info = deflated_multistart(system, omega, scale, known=found, starts=starts, seed=seed)
     Q = np.concatenate([found, more], axis=1)
     # a solution only the second net found is one the homotopy (and the lifting) missed: the
     # homotopy's set was not complete, so nothing is proven
-    proven = not skipped and ev["failed"] == 0 and ev["lift_failed"] == 0 and more.shape[1] == 0
-    if skipped:
-        text = f"deflated Newton multistart at H = {harmonics} ({starts} starts), not proven complete"
-    else:
-        text = (f"total-degree homotopy at H0 = {H0} ({ev['paths']} paths), real solutions lifted to H = "
-                f"{harmonics}, and a deflated Newton multistart at H = {harmonics} ({starts} starts)")
+    proven = not skipped and ev["failed"] == 0 and ev.get("start_failed", 0) == 0 and \
+        ev["lift_failed"] == 0 and more.shape[1] == 0
     evidence = Completeness(method=text, proven=proven, starts=starts, second_net_only=int(more.shape[1]),
                             multistart_diverged=info["diverged"], multistart_stalled=info["stalled"],
                             skipped=skipped, **ev)
@@ -304,6 +387,10 @@ def _status(ev):
     problems = []
     if ev.skipped:
         problems.append(ev.skipped)
+    if ev.start_failed:
+        problems.append(f"{ev.start_failed} of the {ev.start_paths} total-degree paths at the complex start "
+                        "frequency failed (not decided finite or at infinity): its finite solutions, and so the "
+                        "parameter homotopy's, may be incomplete")
     if ev.failed:
         problems.append(f"{ev.failed} of {ev.paths} homotopy paths failed (lost, or not decided finite or at "
                         "infinity by 1 - t = 5e-12)")

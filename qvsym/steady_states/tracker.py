@@ -1,7 +1,8 @@
 """A path tracker for polynomial homotopies in complex projective space.
 
 A homotopy H(X, t) = 0 (any object with ``evaluate(X, t) -> (H, dH/dX, dH/dt)``, X of shape
-(m, B), t complex of shape (B,)) defines B solution paths X(t). :func:`track` follows them
+(m, B), t complex of shape (B,); one with data per path also has ``restrict(idx)``, the
+homotopy of the paths idx of its batch) defines B solution paths X(t). :func:`track` follows them
 along a path t(s) of the complex t-plane, all at once, each with its own step:
 
 - predictor: the classical fourth-order Runge-Kutta step of the Davidenko equation
@@ -77,6 +78,13 @@ def _solve(A, b):
         return np.moveaxis(out, 0, -1)
 
 
+def _part(hom, idx):
+    """``hom`` for the paths ``idx`` of its batch: a homotopy with per-path data (a method
+    ``restrict(idx)``) is restricted, any other is the same for every path."""
+    restrict = getattr(hom, "restrict", None)
+    return hom if restrict is None else restrict(idx)
+
+
 def _velocity(hom, X, s, path):
     t, dt = path(s)
     _, HX, Ht = hom.evaluate(X, t)
@@ -104,7 +112,7 @@ def _correct(hom, X, t, tol, iterations):
         idx = np.flatnonzero(~ok & ~bad)
         if idx.size == 0:
             break
-        H, HX, _ = hom.evaluate(X[:, idx], t[idx])
+        H, HX, _ = _part(hom, idx).evaluate(X[:, idx], t[idx])
         dX = _solve(HX, -H)
         Xn = X[:, idx] + dX
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -140,9 +148,10 @@ def track(hom, X, path, settings=TrackerSettings(), s_end=1.0):
     while active.any():
         idx = np.flatnonzero(active)
         ha = np.minimum(h[idx], s_end - s[idx])
-        Xp = _predict(hom, X[:, idx], s[idx], ha, path)
+        sub = _part(hom, idx)
+        Xp = _predict(sub, X[:, idx], s[idx], ha, path)
         t_new = path(s[idx] + ha)[0]
-        Xc, good = _correct(hom, Xp, t_new, settings.tol, settings.max_newton)
+        Xc, good = _correct(sub, Xp, t_new, settings.tol, settings.max_newton)
         acc, rej = idx[good], idx[~good]
         X[:, acc] = Xc[:, good]
         s[acc] += ha[good]
