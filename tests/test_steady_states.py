@@ -212,13 +212,16 @@ def test_a_branch_traced_both_ways_is_joined_in_order():
 
 
 @pytest.mark.slow
-def test_two_dof_road_car_coexisting_solutions_against_a_long_multistart():
-    # about 6 minutes on a shared core: 729 homotopy paths at H0 = 1 (n = 2, degree 3)
-    model = qvsym.load_model("quarter-car-2dof")
+@pytest.mark.parametrize("name", ["quarter-car-2dof", "quarter-car-2dof-exciter"])
+def test_two_dof_cars_coexisting_solutions_against_a_long_multistart(name):
+    # about 8 minutes each on a shared core: 729 homotopy paths at H0 = 1 (n = 2, degree 3),
+    # the real solutions lifted through H = 2 to H = 3; the road car and the paper's exciter car
+    model = qvsym.load_model(name)
     w, H = 10.0, 3
     s = qvsym.solutions(model, w, harmonics=H)
     ev = s.evidence
-    assert ev.paths == 729 and ev.finite + ev.at_infinity + ev.failed == 729
+    assert ev.paths == 729 and ev.finite - ev.other_runs + ev.at_infinity + ev.failed == 729
+    assert ev.failed == 0 and ev.lifted == ev.real == 3 and ev.proven
     system = qvsym.harmonic_system(model, H)
     rng = np.random.default_rng(5)
     lay = system.layout
