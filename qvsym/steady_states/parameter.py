@@ -12,9 +12,14 @@ runs once, at a generic complex frequency w* (where, by the same argument, no pa
 parameter homotopy meets a singular point: the segment from a random complex w* to a real w
 misses the finitely many bad frequencies with probability one; Sommese and Wampler 2005,
 theorem 7.1.1 and section 7.5 "coefficient-parameter homotopy"), and every finite solution at
-w* is tracked along w(t) = w* + t (w - w*) to each real sample frequency: paths = the finite
-count at w*, not the Bezout number, and the count found is the same at every frequency unless
-a path fails (counted).
+w* is tracked along w(t) = w* + t (w - w*) to each real sample frequency.
+
+The family tracked is the perturbed one (:meth:`FrequencyFamily.perturbed`, as in
+:func:`~qvsym.steady_states.homotopy.solve_once`): the exact family's finite roots are mostly
+huge complex ones near its degenerate points at infinity, which double precision does not
+resolve, so its finite count cannot be the start set; the perturbed family has all prod d_i
+roots finite at every w, and Newton on the exact system at each target decides which ends are
+solutions. The gain over a homotopy per frequency is that no endgame runs per frequency.
 """
 
 from __future__ import annotations

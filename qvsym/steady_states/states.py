@@ -267,10 +267,11 @@ def solutions_at(model, omegas, harmonics=5, params=None, *, subharmonic=1, meth
                  start=None, progress=False) -> list:
     """:func:`solutions` at every frequency of ``omegas`` (rad/s): a list of SteadyStates.
 
-    With ``parameter_homotopy`` (and more than one frequency) the total-degree homotopy runs
-    once, at a generic complex frequency, and its finite solutions are tracked to each
-    frequency (:mod:`~qvsym.steady_states.parameter`: paths = that finite count, not the
-    Bezout number); otherwise each frequency gets its own total-degree homotopy.
+    With ``parameter_homotopy`` (and more than one frequency) the total-degree homotopy of the
+    perturbed system runs once, at a generic complex frequency, and its roots are tracked to
+    each frequency (:mod:`~qvsym.steady_states.parameter`: no endgame per frequency; the paths
+    are the perturbed system's roots, all prod d_i of them); otherwise each frequency gets its
+    own total-degree homotopy.
     ``start`` (a :class:`~qvsym.steady_states.parameter.FrequencyStart` of
     :func:`frequency_start_for`, whose range holds ``omegas``) reuses one start solve across
     calls. ``progress`` prints one line per frequency.
