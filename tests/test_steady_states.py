@@ -66,7 +66,10 @@ def test_duffing_root_count_is_the_same_at_every_frequency(w):
     # count that changes with w
     system = qvsym.harmonic_system(qvsym.load_model("duffing").with_params(c=0.1, F=0.3), 1)
     hom = solve_polynomial(polynomial_system(system, w))
-    assert hom.finite == 9 and hom.failed == 0 and hom.at_infinity == 18
+    assert hom.finite == 9 and hom.failed == 0
+    # every path of the run kept is accounted for; roots only a smaller perturbation found are
+    # counted at infinity in it
+    assert hom.finite - hom.other_runs + hom.at_infinity + hom.failed == 27
 
 
 def independent_multistart(system, omega, starts=200, seed=11):
@@ -209,13 +212,16 @@ def test_a_branch_traced_both_ways_is_joined_in_order():
 
 
 @pytest.mark.slow
-def test_two_dof_road_car_coexisting_solutions_against_a_long_multistart():
-    # about 6 minutes on a shared core: 729 homotopy paths at H0 = 1 (n = 2, degree 3)
-    model = qvsym.load_model("quarter-car-2dof")
+@pytest.mark.parametrize("name", ["quarter-car-2dof", "quarter-car-2dof-exciter"])
+def test_two_dof_cars_coexisting_solutions_against_a_long_multistart(name):
+    # about 8 minutes each on a shared core: 729 homotopy paths at H0 = 1 (n = 2, degree 3),
+    # the real solutions lifted through H = 2 to H = 3; the road car and the paper's exciter car
+    model = qvsym.load_model(name)
     w, H = 10.0, 3
     s = qvsym.solutions(model, w, harmonics=H)
     ev = s.evidence
-    assert ev.paths == 729 and ev.finite + ev.at_infinity + ev.failed == 729
+    assert ev.paths == 729 and ev.finite - ev.other_runs + ev.at_infinity + ev.failed == 729
+    assert ev.failed == 0 and ev.lifted == ev.real == 3 and ev.proven
     system = qvsym.harmonic_system(model, H)
     rng = np.random.default_rng(5)
     lay = system.layout
@@ -243,3 +249,164 @@ def test_two_dof_road_car_coexisting_solutions_against_a_long_multistart():
     np.testing.assert_allclose(s.points, reference, atol=1e-10)
     # the middle one of three on a folded branch is the saddle between two stable nodes
     assert list(s.stable) == [True, False, True]
+
+
+def test_a_solution_only_the_second_net_found_means_not_proven(monkeypatch):
+    # a homotopy that (wrongly) sent every path to infinity: the multistart still finds the
+    # three solutions of the Duffing at 1.5 rad/s, and the result must say the homotopy was not
+    # complete instead of claiming a proof
+    from qvsym.steady_states import states
+    from qvsym.steady_states.homotopy import HomotopySolve
+
+    def blind(poly, seed=0):
+        return HomotopySolve(paths=poly.bezout, solutions=np.zeros((poly.size, 0), complex),
+                             singular=np.zeros((poly.size, 0), complex), at_infinity=poly.bezout, failed=0,
+                             crossings=0, steps=0, gamma=1.0)
+
+    monkeypatch.setattr(states, "solve_polynomial", blind)
+    s = qvsym.solutions("duffing", 1.5, harmonics=1, params=dict(c=0.1, F=0.3))
+    ev = s.evidence
+    assert ev.failed == 0 and ev.second_net_only == len(s) == 3
+    assert not ev.proven and s.status == 2
+    assert "found only by the multistart" in s.message
+
+
+def test_frc_complete_on_the_command_line_table_json_and_figure(tmp_path, capsys):
+    # the Duffing of the tests above (c = 0.1, F = 0.3, H = 1) over 1-2 rad/s: its three
+    # solutions at 1.5 rad/s (the cubic in A^2) all lie on the main curve, so the complete
+    # response is that one branch and no isola
+    import json
+
+    from qvsym.cli import main
+
+    out, fig = tmp_path / "c.json", tmp_path / "c.png"
+    code = main(["frc", "duffing", "--set", "c=0.1", "--set", "F=0.3", "--omega", "1.0:2.0", "-H", "1",
+                 "--complete", "--json", str(out), "--plot", str(fig)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "1 branch(es), 0 isola(s)" in text and "main" in text
+    data = json.loads(out.read_text())
+    assert len(data["branches"]) == 1 and data["table"][0]["kind"] == "main"
+    assert data["status"] == 0 and max(data["counts"]) == 3
+    amplitude = np.array(data["branches"][0]["harmonics"])[:, 1]
+    exact = duffing_amplitudes(1.0, 0.1, 1.0, 1.0, 0.3, 1.5)
+    omega = np.array(data["branches"][0]["omega"])
+    # the main curve passes 1.5 rad/s three times, once through each root of the cubic
+    crossings = np.flatnonzero(np.diff(np.sign(omega - 1.5)) != 0)
+    assert len(crossings) == 3
+    for i in crossings:
+        f = (1.5 - omega[i]) / (omega[i + 1] - omega[i])
+        a = amplitude[i] + f * (amplitude[i + 1] - amplitude[i])
+        assert np.min(np.abs(exact - a)) < 1e-2 * a
+    assert fig.stat().st_size > 0
+    assert main(["frc", "duffing", "--omega", "1:2", "--complete", "--backbone"]) == 2
+
+
+@pytest.mark.slow
+def test_complete_parameter_continuation_finds_the_branch_plain_continuation_misses():
+    # the isola model at 1.05 rad/s with the forcing F as the parameter: continuation from
+    # F = 0.02 stays on the small response; every solution at the sampled F seeds the branch
+    # of the large ones (the isola at F = 0.04), which folds at F about 0.0345
+    plain = qvsym.continue_parameter(ISOLA, "F", (0.02, 0.06), 1.05, harmonics=3)
+    result = qvsym.continue_parameter(ISOLA, "F", (0.02, 0.06), 1.05, harmonics=3, complete=True, samples=3)
+    assert np.max(plain.amplitudes()[:, 1]) < 0.5
+    rows = result.table()
+    assert [r["kind"] for r in rows] == ["main", "branch"]
+    fold = rows[1]["F_min"]
+    assert 0.03 < fold < 0.04 and rows[1]["amplitude_min"] > 0.9
+    # the branch passes F = 0.04 at the two large solutions that `solutions` finds there
+    at = qvsym.solutions(ISOLA, 1.05, harmonics=3, params={"F": 0.04}, stability=False)
+    large = at.points[at.amplitudes()[:, 1] > 0.9]
+    assert len(large) == 2
+    branch = result.branches[1]
+    for q in large:
+        assert np.min(np.max(np.abs(branch.Q - q[:, None]), axis=0)) < 0.05
+
+
+def isola_exact_roots(w, k=1.0, k3=0.1, c0=0.12, c2=0.4, c4=0.2, F=0.04):
+    """Every complex solution Q = (a0, a1, b1) of the one-harmonic balance of the isola model,
+    x = a0 + a1 cos(w t) + b1 sin(w t), derived here by hand. The mean equation is
+    a0 (k + k3 a0^2 + 3/2 k3 r) = 0 with r = a1^2 + b1^2 (the damping term is the derivative
+    of a polynomial in x, of mean zero). On each branch (a0 = 0, or a0^2 = -(k + 3/2 k3 r) / k3)
+    the first harmonic reads alpha a1 + beta b1 = F, alpha b1 - beta a1 = 0 with
+    alpha = k - w^2 + k3 (3 a0^2 + 3/4 r) and beta = w (c0 - c2 (a0^2 + r/4)
+    + c4 (a0^4 + 3/2 a0^2 r + r^2/8)), so a1 = F alpha / D, b1 = F beta / D with D = alpha^2 +
+    beta^2, and r D = F^2: a quintic in r on each branch, 5 + 2 x 5 = 15 solutions."""
+    from numpy.polynomial import polynomial as P
+
+    out = []
+    for a0sq in ([0.0], [-k / k3, -1.5]):          # a0^2 as a polynomial in r
+        alpha = P.polyadd([k - w * w], P.polyadd(P.polymul([3 * k3], a0sq), [0, 0.75 * k3]))
+        ceff = P.polyadd(P.polyadd([c0], P.polymul([-c2], P.polyadd(a0sq, [0, 0.25]))),
+                         P.polymul([c4], P.polyadd(P.polyadd(P.polypow(a0sq, 2), P.polymul([0, 1.5], a0sq)),
+                                                   [0, 0, 0.125])))
+        beta = P.polymul([w], ceff)
+        quintic = P.polysub(P.polymul([0, 1], P.polyadd(P.polypow(alpha, 2), P.polypow(beta, 2))), [F * F])
+        slope = P.polyder(quintic)
+        for r in P.polyroots(quintic):
+            for _ in range(5):    # the roots span 1e-3 .. 1e5: Newton polishes the small ones
+                r = r - P.polyval(r, quintic) / P.polyval(r, slope)
+            a, b = P.polyval(r, alpha), P.polyval(r, beta)
+            D = a * a + b * b
+            a0 = np.sqrt(complex(P.polyval(r, a0sq)))
+            for s in ((1, -1) if abs(a0) > 0 else (1,)):
+                out.append([s * a0, F * a / D, F * b / D])
+    return np.array(out).T
+
+
+@pytest.mark.parametrize("w", [0.5, 0.85, 1.05, 1.2])
+def test_isola_homotopy_finds_every_root_below_its_reach_and_nothing_else(w):
+    # the isola model's balance has 15 finite roots (isola_exact_roots) for every w, most of
+    # them huge complex ones near the points a1 = +-i b1 at infinity, where the coefficients'
+    # round-off leaves clusters no endgame separates; the homotopy of the perturbed system
+    # decides every one of its 75 paths and claims the roots below infinity_reach: exactly
+    # those of the exact list, no more, the real ones equal to the independent multistart
+    system = qvsym.harmonic_system(ISOLA, 1)
+    poly = polynomial_system(system, w)
+    hom = solve_polynomial(poly)
+    assert hom.paths == 75 and hom.failed == 0
+    assert hom.finite - hom.other_runs + hom.at_infinity == 75
+    exact = isola_exact_roots(w)
+    assert exact.shape == (3, 15)
+    found = poly.scale * hom.solutions
+    reach = poly.scale * hom.infinity_reach
+    below = exact[:, np.max(np.abs(exact), axis=0) < reach]
+    assert below.shape[1] >= 1 and found.shape[1] >= below.shape[1]
+    # tolerance: the recovered coefficients are exact to about 1e-14, which moves a root of
+    # scaled size 60 (|Q| = 2.7) by 3e-7 (Newton on the recovered system from the exact root)
+    for q in below.T:      # every exact root below the reach is found
+        assert np.min(np.max(np.abs(found - q[:, None]), axis=0)) < 1e-6 * max(1.0, np.max(np.abs(q)))
+    for q in found.T:      # and everything found is an exact root
+        assert np.min(np.max(np.abs(exact - q[:, None]), axis=0)) < 1e-6 * max(1.0, np.max(np.abs(q)))
+    # the real solutions: those of the exact list (all small), and the independent plain-Newton
+    # multistart finds no other (it may miss some: it proves nothing)
+    real = (poly.scale * hom.real_solutions()).T
+    exact_real = exact[:, np.max(np.abs(exact.imag), axis=0) < 1e-9].real.T
+    assert len(real) == len(exact_real) == (3 if w == 1.05 else 1)
+    np.testing.assert_allclose(real[np.argsort(real[:, 1])], exact_real[np.argsort(exact_real[:, 1])], atol=1e-7)
+    for q in independent_multistart(system, w):
+        assert np.min(np.max(np.abs(real - q[None, :]), axis=1)) < 1e-7   # recovered vs closed form: see above
+
+
+def test_parameter_homotopy_reaches_every_frequency_with_every_path_accounted_for():
+    # one total-degree solve at a complex w*, then the same 75 paths to each real frequency:
+    # every path ends somewhere at every frequency, what is found is an exact root
+    # (isola_exact_roots), every exact root below the reach is found, and the real ones are
+    # those of the exact list
+    from qvsym.steady_states.parameter import frequency_start, track_frequencies
+
+    ws = [0.5, 0.85, 1.05, 1.2]
+    start = frequency_start(qvsym.harmonic_system(ISOLA, 1), (0.5, 1.2))
+    assert start.start.paths == 75 and start.start.failed == 0
+    tracks = track_frequencies(start, ws)
+    scale = tracks.family.scale
+    for j, w in enumerate(ws):
+        assert tracks.paths[j] == 75 and tracks.failed[j] == 0
+        assert tracks.solutions[j].shape[1] + tracks.at_infinity[j] == 75
+        exact = isola_exact_roots(w)
+        found = scale * tracks.solutions[j]
+        for q in found.T:
+            assert np.min(np.max(np.abs(exact - q[:, None]), axis=0)) < 1e-6 * max(1.0, np.max(np.abs(q)))
+        for q in exact[:, np.max(np.abs(exact), axis=0) < scale * tracks.infinity_reach[j]].T:
+            assert np.min(np.max(np.abs(found - q[:, None]), axis=0)) < 1e-6 * max(1.0, np.max(np.abs(q)))
+        assert tracks.real_solutions(j).shape[1] == (3 if w == 1.05 else 1)
