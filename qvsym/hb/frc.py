@@ -66,7 +66,7 @@ def solve_at(system, Q, omega, params=None, tol=1e-12, max_iterations=50):
     """Newton at fixed ``omega`` (rad/s) from the guess ``Q`` (N,); returns the converged Q.
 
     Raises ConvergenceError when Newton does not converge."""
-    problem = Problem(system) if params is None else FixedParamsProblem(system, np.asarray(params, dtype=float))
+    problem = Problem(system) if params is None else FixedParamsProblem(system, params=np.asarray(params, dtype=float))
     Q = np.asarray(Q, dtype=float)
     y0 = np.concatenate([Q, [float(omega)]])
     out = correct(problem, y0, y0, None, 0.0, scale_of(Q, 1.0, 1e-300),
