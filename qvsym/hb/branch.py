@@ -82,11 +82,12 @@ class ContinuationSettings:
 class BranchPoint:
     """A converged point of the branch with its tangent and test functions."""
 
-    __slots__ = ("Q", "lam", "J", "Jl", "t", "scale", "mu", "tests", "newton", "ds")
+    __slots__ = ("Q", "lam", "J", "Jl", "t", "scale", "mu", "mu_method", "tests", "newton", "ds")
 
     def __init__(self, Q, lam, J, Jl, t, scale, newton, ds):
         self.Q, self.lam, self.J, self.Jl, self.t, self.scale = Q, lam, J, Jl, t, scale
         self.mu, self.tests, self.newton, self.ds = None, None, newton, ds
+        self.mu_method = None   # how mu was computed: a method label of qvsym.hb.stability.floquet_multipliers
 
 
 def scale_of(Q, lam_scale, q_floor):

@@ -17,6 +17,13 @@ neimark-sacker       Re prod_(i<j) (mu_i mu_j - 1) / (1 + |.|)      mu_i mu_j = 
 peak of a_k          Qck dQck/ds + Qsk dQsk/ds (k = 1, 2, 3)        d a_k / ds = 0
 ==================== ============================================== =====================
 
+A sign change of a multiplier test function (period-doubling, Neimark-Sacker) between two
+points whose multipliers come from different methods (Hill's at one, the monodromy
+matrix's at the other), or next to a point whose multipliers are unchecked, is not by
+itself a candidate: the two values are not of one function. Both ends are recomputed by
+the monodromy matrix (one compiled call for all such steps) and the step is searched only
+when the sign change survives; the steps dismissed are counted in the curve's message.
+
 A sign change between two consecutive points is located by Brent's method on the
 arclength sigma of the step, every trial point being corrected onto the branch (on the
 hyperplane t_i . (y - y_i) = sigma), so the location is exact to the Newton tolerance,
@@ -30,7 +37,8 @@ from scipy.optimize import brentq
 
 from qvsym.hb.branch import BranchPoint, correct, scale_of, tangent
 from qvsym.hb.curve import Bifurcation, Peak, max_abs
-from qvsym.hb.stability import floquet_multipliers, floquet_multipliers_batch
+from qvsym.hb.monodromy import monodromy_many
+from qvsym.hb.stability import UNCHECKED, floquet_multipliers, floquet_multipliers_batch
 
 __all__ = ["test_functions", "test_functions_batch", "locate_all", "PEAK_HARMONICS"]
 
@@ -56,16 +64,22 @@ def test_functions(point, problem, dof=0):
     sign, logdet = np.linalg.slogdet(A)
     out["branch-point"] = float(sign)  # sign only: located by bisection-safe Brent on a continuous det below
     if point.mu is not None and np.all(np.isfinite(point.mu)):
-        mu = np.asarray(point.mu)
-        # each factor divided by a positive number: same sign, no overflow
-        out["period-doubling"] = float(np.real(np.prod((1.0 + mu) / (1.0 + np.abs(mu)))))
-        m = len(mu)
-        prod = 1.0 + 0j
-        for i in range(m):
-            for j in range(i + 1, m):
-                pij = mu[i] * mu[j]
-                prod *= (pij - 1.0) / (1.0 + abs(pij))
-        out["neimark-sacker"] = float(prod.real)
+        out.update(multiplier_tests(point.mu))
+    return out
+
+
+def multiplier_tests(mu):
+    """The period-doubling and Neimark-Sacker test functions of the multipliers ``mu`` (2n,)."""
+    mu = np.asarray(mu)
+    # each factor divided by a positive number: same sign, no overflow
+    out = {"period-doubling": float(np.real(np.prod((1.0 + mu) / (1.0 + np.abs(mu)))))}
+    m = len(mu)
+    prod = 1.0 + 0j
+    for i in range(m):
+        for j in range(i + 1, m):
+            pij = mu[i] * mu[j]
+            prod *= (pij - 1.0) / (1.0 + abs(pij))
+    out["neimark-sacker"] = float(prod.real)
     return out
 
 
@@ -155,19 +169,19 @@ def _corrected_point(problem, base, sigma, settings):
 
 def _add_multipliers(problem, p):
     w, par = problem.omega_params(p.lam)
-    p.mu = floquet_multipliers(problem.system, p.Q, w, par, J_Q=p.J)[0]
+    p.mu, p.mu_method = floquet_multipliers(problem.system, p.Q, w, par, J_Q=p.J)
 
 
 def _add_multipliers_batch(problem, points):
     """:func:`_add_multipliers` of several points in one stacked eigenvalue call (the same
     selection and checks point by point: :func:`floquet_multipliers_batch` without tracking)."""
     pairs = [problem.omega_params(p.lam) for p in points]
-    mu, _ = floquet_multipliers_batch(problem.system, np.array([p.Q for p in points]).T,
-                                      np.array([w for w, _ in pairs], dtype=float),
-                                      np.array([par for _, par in pairs], dtype=float).T,
-                                      np.array([p.J for p in points]), track=False)
-    for p, m in zip(points, mu):
-        p.mu = m
+    mu, methods = floquet_multipliers_batch(problem.system, np.array([p.Q for p in points]).T,
+                                            np.array([w for w, _ in pairs], dtype=float),
+                                            np.array([par for _, par in pairs], dtype=float).T,
+                                            np.array([p.J for p in points]), track=False)
+    for p, m, how in zip(points, mu, methods):
+        p.mu, p.mu_method = m, how
 
 
 def _value(kind, p, problem, dof, ref_logdet=0.0):
@@ -258,6 +272,64 @@ def _accept(kind, p):
     return bool(np.count_nonzero(on_circle) >= 2)
 
 
+#: the multiplier methods that give one function of the branch: Hill's selections that pass
+#: Liouville's check, or the monodromy matrix (compiled or scipy's)
+_FAMILY = {"hill": "hill", "hill-imaginary": "hill", "monodromy": "monodromy", "monodromy-scipy": "monodromy"}
+_MULTIPLIER_KINDS = ("period-doubling", "neimark-sacker")
+
+
+def _mixed(a, b):
+    """True when the multipliers of a and b come from different methods or either is unchecked."""
+    how = (a.mu_method, b.mu_method)
+    if UNCHECKED in how:
+        return True
+    return None not in how and _FAMILY.get(how[0]) != _FAMILY.get(how[1])
+
+
+def _confirmed(problem, points, steps, notes):
+    """The sign changes ``steps`` [(i, test index), ...] worth a search.
+
+    A multiplier test's sign change between points i and i + 1 whose multipliers are
+    :func:`_mixed` is decided by the monodromy matrices of both ends (one compiled call for
+    all such steps): kept when the recomputed values still differ in sign, dismissed when
+    they agree or when the integration fails at an end (the orbit diverges within a period:
+    the test function is not known there). The dismissed ones are counted in ``notes``."""
+    doubtful = [(i, j) for i, j in steps if _TESTS[j] in _MULTIPLIER_KINDS and _mixed(points[i], points[i + 1])]
+    if not doubtful:
+        return steps
+    ends = sorted({k for i, _ in doubtful for k in (i, i + 1)})
+    pairs = [problem.omega_params(points[k].lam) for k in ends]
+    out = monodromy_many(problem.system, np.array([points[k].Q for k in ends]).T,
+                         np.array([w for w, _ in pairs], dtype=float), np.array([par for _, par in pairs], dtype=float).T)
+    recomputed = {k: None if o is None else multiplier_tests(o.multipliers) for k, o in zip(ends, out)}
+    agree, unknown = [], []
+    for i, j in doubtful:
+        ga, gb = recomputed[i], recomputed[i + 1]
+        if ga is None or gb is None:
+            unknown.append((i, j))
+        elif not ga[_TESTS[j]] * gb[_TESTS[j]] < 0:
+            agree.append((i, j))
+    if notes is not None:
+        name = getattr(problem, "parameter", None) or "w"
+        if agree:
+            notes.append(f"{_count(agree)} between Hill and monodromy multipliers (or unchecked ones) dismissed "
+                         f"after recomputing both ends by monodromy ({_where(points, agree, name)})")
+        if unknown:
+            notes.append(f"{_count(unknown)} next to points with unchecked multipliers dismissed: the monodromy "
+                         f"integration fails at an end, the test function is not known there ({_where(points, unknown, name)})")
+    dropped = set(agree) | set(unknown)
+    return [(i, j) for i, j in steps if (i, j) not in dropped]
+
+
+def _count(steps):
+    kinds = sorted({_TESTS[j] for _, j in steps})
+    return f"{len(steps)} {' and '.join(kinds)} test-function sign change{'s' if len(steps) > 1 else ''}"
+
+
+def _where(points, steps, name):
+    return ", ".join(f"{name} {points[i].lam:.4g}-{points[i + 1].lam:.4g}" for i, _ in steps)
+
+
 def locate_all(problem, points, dof, settings, point_at=None, skipped=None, locate=None):
     """Locate every bifurcation and amplitude peak along ``points``.
 
@@ -268,7 +340,8 @@ def locate_all(problem, points, dof, settings, point_at=None, skipped=None, loca
     in the step ``ds`` after ``base`` (the compiled core's, for folds and peaks): it returns
     (point or None, why not located or None), or NotImplemented for a kind it leaves to
     Brent's method here. A sign change of a test function that cannot be located is noted in
-    ``skipped`` (a list of str).
+    ``skipped`` (a list of str), and so are the multiplier sign changes dismissed by
+    :func:`_confirmed` (their count).
 
     Returns
     -------
@@ -285,7 +358,8 @@ def locate_all(problem, points, dof, settings, point_at=None, skipped=None, loca
     peak = np.array([kind.startswith("peak") for kind in _TESTS])
     with np.errstate(invalid="ignore"):
         change = np.where(peak, (values[:-1] > 0) & (values[1:] < 0), values[:-1] * values[1:] < 0)
-    for i, j in np.argwhere(change).tolist():
+    steps = _confirmed(problem, points, np.argwhere(change).tolist(), skipped)
+    for i, j in steps:
         kind, a, b = _TESTS[j], points[i], points[i + 1]
         p = _locate(kind, problem, a, b, dof, settings, point_at, skipped, locate)
         if p is None or not _accept(kind, p):

@@ -228,7 +228,7 @@ def _multipliers(group, check, progress):
                                             np.array([p.J for _, p in flat]), branches=starts, check=check,
                                             progress=progress)
     for (trace, p), m, how in zip(flat, mu, methods):
-        p.mu = m
+        p.mu, p.mu_method = m, how
         trace.fallbacks += how != "hill"
         trace.unchecked += how == UNCHECKED
 

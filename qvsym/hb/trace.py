@@ -126,6 +126,7 @@ class Trace:
         if self.options.stability:
             w, par = self.problem.omega_params(p.lam)
             p.mu, how = floquet_multipliers(self.problem.system, p.Q, w, par, J_Q=p.J, check=not self.runaway)
+            p.mu_method = how
             self.fallbacks += how != "hill"
             self.unchecked += how == UNCHECKED
         p.tests = detection.test_functions(p, self.problem, self.options.dof)
