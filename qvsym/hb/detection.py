@@ -291,24 +291,35 @@ def _confirmed(problem, points, steps, notes):
 
     A multiplier test's sign change between points i and i + 1 whose multipliers are
     :func:`_mixed` is decided by the monodromy matrices of both ends (one compiled call for
-    all such steps): kept when the recomputed values still differ in sign, dismissed when
-    they agree or when the integration fails at an end (the orbit diverges within a period:
-    the test function is not known there). The dismissed ones are counted in ``notes``."""
-    doubtful = [(i, j) for i, j in steps if _TESTS[j] in _MULTIPLIER_KINDS and _mixed(points[i], points[i + 1])]
-    if not doubtful:
+    all such steps): dismissed when the recomputed values agree in sign, or when the
+    integration fails at an end (the orbit diverges within a period: the test function is
+    not known there). A Neimark-Sacker sign change is dismissed, too, when as many
+    multipliers lie outside the unit circle at both ends: no complex pair crosses it (the
+    zero is a real pair with mu_i mu_j = 1, a neutral saddle, which :func:`_accept` would
+    reject after the search). The dismissed ones are counted in ``notes``."""
+    multiplier = [(i, j) for i, j in steps if _TESTS[j] in _MULTIPLIER_KINDS]
+    if not multiplier:
         return steps
-    ends = sorted({k for i, _ in doubtful for k in (i, i + 1)})
-    pairs = [problem.omega_params(points[k].lam) for k in ends]
-    out = monodromy_many(problem.system, np.array([points[k].Q for k in ends]).T,
-                         np.array([w for w, _ in pairs], dtype=float), np.array([par for _, par in pairs], dtype=float).T)
-    recomputed = {k: None if o is None else multiplier_tests(o.multipliers) for k, o in zip(ends, out)}
-    agree, unknown = [], []
-    for i, j in doubtful:
-        ga, gb = recomputed[i], recomputed[i + 1]
-        if ga is None or gb is None:
+    doubtful = [(i, j) for i, j in multiplier if _mixed(points[i], points[i + 1])]
+    mu = {k: points[k].mu for i, _ in multiplier for k in (i, i + 1)}
+    recomputed = set()
+    if doubtful:
+        ends = sorted({k for i, _ in doubtful for k in (i, i + 1)})
+        pairs = [problem.omega_params(points[k].lam) for k in ends]
+        out = monodromy_many(problem.system, np.array([points[k].Q for k in ends]).T,
+                             np.array([w for w, _ in pairs], dtype=float),
+                             np.array([par for _, par in pairs], dtype=float).T)
+        mu.update({k: None if o is None else o.multipliers for k, o in zip(ends, out)})
+        recomputed = set(doubtful)
+    agree, unknown, no_pair = [], [], []
+    for i, j in multiplier:
+        kind, mu_a, mu_b = _TESTS[j], mu[i], mu[i + 1]
+        if (i, j) in recomputed and (mu_a is None or mu_b is None):
             unknown.append((i, j))
-        elif not ga[_TESTS[j]] * gb[_TESTS[j]] < 0:
+        elif (i, j) in recomputed and not multiplier_tests(mu_a)[kind] * multiplier_tests(mu_b)[kind] < 0:
             agree.append((i, j))
+        elif kind == "neimark-sacker" and _outside(mu_a) == _outside(mu_b):
+            no_pair.append((i, j))
     if notes is not None:
         name = getattr(problem, "parameter", None) or "w"
         if agree:
@@ -316,9 +327,18 @@ def _confirmed(problem, points, steps, notes):
                          f"after recomputing both ends by monodromy ({_where(points, agree, name)})")
         if unknown:
             notes.append(f"{_count(unknown)} next to points with unchecked multipliers dismissed: the monodromy "
-                         f"integration fails at an end, the test function is not known there ({_where(points, unknown, name)})")
-    dropped = set(agree) | set(unknown)
+                         f"integration fails at an end, the test function is not known there "
+                         f"({_where(points, unknown, name)})")
+        if no_pair:
+            notes.append(f"{_count(no_pair)} dismissed: as many multipliers outside the unit circle at both ends, "
+                         f"no complex pair crosses it (a neutral saddle, real multipliers with mu_i mu_j = 1: "
+                         f"{_where(points, no_pair, name)})")
+    dropped = set(agree) | set(unknown) | set(no_pair)
     return [(i, j) for i, j in steps if (i, j) not in dropped]
+
+
+def _outside(mu):
+    return int(np.count_nonzero(np.abs(np.asarray(mu)) > 1.0))
 
 
 def _count(steps):
