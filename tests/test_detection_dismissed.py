@@ -103,3 +103,25 @@ def test_steps_between_hill_points_or_of_other_tests_are_left_alone():
     assert detection._mixed(_point(0, [1], "hill"), _point(0, [1], "monodromy-scipy"))
     assert detection._mixed(_point(0, [1], "monodromy"), _point(0, [1], "hill-unchecked"))
     assert not detection._mixed(_point(0, [1], "monodromy"), _point(0, [1], "monodromy-scipy"))
+
+
+def test_a_step_whose_end_the_monodromy_cannot_integrate_is_dismissed_and_named(monkeypatch):
+    """Monodromy at point 0, Hill at points 1 and 2: the step 0-1 is recomputed by monodromy
+    (stubbed here: point 0 integrates, point 1 does not) and dismissed as not known; the
+    Hill-Hill step 1-2, a complex pair crossing the circle, keeps Hill's multipliers and stays."""
+    points = [_point(1.0, [0.98j, -0.98j, 0.5, 0.2], "monodromy"), _point(1.1, [1.01j, -1.01j, 0.5, 0.2], "hill"),
+              _point(1.2, [0.99j, -0.99j, 0.5, 0.2], "hill")]
+    for p in points:
+        p.Q = np.zeros(2)
+    asked = []
+
+    def stub(system, Q, omega, params):
+        asked.append(list(omega))
+        return [SimpleNamespace(multipliers=points[0].mu), None]
+
+    monkeypatch.setattr(detection, "monodromy_many", stub)
+    problem = SimpleNamespace(parameter=None, system=None, omega_params=lambda lam: (lam, np.zeros(0)))
+    notes = []
+    assert detection._confirmed(problem, points, [(0, NS), (1, NS)], notes) == [(1, NS)]
+    assert asked == [[1.0, 1.1]]
+    assert len(notes) == 1 and "the monodromy integration fails at an end" in notes[0] and "w 1-1.1" in notes[0]

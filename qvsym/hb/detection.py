@@ -22,7 +22,10 @@ points whose multipliers come from different methods (Hill's at one, the monodro
 matrix's at the other), or next to a point whose multipliers are unchecked, is not by
 itself a candidate: the two values are not of one function. Both ends are recomputed by
 the monodromy matrix (one compiled call for all such steps) and the step is searched only
-when the sign change survives; the steps dismissed are counted in the curve's message.
+when the sign change survives. A Neimark-Sacker sign change with as many multipliers
+outside the unit circle at both ends is not searched either: no complex pair crosses the
+circle (the zero is a real pair with mu_i mu_j = 1, a neutral saddle). The steps dismissed
+are counted in the curve's message.
 
 A sign change between two consecutive points is located by Brent's method on the
 arclength sigma of the step, every trial point being corrected onto the branch (on the
@@ -301,19 +304,19 @@ def _confirmed(problem, points, steps, notes):
     if not multiplier:
         return steps
     doubtful = [(i, j) for i, j in multiplier if _mixed(points[i], points[i + 1])]
-    mu = {k: points[k].mu for i, _ in multiplier for k in (i, i + 1)}
-    recomputed = set()
+    by_monodromy = {}   # point index -> its multipliers by the monodromy matrix (None: the integration failed)
     if doubtful:
         ends = sorted({k for i, _ in doubtful for k in (i, i + 1)})
         pairs = [problem.omega_params(points[k].lam) for k in ends]
         out = monodromy_many(problem.system, np.array([points[k].Q for k in ends]).T,
                              np.array([w for w, _ in pairs], dtype=float),
                              np.array([par for _, par in pairs], dtype=float).T)
-        mu.update({k: None if o is None else o.multipliers for k, o in zip(ends, out)})
-        recomputed = set(doubtful)
+        by_monodromy = {k: None if o is None else o.multipliers for k, o in zip(ends, out)}
+    recomputed = set(doubtful)
     agree, unknown, no_pair = [], [], []
     for i, j in multiplier:
-        kind, mu_a, mu_b = _TESTS[j], mu[i], mu[i + 1]
+        kind = _TESTS[j]
+        mu_a, mu_b = (by_monodromy[i], by_monodromy[i + 1]) if (i, j) in recomputed else (points[i].mu, points[i + 1].mu)
         if (i, j) in recomputed and (mu_a is None or mu_b is None):
             unknown.append((i, j))
         elif (i, j) in recomputed and not multiplier_tests(mu_a)[kind] * multiplier_tests(mu_b)[kind] < 0:
