@@ -50,6 +50,32 @@ def test_compiled_closed_form_equals_the_numpy_module(name, H, v, rng):
                 np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14 * max(1.0, float(np.max(np.abs(b)))))
 
 
+@pytest.mark.parametrize("name,H,v", [("quarter-vehicle", 7, 1), ("quarter-vehicle", 6, 2), ("half-car-4dof", 3, 1)])
+def test_each_function_is_compiled_alone_and_equals_the_joint_one(name, H, v, rng):
+    # residual and jacobian compile their own generated function unless residual_jacobian is
+    # compiled already; both routes evaluate the same CSE expressions: equal to the bit, and
+    # to the numpy module to 1e-12 relative. Only what is asked for is compiled.
+    from qvsym.hb.compiled import CompiledHarmonic
+
+    module = harmonic_system(name, H, v).module
+    alone, joint = CompiledHarmonic(module), CompiledHarmonic(module)
+    joint.prepare()
+    N, P = alone.N, alone.P
+    Q = rng.normal(size=(N, 5)) * 0.03
+    w = rng.uniform(0.5, 20.0, size=5)
+    p = np.asarray(harmonic_system(name, H, v).params)[:, None] * rng.uniform(0.5, 1.5, size=(P, 5))
+    J_alone = _outputs(alone.jacobian(Q, w, p))
+    assert set(alone.compiled_functions) == {"jacobian"}
+    assert alone.route("jacobian")[0] == "jacobian" and joint.route("jacobian")[0] == "residual_jacobian"
+    R_alone = _outputs(alone.residual(Q, w, p))
+    assert set(alone.compiled_functions) == {"jacobian", "residual"}
+    for fn, got in (("jacobian", J_alone), ("residual", R_alone)):
+        ref = _outputs(getattr(module, fn)(Q, w, p))
+        for a, b, c in zip(got, _outputs(getattr(joint, fn)(Q, w, p)), ref):
+            np.testing.assert_array_equal(a, b)
+            np.testing.assert_allclose(a, c, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(c))))
+
+
 def test_system_methods_run_compiled_and_refuse_bad_shapes():
     hs = harmonic_system("quarter-vehicle", 3)
     assert hs.compiled.usable("residual_jacobian")
@@ -74,10 +100,11 @@ def test_object_code_is_cached_and_reused(tmp_path, monkeypatch):
     first = compiled.CompiledHarmonic(module)
     cached = list((tmp_path / "hb").glob("closed_form_*.o"))
     assert len(cached) == 1
+    key = first.cache_key("velocity_jacobian")
+    assert compiled._cached_object(key, compiled._llvm()[0]) is not None
     # a damaged entry is detected by its checksum and compiled again
     cached[0].write_bytes(cached[0].read_bytes()[:-40])
-    assert compiled._cached_object("\n".join([str(compiled.TRANSLATOR_VERSION), first._seal, "velocity_jacobian"]),
-                                   compiled._llvm()[0]) is None
+    assert compiled._cached_object(key, compiled._llvm()[0]) is None
 
 
 def test_untranslatable_text_falls_back_to_numpy(tmp_path, monkeypatch):

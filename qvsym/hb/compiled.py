@@ -4,9 +4,18 @@ A generated harmonic module (:mod:`qvsym.codegen.writer`) is straight-line arith
 floats: unpack Q and p, a few thousand common subexpressions, stores into R, dR/dQ, dR/dw,
 dR/dp and the velocity Jacobian. This module reads that source with :mod:`ast` (it is the
 committed, sealed text, so nothing is regenerated), translates each function to LLVM IR with
-llvmlite (the code generator numba is built on) and compiles it to machine code in about a
-second. Compiling the same text with numba would take 10-20 s per module (its type inference
-is the bottleneck on code this long).
+llvmlite (the code generator numba is built on) and compiles it to machine code in a
+fraction of a second. Compiling the same text with numba would take 10-20 s per module (its
+type inference is the bottleneck on code this long).
+
+Only the function a caller asks for is parsed and compiled, on its first call; ``residual``
+and ``jacobian`` use an already compiled ``residual_jacobian`` and otherwise compile their own
+(shorter) generated function, which evaluates the same expressions of the module's joint CSE
+(the same numbers, bit for bit). No LLVM IR optimization runs: the IR is already straight-line
+SSA after the generator's CSE, and measured per call the O2 pipeline gained nothing while it
+took 60-80 % of the compile time. The code generator runs at level 1 (better register
+allocation, about 1.3x faster calls) for functions up to :data:`FAST_CODEGEN_STATEMENTS`
+statements and at level 0 above, where level 1 costs 4-5x the compile time.
 
 Each function ``name`` becomes two entry points with C signatures:
 
@@ -35,17 +44,23 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["compiled_module", "CompiledHarmonic", "available", "FUNCTIONS"]
+__all__ = ["compiled_module", "CompiledHarmonic", "available", "FUNCTIONS", "FAST_CODEGEN_STATEMENTS"]
 
 log = logging.getLogger(__name__)
 
 #: the generated functions with a compiled equivalent
 FUNCTIONS = ("residual", "jacobian", "residual_jacobian", "jacobian_params", "velocity_jacobian")
 
+#: functions with at most this many statements get LLVM's codegen level 1, longer ones level 0
+#: (measured on quarter-vehicle: H = 7 residual_jacobian, 1189 statements, 0.36 s to compile at
+#: level 1 and 2.7 us a call against 0.15 s and 3.8 us at level 0; v = 2, H = 14 jacobian,
+#: 2603 statements, 1.4 s against 0.27 s, 6.7 us against 8.3 us a call)
+FAST_CODEGEN_STATEMENTS = 1500
+
 _LOCK = threading.Lock()
 _MODULES = {}          # (file, seal) -> CompiledHarmonic or None
 _ENGINE = None         # one MCJIT engine for the process
-_LLVM = None
+_LLVM = None           # (llvmlite.binding, {codegen level: target machine})
 _CALLERS = None        # (point, batch, numba?) callers of compiled addresses
 
 
@@ -72,14 +87,13 @@ def _llvm():
         llvm.initialize_native_target()
         llvm.initialize_native_asmprinter()
         target = llvm.Target.from_default_triple()
-        # codegen level 0 (fast instruction selection and register allocation): the IR is
-        # optimized at O2 first; a higher codegen level triples the compile time of these long
-        # straight-line functions for no measurable speed
-        tm = target.create_target_machine(cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
-                                          opt=0)
+        cpu, features = llvm.get_host_cpu_name(), llvm.get_host_cpu_features().flatten()
+        # level 0: fast instruction selection and register allocation; level 1: the greedy
+        # allocator (faster code, superlinear compile time on long functions)
+        machines = {level: target.create_target_machine(cpu=cpu, features=features, opt=level) for level in (0, 1)}
         backing = llvm.parse_assembly("")
-        _ENGINE = llvm.create_mcjit_compiler(backing, tm)
-        _LLVM = (llvm, tm)
+        _ENGINE = llvm.create_mcjit_compiler(backing, machines[0])
+        _LLVM = (llvm, machines)
     return _LLVM
 
 
@@ -352,22 +366,26 @@ class _Emitter:
 # ----------------------------------------------------------------------------- the compiled module
 
 #: bumped whenever the translation changes (part of the key of cached object code)
-TRANSLATOR_VERSION = 1
+TRANSLATOR_VERSION = 2
 
 #: outputs of each compiled function, as shapes in terms of N (unknowns) and P (parameters)
-_OUTPUTS = {"residual_jacobian": (("N",), ("N", "N"), ("N",)), "jacobian_params": (("N", "P"),),
+_OUTPUTS = {"residual": (("N",),), "jacobian": (("N", "N"), ("N",)),
+            "residual_jacobian": (("N",), ("N", "N"), ("N",)), "jacobian_params": (("N", "P"),),
             "velocity_jacobian": (("N", "N"),)}
-#: functions served by a compiled one: name -> (compiled function, outputs kept)
-_SERVED = {"residual": ("residual_jacobian", (0,)), "jacobian": ("residual_jacobian", (1, 2)),
-           "residual_jacobian": ("residual_jacobian", (0, 1, 2)),
-           "jacobian_params": ("jacobian_params", (0,)), "velocity_jacobian": ("velocity_jacobian", (0,))}
+#: compiled functions that serve a function: name -> ((compiled function, outputs kept), ...);
+#: the first one already compiled in this process is used, else the last (the function's own)
+#: is compiled (the same expressions either way, see the module docstring)
+_SERVED = {"residual": (("residual_jacobian", (0,)), ("residual", (0,))),
+           "jacobian": (("residual_jacobian", (1, 2)), ("jacobian", (0, 1))),
+           "residual_jacobian": (("residual_jacobian", (0, 1, 2)),),
+           "jacobian_params": (("jacobian_params", (0,)),), "velocity_jacobian": (("velocity_jacobian", (0,)),)}
 
 
 class CompiledHarmonic:
     """Compiled entry points of one generated harmonic module, with the numpy functions'
     interface: ``residual(Q, w, p)``, ``jacobian``, ``residual_jacobian``, ``jacobian_params``,
     ``velocity_jacobian``, shapes (N, *B) as in the generated module. ``residual`` and
-    ``jacobian`` run the compiled ``residual_jacobian`` (one compilation serves all three).
+    ``jacobian`` run an already compiled ``residual_jacobian``, else their own function.
 
     Attributes
     ----------
@@ -377,6 +395,9 @@ class CompiledHarmonic:
         Unknowns and parameters.
     compile_seconds : float
         Time spent compiling (or loading cached object code) in this process.
+    compiled_functions : dict
+        name -> {"statements", "codegen_level", "seconds", "cached"} of each function compiled
+        or loaded in this process ("statements" and "codegen_level" are None when loaded).
     """
 
     def __init__(self, module):
@@ -385,24 +406,31 @@ class CompiledHarmonic:
         self.P = len(module.PARAMETERS)
         self._text = Path(module.__file__).read_text(encoding="utf-8")
         self._seal = hashlib.sha256(self._text.encode()).hexdigest()[:16]
-        self._tree = None
         self._addr = {}
         self._cfunc = {}
         self._shapes = {}
         self._broken = {}
+        self._routes = {}
         self.compile_seconds = 0.0
+        self.compiled_functions = {}
 
     def __repr__(self):
         return f"CompiledHarmonic({self.module.MODEL!r}, H={self.module.HARMONICS}, v={self.module.SUBHARMONIC})"
 
     # -- compilation
     def parsed(self, name):
-        """The generated function ``name`` parsed for translation."""
-        if self._tree is None:
-            self._tree = {node.name: node for node in ast.parse(self._text).body if isinstance(node, ast.FunctionDef)}
-        if name not in self._tree:
+        """The generated function ``name`` parsed for translation (only its own text: parsing
+        a whole module of 400 kB costs about 0.4 s)."""
+        start = self._text.find(f"\ndef {name}(")
+        if start >= 0:
+            stop = self._text.find("\ndef ", start + 1)
+            nodes = ast.parse(self._text[start + 1:stop if stop >= 0 else len(self._text)]).body
+        else:
+            nodes = ast.parse(self._text).body
+        found = [node for node in nodes if isinstance(node, ast.FunctionDef) and node.name == name]
+        if not found:
             raise Unsupported(f"the module has no function {name}")
-        return _Function(self._tree[name], self.N, self.P)
+        return _Function(found[0], self.N, self.P)
 
     def shapes(self, name):
         """Output shapes of compiled function ``name`` (without the batch)."""
@@ -417,18 +445,35 @@ class CompiledHarmonic:
             self._compile(name)
         return self._addr[key]
 
+    def route(self, name):
+        """(compiled function, outputs kept) that serves the generated function ``name``: one
+        already compiled in this process, else ``name``'s own, compiled now."""
+        r = self._routes.get(name)
+        if r is None:
+            options = _SERVED[name]
+            r = next((o for o in options if (o[0], False) in self._addr), options[-1])
+            self.address(r[0])
+            self._routes[name] = r
+        return r
+
+    def cache_key(self, name):
+        """Key of the cached object code of compiled function ``name`` (with the CPU, see
+        ``_object_path``)."""
+        return "\n".join([str(TRANSLATOR_VERSION), str(FAST_CODEGEN_STATEMENTS), self._seal, name])
+
     def _compile(self, name):
         import time
 
-        llvm, tm = _llvm()
+        llvm, machines = _llvm()
         t0 = time.perf_counter()
         symbol = f"qvsym_{self._seal}_{name}"
+        info = {"statements": None, "codegen_level": None, "cached": True}
         with _LOCK:
             if _ENGINE.get_function_address(symbol) == 0:
-                key = "\n".join([str(TRANSLATOR_VERSION), self._seal, name])
+                key = self.cache_key(name)
                 obj = _cached_object(key, llvm)
                 if obj is None:
-                    obj = self._object(name, symbol, llvm, tm)
+                    obj, info = self._object(name, symbol, machines)
                     _store_object(key, llvm, obj)
                 _ENGINE.add_object_file(llvm.ObjectFileRef.from_data(obj))
                 _ENGINE.finalize_object()
@@ -436,42 +481,48 @@ class CompiledHarmonic:
             self._addr[(name, True)] = _ENGINE.get_function_address(symbol + "_batch")
         if not self._addr[(name, False)] or not self._addr[(name, True)]:
             raise Unsupported(f"{name}: symbol not found after compilation")
-        self.compile_seconds += time.perf_counter() - t0
+        seconds = time.perf_counter() - t0
+        self.compile_seconds += seconds
+        self.compiled_functions[name] = dict(info, seconds=seconds)
 
-    def _object(self, name, symbol, llvm, tm):
+    def _object(self, name, symbol, machines):
+        """Object code of ``name`` and {"statements", "codegen_level", "cached": False}."""
+        import llvmlite.binding as llvm
         from llvmlite import ir
 
         parsed = self.parsed(name)
         if [self.shapes(name)] != [[parsed.arrays[a][0] for a in parsed.outputs]]:
             raise Unsupported(f"{name}: unexpected outputs")
+        level = 1 if len(parsed.body) <= FAST_CODEGEN_STATEMENTS else 0
+        tm = machines[level]
         mod = ir.Module(name=symbol)
         mod.triple = tm.triple
         em = _Emitter(mod, parsed)
         em.build_batch(symbol + "_batch", em.build(symbol))
         ref = llvm.parse_assembly(str(mod))
         ref.verify()
-        _optimize(llvm, tm, ref)
-        return tm.emit_object(ref)
+        return tm.emit_object(ref), {"statements": len(parsed.body), "codegen_level": level, "cached": False}
 
     def usable(self, name):
-        """True when ``name`` runs compiled (compiling it now if needed); False, once and for
-        all, when its text cannot be compiled (the reason is logged at debug level)."""
-        target = _SERVED[name][0]
-        if target in self._broken:
+        """True when ``name`` runs compiled (compiling what serves it now if needed); False,
+        once and for all, when its text cannot be compiled (the reason is logged at debug level)."""
+        if name in self._routes:
+            return True
+        if name in self._broken:
             return False
         try:
-            self.address(target)
+            self.route(name)
             return True
         except (Unsupported, SyntaxError, OSError, KeyError,  # fallback: numpy path, the reason in _broken and the log
                 ValueError, RuntimeError) as exc:
-            self._broken[target] = str(exc)
-            log.debug("qvsym: %s of %s runs in numpy (%s)", target, self.module.MODEL, exc)
+            self._broken[name] = str(exc)
+            log.debug("qvsym: %s of %s runs in numpy (%s)", name, self.module.MODEL, exc)
             return False
 
     def prepare(self, names=("residual_jacobian",)):
         """Compile ``names`` now (raises :class:`Unsupported` when the text cannot be compiled)."""
         for n in names:
-            self.address(_SERVED[n][0])
+            self.route(n)
         return self
 
     # -- calls from Python
@@ -503,7 +554,7 @@ class CompiledHarmonic:
 
     def call(self, name, Q, w, p):
         """Evaluate the generated function ``name`` (shapes as the numpy function's)."""
-        target, keep = _SERVED[name]
+        target, keep = self._routes.get(name) or self.route(name)
         Q = np.asarray(Q, dtype=float)
         w = np.asarray(w, dtype=float)
         p = np.asarray(p, dtype=float)
@@ -564,19 +615,6 @@ class CompiledHarmonic:
     def velocity_jacobian(self, Q, w, p):
         """Projection of df/dq' times the basis, shape (N, N, *B)."""
         return self.call("velocity_jacobian", Q, w, p)
-
-
-def _optimize(llvm, tm, ref):
-    """LLVM's O2 pipeline on ``ref`` (no fast-math: the IR carries no such flags)."""
-    try:
-        pto = llvm.create_pipeline_tuning_options(speed_level=2)
-        pto.loop_vectorization = True
-        pto.slp_vectorization = True
-        pb = llvm.create_pass_builder(tm, pto)
-        pm = pb.getModulePassManager()
-        pm.run(ref, pb)
-    except AttributeError:  # fallback: an llvmlite without the new pass manager: MCJIT's codegen still optimizes
-        pass
 
 
 def _object_path(key, llvm):
