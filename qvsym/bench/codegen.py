@@ -20,7 +20,8 @@ Second-order modules (the exact second derivatives that bifurcation loci load):
   generator before it;
 - the first period-doubling locus of quarter-vehicle at H = 7 in a fresh cache (its modules are
   committed: no SymPy), in a fresh process, against the same locus called again in that process.
-  Issue goal: the cold locus under 3 s; ``extra`` has the compile time of the closed forms.
+  Issue goal: the cold locus under 3 s; ``extra`` has the compile time of the closed forms and
+  which functions were compiled (each on its first call, see :mod:`qvsym.hb.compiled`).
 """
 
 from __future__ import annotations
@@ -54,7 +55,9 @@ _LOCUS = ("import json, sys, time; from qvsym.locus.loci import loci; from qvsym
           "t0 = time.perf_counter(); r = loci('quarter-vehicle', **box); cold = time.perf_counter() - t0; "
           "t0 = time.perf_counter(); loci('quarter-vehicle', **box); warm = time.perf_counter() - t0; "
           "print(json.dumps({'cold': cold, 'warm': warm, 'points': sum(len(l) for l in r.loci), "
-          "'compile_s': sum(c.compile_seconds for c in compiled._MODULES.values() if c is not None)}))")
+          "'compile_s': sum(c.compile_seconds for c in compiled._MODULES.values() if c is not None), "
+          "'compiled': sorted(f'{c.module.__name__.rsplit(\".\", 1)[-1]}.{n} {i[\"seconds\"]:.2f} s' "
+          "for c in compiled._MODULES.values() if c is not None for n, i in c.compiled_functions.items())}))")
 
 
 def _child(code, args, env=None):
@@ -85,7 +88,7 @@ def _second_order_rows(quick):
                     got["cold"], "s", baseline=got["warm"], baseline_name="the same locus called again",
                     ratio=got["warm"] / got["cold"],
                     extra={"goal_s": 3.0, "closed_form_compile_s": round(got["compile_s"], 3),
-                           "locus_points": got["points"]}))
+                           "closed_forms_compiled": got["compiled"], "locus_points": got["points"]}))
     return rows
 
 
