@@ -76,6 +76,57 @@ def test_each_function_is_compiled_alone_and_equals_the_joint_one(name, H, v, rn
             np.testing.assert_allclose(a, c, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(c))))
 
 
+_SYNTHETIC = """
+import numpy
+MODEL = "synthetic"
+KIND = "harmonic"
+HARMONICS = 1
+SUBHARMONIC = 1
+N_UNKNOWNS = 2
+PARAMETERS = ("a",)
+
+
+def _inputs(Q, w, p):
+    Q = numpy.asarray(Q, dtype=float)
+    return Q, w, numpy.asarray(p, dtype=float), Q.shape[1:]
+
+
+def velocity_jacobian(Q, w, p):
+    _Q, w, _p, _shape = _inputs(Q, w, p)
+    q0, q1 = _Q
+    a, = _p
+    _D = numpy.zeros((2, 2) + _shape)
+    x0 = numpy.sqrt(q0**2 + 1.0)
+    _D[0, 0] = numpy.arctan2(q1, x0) * w
+    _D[1, 0] = numpy.tan(q0) - x0**2.5 / a + numpy.pi
+    _D[1, 1] = -numpy.cosh(q1) + 2.0**0.5
+    return _D
+"""
+
+
+def test_text_ir_covers_intrinsics_libm_powers_and_zero_fill(tmp_path, rng, monkeypatch):
+    # constructs the polynomial presets never print (sqrt, arctan2, tan, cosh, a real power,
+    # folded constants, an unwritten element): the compiled point and batch entries against
+    # the same text run by numpy (libm and numpy may differ by an ulp)
+    import importlib.util
+
+    from qvsym.hb.compiled import CompiledHarmonic
+
+    monkeypatch.setenv("QVSYM_CACHE_DIR", str(tmp_path / "cache"))  # compiled here, not loaded
+    path = tmp_path / "synthetic_h1.py"
+    path.write_text(_SYNTHETIC)
+    spec = importlib.util.spec_from_file_location("synthetic_h1", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    c = CompiledHarmonic(module)
+    for Q, w, p in ((np.array([0.3, -0.7]), 1.3, np.array([2.0])),
+                    (rng.normal(size=(2, 6)), rng.uniform(0.5, 3.0, 6), np.array([0.5]))):
+        got, ref = c.velocity_jacobian(Q, w, p), module.velocity_jacobian(Q, w, p)
+        assert got.shape == ref.shape and np.all(got[0, 1] == 0.0)
+        np.testing.assert_allclose(got, ref, rtol=1e-14, atol=1e-15)
+    assert c.compiled_functions["velocity_jacobian"]["statements"] == 4
+
+
 def test_system_methods_run_compiled_and_refuse_bad_shapes():
     hs = harmonic_system("quarter-vehicle", 3)
     assert hs.compiled.usable("residual_jacobian")
@@ -112,8 +163,10 @@ def test_untranslatable_text_falls_back_to_numpy(tmp_path, monkeypatch):
 
     module = harmonic_system("duffing", 1).module
     c = compiled.CompiledHarmonic(module)
-    monkeypatch.setattr(compiled._Emitter, "_expr", lambda self, node: (_ for _ in ()).throw(
-        compiled.Unsupported("a construct the translator does not know")))
+    from qvsym.hb import point_ir
+
+    monkeypatch.setattr(point_ir, "_expr", lambda writer, env, node: (_ for _ in ()).throw(
+        point_ir.Unsupported("a construct the translator does not know")))
     monkeypatch.setattr(compiled, "_cached_object", lambda key, llvm: None)
     c._seal = "untranslatable"
     assert c.usable("jacobian_params") is False and "translator" in c._broken["jacobian_params"]

@@ -3,9 +3,10 @@
 A generated harmonic module (:mod:`qvsym.codegen.writer`) is straight-line arithmetic on
 floats: unpack Q and p, a few thousand common subexpressions, stores into R, dR/dQ, dR/dw,
 dR/dp and the velocity Jacobian. This module reads that source with :mod:`ast` (it is the
-committed, sealed text, so nothing is regenerated), translates each function to LLVM IR with
-llvmlite (the code generator numba is built on) and compiles it to machine code in a
-fraction of a second. Compiling the same text with numba would take 10-20 s per module (its
+committed, sealed text, so nothing is regenerated), translates each function to LLVM IR
+(written as text by :mod:`qvsym.hb.point_ir`, the batch loop with ``llvmlite.ir``) and compiles
+it with llvmlite (the code generator numba is built on) to machine code in a fraction of a
+second. Compiling the same text with numba would take 10-20 s per module (its
 type inference is the bottleneck on code this long).
 
 Only the function a caller asks for is parsed and compiled, on its first call; ``residual``
@@ -44,6 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
+from qvsym.hb.point_ir import Unsupported, point_function_ir
+
 __all__ = ["compiled_module", "CompiledHarmonic", "available", "FUNCTIONS", "FAST_CODEGEN_STATEMENTS"]
 
 log = logging.getLogger(__name__)
@@ -62,10 +65,6 @@ _MODULES = {}          # (file, seal) -> CompiledHarmonic or None
 _ENGINE = None         # one MCJIT engine for the process
 _LLVM = None           # (llvmlite.binding, {codegen level: target machine})
 _CALLERS = None        # (point, batch, numba?) callers of compiled addresses
-
-
-class Unsupported(Exception):
-    """A construct of the generated text that the translator does not handle."""
 
 
 def available():
@@ -168,14 +167,9 @@ def _shape_of(call):
     return tuple(int(e.value) for e in arg.elts)
 
 
-_INTRINSICS = {"sqrt": "llvm.sqrt", "exp": "llvm.exp", "log": "llvm.log", "sin": "llvm.sin", "cos": "llvm.cos",
-               "abs": "llvm.fabs", "absolute": "llvm.fabs"}
-_LIBM = {"tan": "tan", "arctan": "atan", "arcsin": "asin", "arccos": "acos", "sinh": "sinh", "cosh": "cosh",
-         "tanh": "tanh", "log10": "log10", "arctan2": "atan2", "hypot": "hypot"}
-
-
 class _Emitter:
-    """LLVM IR of one parsed function (one point), and of its batch wrapper."""
+    """LLVM IR of the batch wrapper of one parsed function (the point function itself is
+    written as text by :func:`qvsym.hb.point_ir.point_function_ir`)."""
 
     def __init__(self, module, parsed):
         from llvmlite import ir
@@ -185,20 +179,12 @@ class _Emitter:
         self.i64 = ir.IntType(64)
         self.module = module
         self.parsed = parsed
-        self._decl = {}
 
-    def build(self, name):
-        """void name(double *Q, double w, double *p, double *out0, double *out1, double *out2)."""
+    def declare_point(self, name):
+        """Declaration of void name(double *Q, double w, double *p, double *out0, double *out1, double *out2)."""
         ir, dbl = self.ir, self.dbl
         dptr = dbl.as_pointer()
-        fn = ir.Function(self.module, ir.FunctionType(ir.VoidType(), [dptr, dbl, dptr, dptr, dptr, dptr]), name=name)
-        for k in (0, 2, 3, 4, 5):
-            fn.args[k].add_attribute("noalias")
-        self.fn = fn
-        self.b = ir.IRBuilder(fn.append_basic_block("entry"))
-        self._body()
-        self.b.ret_void()
-        return fn
+        return ir.Function(self.module, ir.FunctionType(ir.VoidType(), [dptr, dbl, dptr, dptr, dptr, dptr]), name=name)
 
     def build_batch(self, name, point):
         """void name(double *Q, double *w, double *p, double *out0, ..., int64 B): a loop over
@@ -253,120 +239,11 @@ class _Emitter:
         b.ret_void()
         return fn
 
-    # -- memory
-    def _index(self, i):
-        return self.ir.Constant(self.i64, i)
-
-    def _load(self, ptr, i):
-        return self.b.load(self.b.gep(ptr, [self._index(i)]))
-
-    def _store(self, ptr, i, value):
-        self.b.store(value, self.b.gep(ptr, [self._index(i)]))
-
-    def _body(self):
-        p = self.parsed
-        fn = self.fn
-        self.env = {}
-        for nm, (kind, i) in p.inputs.items():
-            if kind == "w":
-                self.env[nm] = fn.args[1]
-            else:
-                self.env[nm] = self._load(fn.args[0] if kind == "Q" else fn.args[2], i)
-        out_ptr = {arr: fn.args[3 + k] for k, arr in enumerate(p.outputs)}
-        written = {arr: set() for arr in p.outputs}
-        for op in p.body:
-            if op[0] == "let":
-                self.env[op[1]] = self._expr(op[2])
-            else:
-                _, arr, flat, expr = op
-                self._store(out_ptr[arr], flat, self._value(self._expr(expr)))
-                written[arr].add(flat)
-        zero = self.ir.Constant(self.dbl, 0.0)
-        for arr in p.outputs:
-            size = int(np.prod(p.arrays[arr][0]))
-            for flat in range(size):
-                if flat not in written[arr]:
-                    self._store(out_ptr[arr], flat, zero)
-
-    # -- expressions: Python floats are folded constants, others LLVM values
-    def _value(self, v):
-        if isinstance(v, float):
-            return self.ir.Constant(self.dbl, v)
-        return v
-
-    def _expr(self, node):
-        b = self.b
-        if isinstance(node, ast.Constant):
-            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
-                raise Unsupported(f"constant {node.value!r}")
-            return float(node.value)
-        if isinstance(node, ast.Name):
-            try:
-                return self.env[node.id]
-            except KeyError:
-                raise Unsupported(f"unknown name {node.id}") from None
-        if isinstance(node, ast.UnaryOp):
-            x = self._expr(node.operand)
-            if isinstance(node.op, ast.USub):
-                return -x if isinstance(x, float) else b.fneg(x)
-            if isinstance(node.op, ast.UAdd):
-                return x
-            raise Unsupported("unary operator")
-        if isinstance(node, ast.BinOp):
-            x, y = self._expr(node.left), self._expr(node.right)
-            op = type(node.op)
-            if isinstance(x, float) and isinstance(y, float):
-                return float({ast.Add: lambda: x + y, ast.Sub: lambda: x - y, ast.Mult: lambda: x * y,
-                              ast.Div: lambda: x / y, ast.Pow: lambda: x ** y}[op]())
-            x, y = self._value(x), self._value(y)
-            if op is ast.Add:
-                return b.fadd(x, y)
-            if op is ast.Sub:
-                return b.fsub(x, y)
-            if op is ast.Mult:
-                return b.fmul(x, y)
-            if op is ast.Div:
-                return b.fdiv(x, y)
-            if op is ast.Pow:
-                return b.call(self._intrinsic("llvm.pow", 2), [x, y])
-            raise Unsupported("binary operator")
-        if isinstance(node, ast.Call):
-            f = node.func
-            if not (isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "numpy"):
-                raise Unsupported("call")
-            args = [self._value(self._expr(a)) for a in node.args]
-            if f.attr in _INTRINSICS and len(args) == 1:
-                return b.call(self._intrinsic(_INTRINSICS[f.attr], 1), args)
-            if f.attr in _LIBM:
-                return b.call(self._libm(_LIBM[f.attr], len(args)), args)
-            raise Unsupported(f"numpy.{f.attr}")
-        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "numpy":
-            if node.attr == "pi":
-                return float(np.pi)
-            if node.attr == "e":
-                return float(np.e)
-        raise Unsupported(f"expression {type(node).__name__}")
-
-    def _intrinsic(self, name, nargs):
-        key = (name, nargs)
-        if key not in self._decl:
-            self._decl[key] = self.module.declare_intrinsic(name, [self.dbl])
-        return self._decl[key]
-
-    def _libm(self, name, nargs):
-        ir = self.ir
-        key = ("libm", name)
-        if key not in self._decl:
-            existing = self.module.globals.get(name)
-            self._decl[key] = existing or ir.Function(self.module, ir.FunctionType(self.dbl, [self.dbl] * nargs),
-                                                      name=name)
-        return self._decl[key]
-
 
 # ----------------------------------------------------------------------------- the compiled module
 
 #: bumped whenever the translation changes (part of the key of cached object code)
-TRANSLATOR_VERSION = 2
+TRANSLATOR_VERSION = 3
 
 #: outputs of each compiled function, as shapes in terms of N (unknowns) and P (parameters)
 _OUTPUTS = {"residual": (("N",),), "jacobian": (("N", "N"), ("N",)),
@@ -495,11 +372,12 @@ class CompiledHarmonic:
             raise Unsupported(f"{name}: unexpected outputs")
         level = 1 if len(parsed.body) <= FAST_CODEGEN_STATEMENTS else 0
         tm = machines[level]
-        mod = ir.Module(name=symbol)
+        ref = llvm.parse_assembly(point_function_ir(parsed, symbol, tm.triple))
+        mod = ir.Module(name=symbol + "_batch")
         mod.triple = tm.triple
         em = _Emitter(mod, parsed)
-        em.build_batch(symbol + "_batch", em.build(symbol))
-        ref = llvm.parse_assembly(str(mod))
+        em.build_batch(symbol + "_batch", em.declare_point(symbol))
+        ref.link_in(llvm.parse_assembly(str(mod)))
         ref.verify()
         return tm.emit_object(ref), {"statements": len(parsed.body), "codegen_level": level, "cached": False}
 
