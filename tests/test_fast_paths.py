@@ -50,6 +50,83 @@ def test_compiled_closed_form_equals_the_numpy_module(name, H, v, rng):
                 np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14 * max(1.0, float(np.max(np.abs(b)))))
 
 
+@pytest.mark.parametrize("name,H,v", [("quarter-vehicle", 7, 1), ("quarter-vehicle", 6, 2), ("half-car-4dof", 3, 1)])
+def test_each_function_is_compiled_alone_and_equals_the_joint_one(name, H, v, rng):
+    # residual and jacobian compile their own generated function unless residual_jacobian is
+    # compiled already; both routes evaluate the same CSE expressions: equal to the bit, and
+    # to the numpy module to 1e-12 relative. Only what is asked for is compiled.
+    from qvsym.hb.compiled import CompiledHarmonic
+
+    module = harmonic_system(name, H, v).module
+    alone, joint = CompiledHarmonic(module), CompiledHarmonic(module)
+    joint.prepare()
+    N, P = alone.N, alone.P
+    Q = rng.normal(size=(N, 5)) * 0.03
+    w = rng.uniform(0.5, 20.0, size=5)
+    p = np.asarray(harmonic_system(name, H, v).params)[:, None] * rng.uniform(0.5, 1.5, size=(P, 5))
+    J_alone = _outputs(alone.jacobian(Q, w, p))
+    assert set(alone.compiled_functions) == {"jacobian"}
+    assert alone.route("jacobian")[0] == "jacobian" and joint.route("jacobian")[0] == "residual_jacobian"
+    R_alone = _outputs(alone.residual(Q, w, p))
+    assert set(alone.compiled_functions) == {"jacobian", "residual"}
+    for fn, got in (("jacobian", J_alone), ("residual", R_alone)):
+        ref = _outputs(getattr(module, fn)(Q, w, p))
+        for a, b, c in zip(got, _outputs(getattr(joint, fn)(Q, w, p)), ref):
+            np.testing.assert_array_equal(a, b)
+            np.testing.assert_allclose(a, c, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(c))))
+
+
+_SYNTHETIC = """
+import numpy
+MODEL = "synthetic"
+KIND = "harmonic"
+HARMONICS = 1
+SUBHARMONIC = 1
+N_UNKNOWNS = 2
+PARAMETERS = ("a",)
+
+
+def _inputs(Q, w, p):
+    Q = numpy.asarray(Q, dtype=float)
+    return Q, w, numpy.asarray(p, dtype=float), Q.shape[1:]
+
+
+def velocity_jacobian(Q, w, p):
+    _Q, w, _p, _shape = _inputs(Q, w, p)
+    q0, q1 = _Q
+    a, = _p
+    _D = numpy.zeros((2, 2) + _shape)
+    x0 = numpy.sqrt(q0**2 + 1.0)
+    _D[0, 0] = numpy.arctan2(q1, x0) * w
+    _D[1, 0] = numpy.tan(q0) - x0**2.5 / a + numpy.pi
+    _D[1, 1] = -numpy.cosh(q1) + 2.0**0.5
+    return _D
+"""
+
+
+def test_text_ir_covers_intrinsics_libm_powers_and_zero_fill(tmp_path, rng, monkeypatch):
+    # constructs the polynomial presets never print (sqrt, arctan2, tan, cosh, a real power,
+    # folded constants, an unwritten element): the compiled point and batch entries against
+    # the same text run by numpy (libm and numpy may differ by an ulp)
+    import importlib.util
+
+    from qvsym.hb.compiled import CompiledHarmonic
+
+    monkeypatch.setenv("QVSYM_CACHE_DIR", str(tmp_path / "cache"))  # compiled here, not loaded
+    path = tmp_path / "synthetic_h1.py"
+    path.write_text(_SYNTHETIC)
+    spec = importlib.util.spec_from_file_location("synthetic_h1", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    c = CompiledHarmonic(module)
+    for Q, w, p in ((np.array([0.3, -0.7]), 1.3, np.array([2.0])),
+                    (rng.normal(size=(2, 6)), rng.uniform(0.5, 3.0, 6), np.array([0.5]))):
+        got, ref = c.velocity_jacobian(Q, w, p), module.velocity_jacobian(Q, w, p)
+        assert got.shape == ref.shape and np.all(got[0, 1] == 0.0)
+        np.testing.assert_allclose(got, ref, rtol=1e-14, atol=1e-15)
+    assert c.compiled_functions["velocity_jacobian"]["statements"] == 4
+
+
 def test_system_methods_run_compiled_and_refuse_bad_shapes():
     hs = harmonic_system("quarter-vehicle", 3)
     assert hs.compiled.usable("residual_jacobian")
@@ -74,10 +151,11 @@ def test_object_code_is_cached_and_reused(tmp_path, monkeypatch):
     first = compiled.CompiledHarmonic(module)
     cached = list((tmp_path / "hb").glob("closed_form_*.o"))
     assert len(cached) == 1
+    key = first.cache_key("velocity_jacobian")
+    assert compiled._cached_object(key, compiled._llvm()[0]) is not None
     # a damaged entry is detected by its checksum and compiled again
     cached[0].write_bytes(cached[0].read_bytes()[:-40])
-    assert compiled._cached_object("\n".join([str(compiled.TRANSLATOR_VERSION), first._seal, "velocity_jacobian"]),
-                                   compiled._llvm()[0]) is None
+    assert compiled._cached_object(key, compiled._llvm()[0]) is None
 
 
 def test_untranslatable_text_falls_back_to_numpy(tmp_path, monkeypatch):
@@ -85,8 +163,10 @@ def test_untranslatable_text_falls_back_to_numpy(tmp_path, monkeypatch):
 
     module = harmonic_system("duffing", 1).module
     c = compiled.CompiledHarmonic(module)
-    monkeypatch.setattr(compiled._Emitter, "_expr", lambda self, node: (_ for _ in ()).throw(
-        compiled.Unsupported("a construct the translator does not know")))
+    from qvsym.hb import point_ir
+
+    monkeypatch.setattr(point_ir, "_expr", lambda writer, env, node: (_ for _ in ()).throw(
+        point_ir.Unsupported("a construct the translator does not know")))
     monkeypatch.setattr(compiled, "_cached_object", lambda key, llvm: None)
     c._seal = "untranslatable"
     assert c.usable("jacobian_params") is False and "translator" in c._broken["jacobian_params"]
