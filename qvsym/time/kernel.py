@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["available", "get_kernel", "run", "compile_seconds", "numba_source"]
+__all__ = ["available", "get_kernel", "run", "compile_seconds", "numba_source", "kernel_module_text", "PRELUDE_SOURCE", "STEP_SOURCE"]
 
 _KERNELS = {}
 _COMPILE = {}
@@ -162,6 +162,17 @@ def numba_source(source):
     return ast.unparse(tree) + "\n"
 
 
+def kernel_module_text(header, force, parallel, n_dof, driver):
+    """The text of a Newmark kernel module: ``header`` (its docstring), :data:`PRELUDE_SOURCE`
+    with the model's ``force`` kernel (as :func:`numba_source` gives it), then ``driver``, whose
+    line ``NEWMARK_STEP`` becomes :data:`STEP_SOURCE`; ``N_DOF`` is written as ``n_dof``."""
+    prelude = PRELUDE_SOURCE.format(force=force, parallel=bool(parallel),
+                                    prange="numba.prange" if parallel else "range")
+    if _STEP_LINE not in driver:
+        raise ValueError("the driver loop has no NEWMARK_STEP line")
+    return (header + prelude + driver.replace(_STEP_LINE, STEP_SOURCE)).replace("N_DOF", str(int(n_dof)))
+
+
 def _build(model, tm, parallel):
     """Write (once) and import the kernel module of ``model``; numba caches its machine code
     next to it, so later processes load instead of compiling."""
@@ -172,9 +183,8 @@ def _build(model, tm, parallel):
     from qvsym.codegen.naming import cache_dir
 
     force = numba_source(inspect.getsource(tm.force_and_tangents_into))
-    text = _MODULE_TEMPLATE.format(model=model.name, fingerprint=model.fingerprint, force=force,
-                                   parallel=bool(parallel), prange="numba.prange" if parallel else "range",
-                                   kernel=_KERNEL_SOURCE.replace("N_DOF", str(int(model.n_dof))))
+    text = kernel_module_text(_MODULE_TEMPLATE.format(model=model.name, fingerprint=model.fingerprint), force,
+                              parallel, model.n_dof, _KERNEL_SOURCE)
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     folder = Path(cache_dir()) / "newmark"
     path = folder / f"{model.module_stem}_newmark_{digest}.py"
@@ -188,9 +198,16 @@ def _build(model, tm, parallel):
     return mod.kernel
 
 
+_STEP_LINE = "            NEWMARK_STEP\n"
+
 _MODULE_TEMPLATE = '''"""Newmark kernel of model {model!r} (fingerprint {fingerprint}), written by qvsym.time.kernel;
 do not edit (it is rewritten whenever its text would change)."""
-import functools  # noqa: F401  (Max/Min terms)
+'''
+
+# What both Newmark kernel modules (this one and qvsym.vehicle.road_kernel's) are made of, as
+# text: one source, and the step is written into each driver loop rather than called, because a
+# called step (even inlined by numba) runs the quarter-vehicle kernel at half the speed.
+PRELUDE_SOURCE = '''import functools  # noqa: F401  (Max/Min terms)
 import math  # noqa: F401
 
 import numba
@@ -220,9 +237,7 @@ def _minimum(a, b):  # numpy.minimum on floats: NaN wins
 fat = numba.njit(cache=True)(force_and_tangents_into)
 
 
-{kernel}'''
-
-_KERNEL_SOURCE = '''@numba.njit(cache=True)
+@numba.njit(cache=True)
 def lin_solve(A, r, x, n):
     # Gaussian elimination with partial pivoting on a copy; x = A^-1 r
     if n == 1:
@@ -259,7 +274,57 @@ def lin_solve(A, r, x, n):
         x[i] = s / W[i, i]
 
 
-@numba.njit(cache=True, parallel=PARALLEL)
+'''
+
+STEP_SOURCE = '''            for i in range(n):
+                qs[i] = q[i] + dt * v[i] + h1 * a[i]
+                vs[i] = v[i] + h2 * a[i]
+                qn[i] = q[i] + dt * v[i] + h3 * a[i]
+            conv = False
+            for it in range(max_iter):
+                for i in range(n):
+                    an[i] = (qn[i] - qs[i]) * c0
+                    vn[i] = vs[i] + h4 * an[i]
+                fat(qn, vn, t, w, pb, f, K, C)
+                for i in range(n):
+                    res = f[i]
+                    for j in range(n):
+                        res += Mb[i, j] * an[j]
+                        Kt[i, j] = K[i, j] + c1 * C[i, j] + c0 * Mb[i, j]
+                    r[i] = -res
+                if n == 1:
+                    dq[0] = r[0] / Kt[0, 0]
+                else:
+                    lin_solve(Kt, r, dq, n)
+                nit += 1
+                dmax = 0.0
+                qmax = 0.0
+                vmax = 0.0
+                for i in range(n):
+                    qn[i] += dq[i]
+                    dmax = max(dmax, abs(dq[i]))
+                    qmax = max(qmax, abs(qn[i]))
+                    vmax = max(vmax, abs(vn[i]))
+                if dmax <= tol * (qmax + dt * vmax):
+                    conv = True
+                    break
+                if not (dmax < np.inf):
+                    break
+            finite = True
+            big = 0.0
+            for i in range(n):
+                an[i] = (qn[i] - qs[i]) * c0
+                vn[i] = vs[i] + h4 * an[i]
+                q[i] = qn[i]
+                v[i] = vn[i]
+                a[i] = an[i]
+                if not (abs(q[i]) < np.inf and abs(v[i]) < np.inf):
+                    finite = False
+                elif abs(q[i]) > big:
+                    big = abs(q[i])
+'''
+
+_KERNEL_SOURCE = '''@numba.njit(cache=True, parallel=PARALLEL)
 def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, tol, max_iter,
            decimate, n_stored, store_first, dft_first, n_dft, vS, H, cos_t, sin_t,
            out_q, out_v, poincare, coef, max_abs, dense_q, dense_qd, fail_step, failure,
@@ -341,52 +406,7 @@ def kernel(q0, v0, omega, p, M, S, total, transient_step, beta, gamma, bound, to
             jdft += 1
             if jdft == vS:
                 jdft = 0
-            for i in range(n):
-                qs[i] = q[i] + dt * v[i] + h1 * a[i]
-                vs[i] = v[i] + h2 * a[i]
-                qn[i] = q[i] + dt * v[i] + h3 * a[i]
-            conv = False
-            for it in range(max_iter):
-                for i in range(n):
-                    an[i] = (qn[i] - qs[i]) * c0
-                    vn[i] = vs[i] + h4 * an[i]
-                fat(qn, vn, t, w, pb, f, K, C)
-                for i in range(n):
-                    res = f[i]
-                    for j in range(n):
-                        res += Mb[i, j] * an[j]
-                        Kt[i, j] = K[i, j] + c1 * C[i, j] + c0 * Mb[i, j]
-                    r[i] = -res
-                if n == 1:
-                    dq[0] = r[0] / Kt[0, 0]
-                else:
-                    lin_solve(Kt, r, dq, n)
-                nit += 1
-                dmax = 0.0
-                qmax = 0.0
-                vmax = 0.0
-                for i in range(n):
-                    qn[i] += dq[i]
-                    dmax = max(dmax, abs(dq[i]))
-                    qmax = max(qmax, abs(qn[i]))
-                    vmax = max(vmax, abs(vn[i]))
-                if dmax <= tol * (qmax + dt * vmax):
-                    conv = True
-                    break
-                if not (dmax < np.inf):
-                    break
-            finite = True
-            big = 0.0
-            for i in range(n):
-                an[i] = (qn[i] - qs[i]) * c0
-                vn[i] = vs[i] + h4 * an[i]
-                q[i] = qn[i]
-                v[i] = vn[i]
-                a[i] = an[i]
-                if not (abs(q[i]) < np.inf and abs(v[i]) < np.inf):
-                    finite = False
-                elif abs(q[i]) > big:
-                    big = abs(q[i])
+            NEWMARK_STEP
             last = s
             if not finite:
                 code = 1

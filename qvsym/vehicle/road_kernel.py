@@ -11,7 +11,9 @@ array of the run's length is stored: the profile grids are the only input.
 
 As for the periodic kernel, a small module is written once per model into the qvsym cache
 (``<cache>/road/<model>_road_<hash>.py``) holding the variant's generated scalar force
-kernel and the driver below; numba caches its machine code next to it. Trajectories of a
+kernel and the driver below, put together by :func:`qvsym.time.kernel.kernel_module_text` from
+the text both kernels share (imports, the dense solve, the Newmark step); numba caches its
+machine code next to it. Trajectories of a
 batch (seeds, speeds, parameters) run one after the other, or over the cores with
 ``parallel=True``.
 """
@@ -71,12 +73,11 @@ def _build(variant, tm, parallel):
 
     from qvsym.atomic import write_text_atomic
     from qvsym.codegen.naming import cache_dir
-    from qvsym.time.kernel import numba_source
+    from qvsym.time.kernel import kernel_module_text, numba_source
 
     force = numba_source(inspect.getsource(tm.force_and_tangents_into))
-    text = _MODULE.format(model=variant.name, fingerprint=variant.fingerprint, force=force, parallel=bool(parallel),
-                          prange="numba.prange" if parallel else "range")
-    text = text.replace("N_DOF", str(int(variant.n_dof)))
+    text = kernel_module_text(_MODULE.format(model=variant.name, fingerprint=variant.fingerprint), force, parallel,
+                              variant.n_dof, _ROAD_SOURCE)
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     folder = Path(cache_dir()) / "road"
     path = folder / f"{variant.module_stem}_kernel_{digest}.py"
@@ -239,74 +240,9 @@ def run_road_numpy(tm, *, q0, v0, p, dt, nsteps, speed, s0, track, Z, Zs, ds, ng
 
 _MODULE = '''"""Road Newmark kernel of model {model!r} (fingerprint {fingerprint}), written by
 qvsym.vehicle.road_kernel; do not edit (it is rewritten whenever its text would change)."""
-import functools  # noqa: F401  (Max/Min terms)
-import math  # noqa: F401
+'''
 
-import numba
-import numpy
-import numpy as np
-
-PARALLEL = {parallel}
-prange = {prange}
-
-
-@numba.njit(cache=True)
-def _maximum(a, b):  # numpy.maximum on floats: NaN wins
-    if a != a or b != b:
-        return math.nan
-    return a if a >= b else b
-
-
-@numba.njit(cache=True)
-def _minimum(a, b):  # numpy.minimum on floats: NaN wins
-    if a != a or b != b:
-        return math.nan
-    return a if a <= b else b
-
-
-{force}
-
-fat = numba.njit(cache=True)(force_and_tangents_into)
-
-
-@numba.njit(cache=True)
-def lin_solve(A, r, x, n):
-    # Gaussian elimination with partial pivoting on a copy; x = A^-1 r
-    if n == 1:
-        x[0] = r[0] / A[0, 0]
-        return
-    W = A.copy()
-    y = r.copy()
-    for c in range(n):
-        piv = c
-        big = abs(W[c, c])
-        for i in range(c + 1, n):
-            if abs(W[i, c]) > big:
-                big = abs(W[i, c])
-                piv = i
-        if piv != c:
-            for j in range(n):
-                tmp = W[c, j]
-                W[c, j] = W[piv, j]
-                W[piv, j] = tmp
-            tmp = y[c]
-            y[c] = y[piv]
-            y[piv] = tmp
-        d = W[c, c]
-        for i in range(c + 1, n):
-            m = W[i, c] / d
-            if m != 0.0:
-                for j in range(c, n):
-                    W[i, j] -= m * W[c, j]
-                y[i] -= m * y[c]
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for j in range(i + 1, n):
-            s -= W[i, j] * x[j]
-        x[i] = s / W[i, i]
-
-
-@numba.njit(cache=True)
+_ROAD_SOURCE = '''@numba.njit(cache=True)
 def road_at(Z, Zs, tr, b, ds, ng, periodic, pos):
     # cubic Hermite spline of track tr at pos: (z, dz/ds, d2z/ds2), as road_profile.hermite
     u = pos / ds
@@ -405,52 +341,7 @@ def kernel(q0, v0, p, M, dt_b, nsteps, speed, s0, track, Z, Zs, ds, ng, periodic
         for s in range(1, nsteps[b] + 1):
             t = s * dt
             set_inputs(pb, t, b, speed, s0, track, Z, Zs, ds, ng, periodic, slots)
-            for i in range(n):
-                qs[i] = q[i] + dt * v[i] + h1 * a[i]
-                vs[i] = v[i] + h2 * a[i]
-                qn[i] = q[i] + dt * v[i] + h3 * a[i]
-            conv = False
-            for it in range(max_iter):
-                for i in range(n):
-                    an[i] = (qn[i] - qs[i]) * c0
-                    vn[i] = vs[i] + h4 * an[i]
-                fat(qn, vn, t, w, pb, f, K, C)
-                for i in range(n):
-                    res = f[i]
-                    for j in range(n):
-                        res += Mb[i, j] * an[j]
-                        Kt[i, j] = K[i, j] + c1 * C[i, j] + c0 * Mb[i, j]
-                    r[i] = -res
-                if n == 1:
-                    dq[0] = r[0] / Kt[0, 0]
-                else:
-                    lin_solve(Kt, r, dq, n)
-                nit += 1
-                dmax = 0.0
-                qmax = 0.0
-                vmax = 0.0
-                for i in range(n):
-                    qn[i] += dq[i]
-                    dmax = max(dmax, abs(dq[i]))
-                    qmax = max(qmax, abs(qn[i]))
-                    vmax = max(vmax, abs(vn[i]))
-                if dmax <= tol * (qmax + dt * vmax):
-                    conv = True
-                    break
-                if not (dmax < np.inf):
-                    break
-            finite = True
-            big = 0.0
-            for i in range(n):
-                an[i] = (qn[i] - qs[i]) * c0
-                vn[i] = vs[i] + h4 * an[i]
-                q[i] = qn[i]
-                v[i] = vn[i]
-                a[i] = an[i]
-                if not (abs(q[i]) < np.inf and abs(v[i]) < np.inf):
-                    finite = False
-                elif abs(q[i]) > big:
-                    big = abs(q[i])
+            NEWMARK_STEP
             last = s
             if not finite:
                 code = 1
