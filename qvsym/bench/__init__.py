@@ -12,7 +12,7 @@ import importlib
 import time
 from dataclasses import asdict, dataclass, field
 
-__all__ = ["Row", "GROUPS", "run_groups", "timeit"]
+__all__ = ["Row", "GROUPS", "run_groups", "timeit", "timed", "burn"]
 
 GROUPS = ["codegen", "frc", "family", "piecewise", "newmark", "dynamics", "sweep", "loci", "torus"]
 GROUPS.append("road")
@@ -36,6 +36,24 @@ class Row:
 
     def as_dict(self):
         return asdict(self)
+
+
+def timed(fn):
+    """(seconds, result) of one call ``fn()``."""
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def burn(seconds):
+    """CPU-bound pure Python for about ``seconds``: the control of a parallel speed-up (run in
+    one process, then in each worker of a pool, it shows what the machine gives two workers)."""
+    t0 = time.perf_counter()
+    n = 0
+    while time.perf_counter() - t0 < seconds:
+        for i in range(10000):
+            n += i * i
+    return n
 
 
 def timeit(fn, min_time=0.2, repeat=3):

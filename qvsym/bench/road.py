@@ -18,16 +18,10 @@ import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from . import Row
+from . import Row, burn, timed
 
 GROUP = "road"
 MODEL = "quarter-car-2dof"
-
-
-def _timed(fn):
-    t0 = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t0, out
 
 
 def _warm(seconds):
@@ -37,16 +31,6 @@ def _warm(seconds):
     road_response(MODEL, "C", 20.0, 1.0, seed=0)
     time.sleep(seconds)
     return True
-
-
-def _burn(seconds):
-    """CPU-bound pure Python for about ``seconds`` (the control of the parallel speed-up)."""
-    t0 = time.perf_counter()
-    n = 0
-    while time.perf_counter() - t0 < seconds:
-        for i in range(10000):
-            n += i * i
-    return n
 
 
 def run(quick: bool):
@@ -59,10 +43,10 @@ def run(quick: bool):
     rows = []
     road_response(MODEL, "D", 25.0, 5.0, seed=0)                      # generate and compile first
     duration = 300.0
-    best, res = min((_timed(lambda: road_response(MODEL, "D", 25.0, duration, seed=1)) for _ in range(3)),
+    best, res = min((timed(lambda: road_response(MODEL, "D", 25.0, duration, seed=1)) for _ in range(3)),
                     key=lambda x: x[0])
     short = 2.0 if quick else 10.0
-    t_numpy, slow = _timed(lambda: road_response(MODEL, "D", 25.0, short, seed=1, backend="numpy", dt=res.dt))
+    t_numpy, slow = timed(lambda: road_response(MODEL, "D", 25.0, short, seed=1, backend="numpy", dt=res.dt))
     per_step = t_numpy / slow.steps
     rows.append(Row(GROUP, f"{duration:g} s class D at 25 m/s, nonlinear 2-DOF, dt {res.dt:.3g} s: kernel vs numpy",
                     best, "s", baseline=per_step * res.steps,
@@ -71,7 +55,7 @@ def run(quick: bool):
                     extra={"steps": res.steps, "steps_per_s": res.steps / best, "status": res.message,
                            "rms_body_acc": res.rms("body_acc")}))
     road_spectral(MODEL, "D", 25.0)
-    t_lin, lin = _timed(lambda: road_spectral(MODEL, "D", 25.0))
+    t_lin, lin = timed(lambda: road_spectral(MODEL, "D", 25.0))
     rows.append(Row(GROUP, f"{duration:g} s class D at 25 m/s, nonlinear 2-DOF: time domain vs linear spectral",
                     best, "s", baseline=t_lin, baseline_name="road_spectral (exact linear RMS)", ratio=t_lin / best,
                     extra={"rms_body_acc_time": res.rms("body_acc"), "rms_body_acc_linear": lin.rms("body_acc")}))
@@ -79,15 +63,15 @@ def run(quick: bool):
     classes = "CD" if quick else "ABCDEFGH"
     seconds = 30.0 if quick else 100.0
     kw = dict(classes=classes, seeds=(0, 1, 2), duration=seconds)
-    t1, serial = _timed(lambda: road_grid(MODEL, speeds, backend="serial", **kw))
+    t1, serial = timed(lambda: road_grid(MODEL, speeds, backend="serial", **kw))
     ctx = multiprocessing.get_context("spawn")
-    t_start, pool = _timed(lambda: ProcessPoolExecutor(max_workers=2, mp_context=ctx))
+    t_start, pool = timed(lambda: ProcessPoolExecutor(max_workers=2, mp_context=ctx))
     try:
         # every worker loads the generated module and the compiled kernel once (reported apart)
-        t_warm, _ = _timed(lambda: [f.result() for f in [pool.submit(_warm, 1.0) for _ in range(2)]])
-        t2, pooled = _timed(lambda: road_grid(MODEL, speeds, backend="processes", executor=pool, **kw))
-        w1 = _burn(1.0)
-        w2 = sum(f.result() for f in [pool.submit(_burn, 1.0) for _ in range(2)])
+        t_warm, _ = timed(lambda: [f.result() for f in [pool.submit(_warm, 1.0) for _ in range(2)]])
+        t2, pooled = timed(lambda: road_grid(MODEL, speeds, backend="processes", executor=pool, **kw))
+        w1 = burn(1.0)
+        w2 = sum(f.result() for f in [pool.submit(burn, 1.0) for _ in range(2)])
     finally:
         pool.shutdown()
     rows.append(Row(GROUP, "control: CPU-bound pure Python, 2 processes vs 1 (machine capacity)", w2 / w1, "x",

@@ -17,7 +17,7 @@ import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from . import Row
+from . import Row, burn, timed
 
 GROUP = "sweep"
 
@@ -38,16 +38,6 @@ def _warm(seconds):
     return True
 
 
-def _burn(seconds):
-    """CPU-bound pure Python for about ``seconds`` (the control of the parallel speed-up)."""
-    t0 = time.perf_counter()
-    n = 0
-    while time.perf_counter() - t0 < seconds:
-        for i in range(10000):
-            n += i * i
-    return n
-
-
 def _engine():
     """"numba" if the Newmark kernel of quarter-vehicle is available in this process, else "numpy"."""
     from qvsym.codegen.loader import time_domain
@@ -57,12 +47,6 @@ def _engine():
     model = load_model("quarter-vehicle")
     kernel, _ = newmark_kernel.get_kernel(model, time_domain(model))
     return "numba" if kernel is not None else "numpy"
-
-
-def _timed(fn):
-    t0 = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t0, out
 
 
 def run(quick: bool):
@@ -77,15 +61,15 @@ def run(quick: bool):
         n_omega, n_me, chunk, spp = (16, 4, 8, 32) if quick else (32, 4, 16, 64)
     spec = _spec(n_omega, n_me, chunk, 300, spp)
     compute_chunk(_spec(2, 1, 2, 2, 32), 0)  # compile here first
-    t1, serial = _timed(lambda: run_sweep(spec, backend="serial"))
+    t1, serial = timed(lambda: run_sweep(spec, backend="serial"))
     ctx = multiprocessing.get_context("spawn")
-    t_start, pool = _timed(lambda: ProcessPoolExecutor(max_workers=2, mp_context=ctx))
+    t_start, pool = timed(lambda: ProcessPoolExecutor(max_workers=2, mp_context=ctx))
     try:
-        t_warm, _ = _timed(lambda: [f.result() for f in [pool.submit(_warm, 1.0) for _ in range(2)]])
-        t2, pooled = _timed(lambda: run_sweep(spec, backend="processes", executor=pool))
+        t_warm, _ = timed(lambda: [f.result() for f in [pool.submit(_warm, 1.0) for _ in range(2)]])
+        t2, pooled = timed(lambda: run_sweep(spec, backend="processes", executor=pool))
         # control: how much parallelism does the machine give right now (other load)?
-        w1 = _burn(1.0)
-        w2 = sum(f.result() for f in [pool.submit(_burn, 1.0) for _ in range(2)])
+        w1 = burn(1.0)
+        w2 = sum(f.result() for f in [pool.submit(burn, 1.0) for _ in range(2)])
         rows.append(Row(GROUP, "control: CPU-bound pure Python, 2 processes vs 1 (machine capacity)", w2 / w1,
                         "x", extra={"note": "about 2 on an idle 2-core machine; below, other load shares the cores"}))
         same = all((serial.fields[k] == pooled.fields[k]).all() for k in serial.fields if k != "diverged")
@@ -98,8 +82,8 @@ def run(quick: bool):
                                "bit_identical": bool(same), "engine": engine}))
         # ---- per-chunk overhead, process pool
         tiny = _spec(40 if quick else 100, 1, 1, 1, 32)
-        ts, _ = _timed(lambda: run_sweep(tiny, backend="serial"))
-        tp, _ = _timed(lambda: run_sweep(tiny, backend="processes", executor=pool))
+        ts, _ = timed(lambda: run_sweep(tiny, backend="serial"))
+        tp, _ = timed(lambda: run_sweep(tiny, backend="processes", executor=pool))
     finally:
         pool.shutdown()
     per = ts / tiny.n_chunks
@@ -117,8 +101,8 @@ def run(quick: bool):
                                   dashboard_address=None, silence_logs=40) as cluster:
         with distributed.Client(cluster, set_as_default=False) as client:
             client.run(_warm, 0.0)
-            td, _ = _timed(lambda: run_sweep(tiny, scheduler=client))
-            t8, dk = _timed(lambda: run_sweep(spec, scheduler=client))
+            td, _ = timed(lambda: run_sweep(tiny, scheduler=client))
+            t8, dk = timed(lambda: run_sweep(spec, scheduler=client))
     rows.append(Row(GROUP, f"Dask overhead per chunk ({tiny.n_chunks} trivial chunks, LocalCluster 2 workers)",
                     1e3 * (td / tiny.n_chunks - per / 2), "ms", baseline=1e3 * per,
                     baseline_name="serial compute per chunk"))
